@@ -1,0 +1,594 @@
+"""The stepping kernel: a batch of teams, each integrated by RK4 under a sampled controller.
+
+One compiled function, :func:`_run_teams`, runs every team of a batch in parallel (``prange``
+over teams; a team is simulated serially, so its random stream is deterministic whatever the
+thread count). The law is passed in as a first-class function value, so the kernel is compiled
+once with an explicit signature, cached on disk, and shared by every law.
+
+Per control tick ``k`` (physics step ``n = k·P``, ``P = control_period/dt``):
+
+1. evaluate the next armed formation switch on the robots' true positions;
+2. compute every robot's desired hand point, velocity and acceleration (frame table + slot
+   offsets, morphing when a switch is under way) and check for divergence;
+3. for each robot: read its own (possibly delayed, noisy) measurement and the errors its
+   neighbours sent (delayed, possibly lost → hold last value), call the law, add the
+   feed-forward, linearize at the measured state, clip to the actuator limits;
+4. integrate with (F, τ) held: all robots after all laws (``synchronous``), or each robot right
+   after its own law so that later robots see it moved (``sequential``).
+
+The engine knows arrays only; :mod:`formationlab.simulate` builds them from a scenario.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+from numba import types
+
+from formationlab.laws.base import LAW_SIGNATURE
+from formationlab.model import rk4_step
+
+__all__ = ["LOG_COLUMNS", "EngineInputs", "EngineOutputs", "run_engine"]
+
+LOG_COLUMNS = (
+    "x", "y", "theta", "v", "omega", "F", "tau", "nu_x", "nu_y",
+    "hx", "hy", "hvx", "hvy", "hx_d", "hy_d", "hvx_d", "hvy_d", "hax_d", "hay_d",
+)  # fmt: skip
+N_LOG = len(LOG_COLUMNS)
+
+# team_int columns
+TI_FEEDFORWARD = 0
+TI_LAT_OWN = 1
+TI_LAT_NBR = 2
+TI_SEQUENTIAL = 3
+TI_SEED = 4
+TI_FRAME = 5
+TI_N_SWITCH = 6
+N_TEAM_INT = 7
+
+# team_float columns
+TF_LOSS = 0
+TF_DIVERGENCE = 1
+TF_NOISE = 2  # 5 columns: x, y, theta, v, omega
+N_TEAM_FLOAT = 7
+
+# robot_par columns
+RP_M = 0
+RP_J = 1
+RP_L = 2
+RP_FMAX = 3
+RP_TMAX = 4
+N_ROBOT_PAR = 5
+
+# switch kinds and columns
+SW_TIME = 0
+SW_NEAR = 1
+SW_PAST = 2
+SI_KIND = 0
+SI_TARGET = 1
+SI_NGEOM = 2
+N_SW_INT = 3
+SF_TIME = 0
+SF_RADIUS = 1
+SF_PX = 2
+SF_PY = 3
+SF_NX = 4
+SF_NY = 5
+SF_DURATION = 6
+N_SW_FLOAT = 7
+
+# status columns
+ST_ROWS = 0
+ST_DIVERGED = 1
+ST_DIVERGED_AT = 2
+ST_TICKS = 3
+N_STATUS = 4
+
+_f8_1 = types.float64[::1]
+_f8_2 = types.float64[:, ::1]
+_f8_3 = types.float64[:, :, ::1]
+_f8_4 = types.float64[:, :, :, ::1]
+_i8_1 = types.int64[::1]
+_i8_2 = types.int64[:, ::1]
+_i8_3 = types.int64[:, :, ::1]
+_u1_3 = types.uint8[:, :, ::1]
+
+KERNEL_SIGNATURE = types.void(
+    _f8_3,  # state (B, N, 5), in: initial, out: final
+    _f8_3,  # robot_par (B, N, 5): m, J, L, F_max, tau_max
+    types.FunctionType(LAW_SIGNATURE),  # law
+    _f8_2,  # law_params (B, P)
+    _f8_3,  # law_state (B, N, S)
+    _i8_1,  # nbr_ptr (N + 1)
+    _i8_1,  # nbr_idx (E)
+    _f8_3,  # frames (F, n_steps + 1, 9)
+    _f8_4,  # shapes (B, K, N, 2)
+    _i8_3,  # sw_int (B, S, 3)
+    _f8_3,  # sw_float (B, S, 7)
+    _f8_4,  # sw_geom (B, S, G, 4) segments x0, y0, x1, y1
+    _u1_3,  # sw_robots (B, S, N)
+    _i8_2,  # team_int (B, 7)
+    _f8_2,  # team_float (B, 7)
+    types.float64,  # dt
+    types.int64,  # steps per tick
+    types.int64,  # n_ticks
+    types.int64,  # log_every
+    _f8_4,  # log (B, rows, N, 19)
+    _f8_2,  # status (B, 4)
+    _f8_2,  # fire_time (B, S)
+)
+
+
+@nb.njit(cache=True, inline="always")
+def _quintic(u):
+    """C² smoothstep σ = 10u³ − 15u⁴ + 6u⁵ and its first two derivatives."""
+    if u <= 0.0:
+        return 0.0, 0.0, 0.0
+    if u >= 1.0:
+        return 1.0, 0.0, 0.0
+    u2 = u * u
+    return (
+        u2 * u * (10.0 + u * (-15.0 + 6.0 * u)),
+        30.0 * u2 * (1.0 - u) * (1.0 - u),
+        60.0 * u * (1.0 - u) * (1.0 - 2.0 * u),
+    )
+
+
+@nb.njit(cache=True, inline="always")
+def _offset_at(t, j, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, out):
+    """Slot offset of robot j at time t and its two time derivatives → out[0:6]."""
+    s = n_fired - 1
+    while s >= 0 and fire_b[s] > t:
+        s -= 1
+    if s < 0:
+        out[0] = shapes_b[0, j, 0]
+        out[1] = shapes_b[0, j, 1]
+        out[2] = out[3] = out[4] = out[5] = 0.0
+        return
+    to = sw_int_b[s, SI_TARGET]
+    frm = sw_int_b[s - 1, SI_TARGET] if s > 0 else 0
+    duration = sw_float_b[s, SF_DURATION]
+    sig, dsig, ddsig = _quintic((t - fire_b[s]) / duration)
+    for a in range(2):
+        delta = shapes_b[to, j, a] - shapes_b[frm, j, a]
+        out[a] = shapes_b[frm, j, a] + sig * delta
+        out[2 + a] = dsig / duration * delta
+        out[4 + a] = ddsig / (duration * duration) * delta
+
+
+@nb.njit(cache=True, inline="always")
+def _desired(row, c, s, off, out):
+    """Desired hand point, velocity, acceleration from the frame row and a slot offset.
+
+    h^d = p + R d;  ḣ^d = ṗ + ψ̇ R J d + R ḋ;
+    ḧ^d = p̈ + ψ̈ R J d − ψ̇² R d + 2 ψ̇ R J ḋ + R d̈   (J = rotation by +90°).
+    """
+    rx = c * off[0] - s * off[1]
+    ry = s * off[0] + c * off[1]
+    qx = c * off[2] - s * off[3]
+    qy = s * off[2] + c * off[3]
+    ax = c * off[4] - s * off[5]
+    ay = s * off[4] + c * off[5]
+    w = row[7]
+    wd = row[8]
+    out[0] = row[0] + rx
+    out[1] = row[1] + ry
+    out[2] = row[2] - w * ry + qx
+    out[3] = row[3] + w * rx + qy
+    out[4] = row[4] - wd * ry - w * w * rx - 2.0 * w * qy + ax
+    out[5] = row[5] + wd * rx - w * w * ry + 2.0 * w * qx + ay
+
+
+@nb.njit(cache=True)
+def _point_segments_distance(px, py, geom, n_geom):
+    best = math.inf
+    for g in range(n_geom):
+        x0 = geom[g, 0]
+        y0 = geom[g, 1]
+        ex = geom[g, 2] - x0
+        ey = geom[g, 3] - y0
+        length2 = ex * ex + ey * ey
+        u = 0.0
+        if length2 > 0.0:
+            u = min(1.0, max(0.0, ((px - x0) * ex + (py - y0) * ey) / length2))
+        dx = px - x0 - u * ex
+        dy = py - y0 - u * ey
+        best = min(best, math.sqrt(dx * dx + dy * dy))
+    return best
+
+
+@nb.njit(cache=True)
+def _trigger_met(s, t, pos, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
+    kind = sw_int_b[s, SI_KIND]
+    if kind == SW_TIME:
+        return t >= sw_float_b[s, SF_TIME]
+    radius = sw_float_b[s, SF_RADIUS]
+    for k in range(pos.shape[0]):
+        if sw_robots_b[s, k] == 0:
+            continue
+        if kind == SW_NEAR:
+            d = _point_segments_distance(pos[k, 0], pos[k, 1], sw_geom_b[s], sw_int_b[s, SI_NGEOM])
+            if not d <= radius:
+                return False
+        else:
+            along = (pos[k, 0] - sw_float_b[s, SF_PX]) * sw_float_b[s, SF_NX] + (
+                pos[k, 1] - sw_float_b[s, SF_PY]
+            ) * sw_float_b[s, SF_NY]
+            if not along >= radius:
+                return False
+    return True
+
+
+@nb.njit(cache=True)
+def _integrate(i, st, rp, inputs, dt, steps, step, hist, depth, buffered, noise, noisy):
+    """Advance robot i over one control period with its inputs held (zero-order hold)."""
+    acc = inputs[i, 0] / rp[i, RP_M]
+    alpha = inputs[i, 1] / rp[i, RP_J]
+    x = st[i, 0]
+    y = st[i, 1]
+    th = st[i, 2]
+    v = st[i, 3]
+    w = st[i, 4]
+    for q in range(steps):
+        x, y, th, v, w = rk4_step(x, y, th, v, w, acc, alpha, dt)
+        if buffered:
+            _store_measurement(hist, (step + q + 1) % depth, i, x, y, th, v, w, noise, noisy)
+    st[i, 0] = x
+    st[i, 1] = y
+    st[i, 2] = th
+    st[i, 3] = v
+    st[i, 4] = w
+    if not buffered:
+        _store_measurement(hist, 0, i, x, y, th, v, w, noise, noisy)
+
+
+@nb.njit(cache=True, inline="always")
+def _store_measurement(hist, slot, i, x, y, th, v, w, noise, noisy):
+    """What robot i's sensors report: the true state plus Gaussian noise (seeded)."""
+    hist[slot, i, 0] = x
+    hist[slot, i, 1] = y
+    hist[slot, i, 2] = th
+    hist[slot, i, 3] = v
+    hist[slot, i, 4] = w
+    if noisy:
+        for c in range(5):
+            if noise[c] > 0.0:
+                hist[slot, i, c] += noise[c] * np.random.standard_normal()
+
+
+@nb.njit(cache=True, inline="always")
+def _sample(
+    j, at, now, noisy, feedforward, hist, depth, rp, hand_now, cs_now, ref_now, frames,
+    frame_id, n_frame_steps, dt, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off, ref,
+    err, meas,
+):  # fmt: skip
+    """Robot j's measurement at physics step ``at`` → errors err[j] and (θ, v, ω, cos θ, sin θ)
+    meas[j].
+
+    Samples from before t = 0 are the initial measurement. With feed-forward off the velocity
+    part is the absolute hand velocity (the literal paper form).
+    """
+    if at == now and not noisy:
+        # the measurement is the true state at this tick: reuse what the tick computed
+        hx = hand_now[j, 0]
+        hy = hand_now[j, 1]
+        hvx = hand_now[j, 2]
+        hvy = hand_now[j, 3]
+        c = cs_now[j, 0]
+        s = cs_now[j, 1]
+    else:
+        slot = at % depth
+        L = rp[j, RP_L]
+        c = math.cos(hist[slot, j, 2])
+        s = math.sin(hist[slot, j, 2])
+        v = hist[slot, j, 3]
+        w = hist[slot, j, 4]
+        hx = hist[slot, j, 0] + L * c
+        hy = hist[slot, j, 1] + L * s
+        hvx = v * c - L * w * s
+        hvy = v * s + L * w * c
+    slot = at % depth
+    meas[j, 0] = hist[slot, j, 2]
+    meas[j, 1] = hist[slot, j, 3]
+    meas[j, 2] = hist[slot, j, 4]
+    meas[j, 3] = c
+    meas[j, 4] = s
+    if at == now:
+        for q in range(4):
+            ref[q] = ref_now[j, q]
+    else:
+        row = frames[frame_id, min(at, n_frame_steps)]
+        _offset_at(at * dt, j, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off)
+        _desired(row, math.cos(row[6]), math.sin(row[6]), off, ref)
+    err[j, 0] = hx - ref[0]
+    err[j, 1] = hy - ref[1]
+    if feedforward:
+        err[j, 2] = hvx - ref[2]
+        err[j, 3] = hvy - ref[3]
+    else:
+        err[j, 2] = hvx
+        err[j, 3] = hvy
+
+
+@nb.njit(KERNEL_SIGNATURE, cache=True, parallel=True)
+def _run_teams(
+    state, robot_par, law, law_params, law_state, nbr_ptr, nbr_idx, frames, shapes,
+    sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
+    dt, steps_per_tick, n_ticks, log_every, log, status, fire_time,
+):  # fmt: skip
+    n_teams = state.shape[0]
+    n = state.shape[1]
+    n_edges = nbr_idx.shape[0]
+    n_rows = log.shape[1]
+    n_frame_steps = frames.shape[1] - 1
+    for b in nb.prange(n_teams):
+        np.random.seed(team_int[b, TI_SEED])
+        feedforward = team_int[b, TI_FEEDFORWARD] != 0
+        lat_own = team_int[b, TI_LAT_OWN]
+        lat_nbr = team_int[b, TI_LAT_NBR]
+        sequential = team_int[b, TI_SEQUENTIAL] != 0
+        frame_id = team_int[b, TI_FRAME]
+        n_switch = team_int[b, TI_N_SWITCH]
+        loss = team_float[b, TF_LOSS]
+        threshold = team_float[b, TF_DIVERGENCE]
+        noise = team_float[b, TF_NOISE : TF_NOISE + 5].copy()
+        noisy = noise.max() > 0.0
+        buffered = lat_own > 0 or lat_nbr > 0
+        depth = max(lat_own, lat_nbr) + steps_per_tick + 1 if buffered else 1
+        params = law_params[b]
+        st = state[b]
+        rp = robot_par[b]
+        ls = law_state[b]
+        shapes_b = shapes[b]
+        swi = sw_int[b]
+        swf = sw_float[b]
+        fire_b = fire_time[b]
+        fire_b[:] = np.nan
+        n_fired = 0
+
+        hist = np.empty((depth, n, 5))
+        cur = np.zeros(n, dtype=np.int64)  # physics step each robot has reached
+        ref_now = np.empty((n, 6))
+        hand_now = np.empty((n, 4))
+        cs_now = np.empty((n, 2))
+        off_now = np.empty((n, 6))
+        off = np.empty(6)
+        ref = np.empty(6)
+        pos = np.empty((n, 2))
+        own_err = np.empty((n, 4))
+        own_meas = np.empty((n, 5))
+        nb_err = np.empty((n, 4))
+        nb_meas = np.empty((n, 5))
+        nb_step = np.empty(n, dtype=np.int64)
+        eh = np.empty((n, 2))
+        ev = np.empty((n, 2))
+        recv_h = np.empty((n_edges, 2))
+        recv_v = np.empty((n_edges, 2))
+        nu = np.empty((n, 2))
+        inputs = np.empty((n, 2))
+        for i in range(n):
+            _store_measurement(hist, 0, i, st[i, 0], st[i, 1], st[i, 2], st[i, 3], st[i, 4],
+                               noise, noisy)  # fmt: skip
+
+        status[b, ST_ROWS] = 0.0
+        status[b, ST_DIVERGED] = 0.0
+        status[b, ST_DIVERGED_AT] = np.nan
+        status[b, ST_TICKS] = 0.0
+        for k in range(n_ticks + 1):
+            step = k * steps_per_tick
+            t = step * dt
+            row = frames[frame_id, min(step, n_frame_steps)]
+            c_psi = math.cos(row[6])
+            s_psi = math.sin(row[6])
+
+            # 1. formation planning: the next switch is armed once the previous morph is over
+            if n_fired < n_switch:
+                armed = n_fired == 0 or t >= fire_b[n_fired - 1] + swf[
+                    n_fired - 1, SF_DURATION
+                ] - 0.5 * dt
+                if armed:
+                    for i in range(n):
+                        pos[i, 0] = st[i, 0]
+                        pos[i, 1] = st[i, 1]
+                    if _trigger_met(n_fired, t, pos, swi, swf, sw_geom[b], sw_robots[b]):
+                        fire_b[n_fired] = t
+                        n_fired += 1
+
+            # 2. references, true hand points, divergence, log of the state
+            err2 = 0.0
+            logging = k % log_every == 0 and k // log_every < n_rows
+            r = k // log_every
+            for i in range(n):
+                _offset_at(t, i, shapes_b, swi, swf, fire_b, n_fired, off)
+                _desired(row, c_psi, s_psi, off, ref)
+                for q in range(6):
+                    ref_now[i, q] = ref[q]
+                L = rp[i, RP_L]
+                c = math.cos(st[i, 2])
+                s = math.sin(st[i, 2])
+                cs_now[i, 0] = c
+                cs_now[i, 1] = s
+                hand_now[i, 0] = st[i, 0] + L * c
+                hand_now[i, 1] = st[i, 1] + L * s
+                hand_now[i, 2] = st[i, 3] * c - L * st[i, 4] * s
+                hand_now[i, 3] = st[i, 3] * s + L * st[i, 4] * c
+                ex = hand_now[i, 0] - ref[0]
+                ey = hand_now[i, 1] - ref[1]
+                err2 += ex * ex + ey * ey
+                if logging:
+                    for q in range(5):
+                        log[b, r, i, q] = st[i, q]
+                    for q in range(4):
+                        log[b, r, i, 9 + q] = hand_now[i, q]
+                    for q in range(6):
+                        log[b, r, i, 13 + q] = ref[q]
+            if logging:
+                status[b, ST_ROWS] = r + 1
+            e = math.sqrt(err2 / n)
+            if not e <= threshold:  # also catches NaN
+                status[b, ST_DIVERGED] = 1.0
+                status[b, ST_DIVERGED_AT] = t
+                break
+
+            # 3./4. measurements, messages, laws, linearization, integration
+            nb_step[:] = -1
+            i0 = 0
+            for i in range(n):
+                _sample(
+                    i, max(cur[i] - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
+                    hand_now, cs_now, ref_now, frames, frame_id, n_frame_steps, dt, shapes_b,
+                    swi, swf, fire_b, n_fired, off, ref, own_err, own_meas,
+                )  # fmt: skip
+                eh[i, 0] = own_err[i, 0]
+                eh[i, 1] = own_err[i, 1]
+                ev[i, 0] = own_err[i, 2]
+                ev[i, 1] = own_err[i, 3]
+                for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                    j = nbr_idx[edge]
+                    at = max(cur[j] - lat_nbr, 0)
+                    if nb_step[j] != at:
+                        _sample(
+                            j, at, step, noisy, feedforward, hist, depth, rp, hand_now,
+                            cs_now, ref_now, frames, frame_id, n_frame_steps, dt, shapes_b,
+                            swi, swf, fire_b, n_fired, off, ref, nb_err, nb_meas,
+                        )  # fmt: skip
+                        nb_step[j] = at
+                    if k == 0 or loss <= 0.0 or np.random.random() >= loss:
+                        recv_h[edge, 0] = nb_err[j, 0]
+                        recv_h[edge, 1] = nb_err[j, 1]
+                        recv_v[edge, 0] = nb_err[j, 2]
+                        recv_v[edge, 1] = nb_err[j, 3]
+                if not sequential and i < n - 1:
+                    continue
+                i1 = i + 1
+                law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, i0, i1)
+                for q in range(i0, i1):
+                    if feedforward:
+                        nu[q, 0] += ref_now[q, 4]
+                        nu[q, 1] += ref_now[q, 5]
+                    v = own_meas[q, 1]
+                    w = own_meas[q, 2]
+                    c = own_meas[q, 3]
+                    s = own_meas[q, 4]
+                    m = rp[q, RP_M]
+                    L = rp[q, RP_L]
+                    force = m * (nu[q, 0] * c + nu[q, 1] * s + L * w * w)
+                    torque = (rp[q, RP_J] / L) * (-nu[q, 0] * s + nu[q, 1] * c - v * w)
+                    inputs[q, 0] = min(rp[q, RP_FMAX], max(-rp[q, RP_FMAX], force))
+                    inputs[q, 1] = min(rp[q, RP_TMAX], max(-rp[q, RP_TMAX], torque))
+                    if sequential and k < n_ticks:
+                        _integrate(q, st, rp, inputs, dt, steps_per_tick, step, hist, depth,
+                                   buffered, noise, noisy)  # fmt: skip
+                        cur[q] = step + steps_per_tick
+                i0 = i1
+            if logging:
+                for i in range(n):
+                    log[b, r, i, 5] = inputs[i, 0]
+                    log[b, r, i, 6] = inputs[i, 1]
+                    log[b, r, i, 7] = nu[i, 0]
+                    log[b, r, i, 8] = nu[i, 1]
+            status[b, ST_TICKS] = k
+            if k == n_ticks:
+                break
+            if not sequential:
+                for i in range(n):
+                    _integrate(i, st, rp, inputs, dt, steps_per_tick, step, hist, depth,
+                               buffered, noise, noisy)  # fmt: skip
+                    cur[i] = step + steps_per_tick
+
+
+@dataclass
+class EngineInputs:
+    """Everything the kernel needs, as arrays (see :data:`KERNEL_SIGNATURE` for shapes)."""
+
+    state: np.ndarray
+    robot_par: np.ndarray
+    law: object
+    law_params: np.ndarray
+    law_state: np.ndarray
+    nbr_ptr: np.ndarray
+    nbr_idx: np.ndarray
+    frames: np.ndarray
+    shapes: np.ndarray
+    sw_int: np.ndarray
+    sw_float: np.ndarray
+    sw_geom: np.ndarray
+    sw_robots: np.ndarray
+    team_int: np.ndarray
+    team_float: np.ndarray
+    dt: float
+    steps_per_tick: int
+    n_ticks: int
+    log_every: int
+
+    @property
+    def n_rows(self) -> int:
+        return self.n_ticks // self.log_every + 1
+
+
+@dataclass
+class EngineOutputs:
+    """Final state, logs and per-team status of one kernel run."""
+
+    state: np.ndarray
+    law_state: np.ndarray
+    log: np.ndarray
+    rows: np.ndarray
+    diverged: np.ndarray
+    diverged_at: np.ndarray
+    fire_time: np.ndarray
+
+
+def _c(a: np.ndarray, dtype) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=dtype)
+
+
+def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutputs:
+    """Run the kernel on a batch; inputs are copied, never modified.
+
+    ``log`` may be a preallocated ``(B, rows, N, 19)`` float64 array (e.g. to reuse memory in
+    benchmarks); rows a team did not reach stay NaN.
+    """
+    state = _c(inp.state, np.float64).copy()
+    law_state = _c(inp.law_state, np.float64).copy()
+    n_teams, n = state.shape[:2]
+    if log is None:
+        log = np.full((n_teams, inp.n_rows, n, N_LOG), np.nan)
+    status = np.zeros((n_teams, N_STATUS))
+    fire = np.full((n_teams, inp.sw_int.shape[1]), np.nan)
+    _run_teams(
+        state,
+        _c(inp.robot_par, np.float64),
+        inp.law,
+        _c(inp.law_params, np.float64),
+        law_state,
+        _c(inp.nbr_ptr, np.int64),
+        _c(inp.nbr_idx, np.int64),
+        _c(inp.frames, np.float64),
+        _c(inp.shapes, np.float64),
+        _c(inp.sw_int, np.int64),
+        _c(inp.sw_float, np.float64),
+        _c(inp.sw_geom, np.float64),
+        _c(inp.sw_robots, np.uint8),
+        _c(inp.team_int, np.int64),
+        _c(inp.team_float, np.float64),
+        float(inp.dt),
+        int(inp.steps_per_tick),
+        int(inp.n_ticks),
+        int(inp.log_every),
+        log,
+        status,
+        fire,
+    )
+    return EngineOutputs(
+        state=state,
+        law_state=law_state,
+        log=log,
+        rows=status[:, ST_ROWS].astype(np.int64),
+        diverged=status[:, ST_DIVERGED] > 0,
+        diverged_at=status[:, ST_DIVERGED_AT],
+        fire_time=fire,
+    )

@@ -1,0 +1,86 @@
+"""Exceptions of formationlab.
+
+Every error caused by user input is a :class:`ConfigError` (a ``ValueError``) whose message
+names the offending field, the value received and what was expected, on one line, so that the
+command line can print it as is.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+from typing import Any
+
+__all__ = [
+    "ConfigError",
+    "DuplicateNameError",
+    "FormationLabError",
+    "UnknownNameError",
+    "did_you_mean",
+]
+
+
+class FormationLabError(Exception):
+    """Base class of every exception raised on purpose by formationlab."""
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+class ConfigError(FormationLabError, ValueError):
+    """A parameter has a value formationlab cannot use.
+
+    Parameters
+    ----------
+    field : str
+        Dotted path of the parameter, e.g. ``"law.kg"`` or ``"robots[2].m"``.
+    value : object
+        The value received.
+    expected : str
+        What would have been accepted, e.g. ``"a number > 0"``.
+    hint : str, optional
+        Extra advice appended to the message.
+
+    Examples
+    --------
+    >>> str(ConfigError("robots[1].m", -1.0, "a mass > 0 kg"))
+    'robots[1].m: got -1.0, expected a mass > 0 kg'
+    """
+
+    def __init__(self, field: str, value: Any, expected: str, hint: str | None = None):
+        self.field = field
+        self.value = value
+        self.expected = expected
+        self.hint = hint
+        message = f"{field}: got {_short(value)}, expected {expected}"
+        if hint:
+            message += f" ({hint})"
+        super().__init__(message)
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> list[str]:
+    """Return the known names closest to ``name``, best first (at most three)."""
+    return difflib.get_close_matches(str(name), sorted(choices), n=3, cutoff=0.5)
+
+
+class UnknownNameError(ConfigError):
+    """A name (law, shape, scenario, key, …) is not registered.
+
+    Examples
+    --------
+    >>> str(UnknownNameError("law.name", "coupld", ["coupled", "passivity", "saturated"]))
+    "law.name: got 'coupld', expected one of coupled, passivity, saturated (did you mean 'coupled'?)"
+    """
+
+    def __init__(self, field: str, value: Any, choices: Iterable[str]):
+        choices = sorted(choices)
+        self.choices = choices
+        close = did_you_mean(str(value), choices)
+        hint = "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
+        super().__init__(field, value, "one of " + ", ".join(choices), hint)
+
+
+class DuplicateNameError(FormationLabError, ValueError):
+    """A name is registered twice in the same registry."""

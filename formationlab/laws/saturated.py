@@ -1,0 +1,60 @@
+"""Law "saturated": coupled dynamics with saturation (paper Eq. 5).
+
+    ν_i = −k_g tanh(k h̃_i) − d tanh(k ḣ̃_i) − Σ_{j∈N(i)} k_f tanh(k (h̃_i − h̃_j))
+
+tanh acts per component, so ``|ν_i| ≤ k_g + d + deg(i)·k_f`` per axis (plus the feed-forward).
+This bounds ν, not F and τ (they still contain Lω² and vω). Defaults ``kg = 1, d = 2, kf = 0.5,
+k = 1`` linearise (small errors) to the coupled law's defaults without velocity coupling.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from formationlab.laws.base import LAW_SIGNATURE, GainSpec, Law, register_law
+
+GAINS = (
+    GainSpec("kg", 1.0, False, "positive", "k_g, saturated pull to the own slot [m/s²]"),
+    GainSpec("d", 2.0, False, "nonnegative", "d, saturated damping [m/s²]"),
+    GainSpec("kf", 0.5, False, "nonnegative", "k_f, saturated neighbour coupling [m/s²]"),
+    GainSpec("k", 1.0, False, "positive", "k, slope of tanh [1/m, 1/(m/s)]"),
+)
+
+
+@nb.njit(LAW_SIGNATURE, cache=True)
+def saturated_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
+    kg = params[0]
+    d = params[1]
+    kf = params[2]
+    k = params[3]
+    for i in range(i0, i1):
+        for a in range(2):
+            coupling = 0.0
+            for e in range(ptr[i], ptr[i + 1]):
+                coupling += math.tanh(k * (eh[i, a] - nh[e, a]))
+            nu[i, a] = -kg * math.tanh(k * eh[i, a]) - d * math.tanh(k * ev[i, a]) - kf * coupling
+
+
+def _pack(gains: dict, control_period: float) -> np.ndarray:
+    return np.array([gains["kg"], gains["d"], gains["kf"], gains["k"]], dtype=float)
+
+
+def _bound(gains: dict, max_degree: int) -> float:
+    return gains["kg"] + gains["d"] + max_degree * gains["kf"]
+
+
+SATURATED = register_law(
+    Law(
+        name="saturated",
+        description="saturated coupled dynamics: tanh on every term, bounded ν",
+        equation="paper Eq. 5",
+        gains=GAINS,
+        kernel=saturated_kernel,
+        state_size=0,
+        pack=_pack,
+        nu_bound=_bound,
+    )
+)

@@ -1,0 +1,911 @@
+"""Metrics of a logged formation run (DESIGN §6), defined once and used everywhere.
+
+Every function here is pure and works on the arrays the engine logs for one team of N robots:
+
+- ``t`` : ``(rows,)`` seconds of the logged control ticks;
+- ``log`` : ``(rows, N, 19)`` with the columns :data:`LOG_COLUMNS`;
+- ``frame`` : ``(rows, 9)`` the formation frame with the columns :data:`FRAME_COLUMNS`;
+- ``radius`` : ``(N,)`` robot disc radii; ``edges`` : ``(E, 2)`` 0-based robot pairs.
+
+A diverged run holds NaN or inf: every metric uses NaN-aware reductions, so it reports what the
+finite part of the data says (e.g. the peak force before the blow-up) and NaN where nothing is
+meaningful. Turning non-finite floats into JSON ``null`` is the writer's job
+(:mod:`formationlab.result`), not this module's.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from formationlab.errors import ConfigError, UnknownNameError
+
+__all__ = [
+    "DENSE_MAX_ROBOTS",
+    "FRAME_COLUMNS",
+    "LOG_COLUMNS",
+    "collision_events",
+    "contact_events",
+    "control_effort",
+    "formation_error",
+    "hand_error",
+    "has_nonfinite",
+    "heading_error",
+    "min_separation",
+    "reference_distance",
+    "robot_errors",
+    "robot_metrics",
+    "separation",
+    "settling_time",
+    "shape_error",
+    "stable_distance",
+    "team_metrics",
+    "turn_accel_integral",
+    "wrap_angle",
+]
+
+#: Columns of the last axis of the engine log (``formationlab.result`` re-exports this).
+LOG_COLUMNS: tuple[str, ...] = (
+    "x", "y", "theta", "v", "omega", "F", "tau", "nu_x", "nu_y",
+    "hx", "hy", "hvx", "hvy", "hx_d", "hy_d", "hvx_d", "hvy_d", "hax_d", "hay_d",
+)  # fmt: skip
+
+#: Columns of the formation-frame table logged with each row.
+FRAME_COLUMNS: tuple[str, ...] = (
+    "px", "py", "vx", "vy", "ax", "ay", "psi", "psi_dot", "psi_ddot",
+)  # fmt: skip
+
+#: Largest team for which separations are computed densely over all pairs; above it a KD-tree.
+DENSE_MAX_ROBOTS = 64
+
+_X, _Y, _THETA, _OMEGA, _F, _TAU = (
+    LOG_COLUMNS.index(c) for c in ("x", "y", "theta", "omega", "F", "tau")
+)
+_H = slice(LOG_COLUMNS.index("hx"), LOG_COLUMNS.index("hy") + 1)
+_HD = slice(LOG_COLUMNS.index("hx_d"), LOG_COLUMNS.index("hy_d") + 1)
+_VX, _VY, _PSI = (FRAME_COLUMNS.index(c) for c in ("vx", "vy", "psi"))
+
+# Pair separations evaluated at once by the dense path (rows × pairs), bounding its memory.
+_PAIR_BUDGET = 1 << 20
+_METHODS = ("auto", "dense", "kdtree")
+
+Method = Literal["auto", "dense", "kdtree"]
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _check_log(log: Any) -> np.ndarray:
+    log = np.asarray(log, dtype=np.float64)
+    if log.ndim != 3 or log.shape[2] != len(LOG_COLUMNS) or log.shape[0] < 1 or log.shape[1] < 1:
+        raise ConfigError(
+            "log",
+            getattr(log, "shape", log),
+            f"an array of shape (rows>=1, N>=1, {len(LOG_COLUMNS)})",
+        )
+    return log
+
+
+def _check_series(name: str, values: Any, rows: int | None = None) -> np.ndarray:
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 1 or values.size < 1 or (rows is not None and values.size != rows):
+        want = f"({rows},)" if rows is not None else "(rows>=1,)"
+        raise ConfigError(name, values.shape, f"a 1-D array of shape {want}")
+    return values
+
+
+def _check_frame(frame: Any, rows: int) -> np.ndarray:
+    frame = np.asarray(frame, dtype=np.float64)
+    if frame.shape != (rows, len(FRAME_COLUMNS)):
+        raise ConfigError("frame", frame.shape, f"an array of shape ({rows}, {len(FRAME_COLUMNS)})")
+    return frame
+
+
+def _check_radius(radius: Any, n: int) -> np.ndarray:
+    radius = np.asarray(radius, dtype=np.float64)
+    if radius.shape != (n,) or not np.all(np.isfinite(radius)) or np.any(radius < 0):
+        raise ConfigError("radius", radius.tolist(), f"{n} finite radii >= 0 m")
+    return radius
+
+
+def _check_edges(edges: Any, n: int) -> np.ndarray:
+    edges = np.asarray(edges)
+    if edges.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    if (
+        edges.ndim != 2
+        or edges.shape[1] != 2
+        or not np.issubdtype(edges.dtype, np.integer)
+        or edges.min() < 0
+        or edges.max() >= n
+    ):
+        raise ConfigError("edges", edges.tolist(), f"an integer array (E, 2) of robots 0..{n - 1}")
+    return edges.astype(np.int64, copy=False)
+
+
+def _check_level(name: str, value: float) -> float:
+    try:
+        level = float(value)
+    except (TypeError, ValueError):
+        level = math.nan
+    if isinstance(value, bool) or not math.isfinite(level) or level < 0:
+        raise ConfigError(name, value, "a finite number >= 0 m")
+    return level
+
+
+# --------------------------------------------------------------------------- reductions
+
+
+def _nanmax(values: np.ndarray, axis: int | None = None) -> Any:
+    # fmax skips NaN (keeps inf) and, unlike np.nanmax, does not warn on an all-NaN slice.
+    if axis is None:
+        values = values.reshape(-1)
+        axis = 0
+    return np.fmax.reduce(values, axis=axis)
+
+
+def _nanmin(values: np.ndarray, axis: int | None = None) -> Any:
+    if axis is None:
+        values = values.reshape(-1)
+        axis = 0
+    return np.fmin.reduce(values, axis=axis)
+
+
+def _nanmean(values: np.ndarray, axis: int = 0) -> Any:
+    count = np.count_nonzero(~np.isnan(values), axis=axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        total = np.nansum(values, axis=axis)
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
+def has_nonfinite(values: np.ndarray) -> bool:
+    """Whether an array holds any NaN or infinity (the mark of a diverged run).
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        Any float array, e.g. the log.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> has_nonfinite(np.array([1.0, np.inf]))
+    True
+    """
+    return not bool(np.all(np.isfinite(values)))
+
+
+# --------------------------------------------------------------------------- errors
+
+
+def hand_error(log: np.ndarray) -> np.ndarray:
+    """Hand-point errors ``h̃ = h − h_d`` of every robot at every row.
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(rows, N, 2)``.
+
+    Examples
+    --------
+    >>> log = np.zeros((1, 1, 19)); log[0, 0, 9:11] = (1.0, 2.0)
+    >>> hand_error(log).tolist()
+    [[[1.0, 2.0]]]
+    """
+    log = _check_log(log)
+    with np.errstate(invalid="ignore", over="ignore"):  # inf − inf in a diverged run
+        return log[:, :, _H] - log[:, :, _HD]
+
+
+def robot_errors(log: np.ndarray) -> np.ndarray:
+    """Per-robot formation error ``‖h̃_i(t)‖``.
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(rows, N)`` metres.
+
+    Examples
+    --------
+    >>> log = np.zeros((1, 2, 19)); log[0, 0, 9:11] = (3.0, 4.0)
+    >>> robot_errors(log).tolist()
+    [[5.0, 0.0]]
+    """
+    err = hand_error(log)
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.hypot(err[..., 0], err[..., 1])
+
+
+def formation_error(log: np.ndarray) -> np.ndarray:
+    """Team formation error ``e(t) = sqrt(mean_i ‖h_i − h_i^d‖²)`` (DESIGN §6).
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(rows,)`` metres; NaN at a row where any robot's hand point is NaN.
+
+    Examples
+    --------
+    >>> log = np.zeros((1, 2, 19)); log[0, 0, 9:11] = (3.0, 4.0)   # errors 5 m and 0 m
+    >>> formation_error(log).round(6).tolist()
+    [3.535534]
+    """
+    err = hand_error(log)
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.sqrt(np.mean(np.sum(err * err, axis=2), axis=1))
+
+
+def shape_error(log: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Shape error over the topology's edges ``sqrt(mean_edges ‖h̃_i − h̃_j‖²)`` (DESIGN §6).
+
+    A translation of the whole team leaves it at zero: it measures the shape, not the place.
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+    edges : numpy.ndarray
+        ``(E, 2)`` 0-based robot pairs; every listed edge counts once, so an edge listed twice
+        (the two ring edges of N = 2) weighs twice.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(rows,)`` metres; all NaN when there are no edges (undefined).
+
+    Examples
+    --------
+    >>> log = np.zeros((1, 3, 19)); log[0, 0, 9] = 1.0      # robot 1 is 1 m off in x
+    >>> shape_error(log, np.array([[0, 1], [1, 2]])).round(6).tolist()
+    [0.707107]
+    """
+    err = hand_error(log)
+    edges = _check_edges(edges, err.shape[1])
+    if edges.shape[0] == 0:
+        return np.full(err.shape[0], np.nan)
+    with np.errstate(invalid="ignore", over="ignore"):
+        diff = err[:, edges[:, 0]] - err[:, edges[:, 1]]
+        return np.sqrt(np.mean(np.sum(diff * diff, axis=2), axis=1))
+
+
+# --------------------------------------------------------------------------- time metrics
+
+
+def _settle_index(within: np.ndarray) -> np.ndarray:
+    """First row of the final run of ``True`` per column of ``(rows, K)``; -1 if the last is out."""
+    rows = within.shape[0]
+    outside = ~within
+    last_out = rows - 1 - np.argmax(outside[::-1], axis=0)
+    first_in = np.where(outside.any(axis=0), last_out + 1, 0)
+    return np.where(within[-1], first_in, -1)
+
+
+def settling_time(t: np.ndarray, e: np.ndarray, band: float = 0.05) -> float | None:
+    """Time after which the error stays within a band.
+
+    It is the time of the first sample of the final run of samples with ``e <= band``:
+    ``t[0]`` (0.0 for a log starting at t = 0) if the error never leaves the band, ``None`` if the
+    last sample is outside it (or NaN). Resolution is one logged sample.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        ``(rows,)`` seconds.
+    e : numpy.ndarray
+        ``(rows,)`` error, e.g. :func:`formation_error`.
+    band : float, default 0.05
+        Band in metres.
+
+    Returns
+    -------
+    float or None
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 10.0, 1001)
+    >>> round(settling_time(t, 2.0 * np.exp(-t)), 2)       # ln(2 / 0.05) = 3.689
+    3.69
+    >>> settling_time(t, 2.0 * np.exp(-t), band=1e-9) is None
+    True
+    """
+    t = _check_series("t", t)
+    e = _check_series("e", e, t.size)
+    band = _check_level("band", band)
+    k = int(_settle_index((e <= band)[:, None])[0])
+    return None if k < 0 else float(t[k])
+
+
+def reference_distance(t: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """Cumulative distance travelled by the formation reference point.
+
+    The trapezoid rule on the rows integrates the frame speed ``‖(vx, vy)‖``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        ``(rows,)`` seconds.
+    frame : numpy.ndarray
+        ``(rows, 9)`` formation frame.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(rows,)`` metres, starting at 0.
+
+    Examples
+    --------
+    >>> t = np.array([0.0, 1.0, 2.0]); frame = np.zeros((3, 9)); frame[:, 2] = 1.0
+    >>> reference_distance(t, frame).tolist()
+    [0.0, 1.0, 2.0]
+    """
+    t = _check_series("t", t)
+    frame = _check_frame(frame, t.size)
+    with np.errstate(invalid="ignore", over="ignore"):
+        speed = np.hypot(frame[:, _VX], frame[:, _VY])
+        steps = 0.5 * (speed[1:] + speed[:-1]) * np.diff(t)
+        return np.concatenate(([0.0], np.cumsum(steps)))
+
+
+def stable_distance(
+    t: np.ndarray, e: np.ndarray, frame: np.ndarray, threshold: float = 1.0
+) -> float:
+    """Distance the reference point travelled before the error first crossed a threshold upward.
+
+    A sample is *above* when ``e > threshold`` or e is NaN (a diverged row). If the error starts
+    above, the first upward crossing after it first got below counts (0.0 if it never gets
+    below). The crossing is located by linear interpolation of e within its sample interval
+    (at the interval's start if the sample after it is not finite). If the error never crosses,
+    the whole path length is returned.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        ``(rows,)`` seconds.
+    e : numpy.ndarray
+        ``(rows,)`` error, e.g. :func:`formation_error`.
+    frame : numpy.ndarray
+        ``(rows, 9)`` formation frame.
+    threshold : float, default 1.0
+        Divergence threshold in metres.
+
+    Returns
+    -------
+    float
+        Metres.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 10.0, 101); frame = np.zeros((101, 9)); frame[:, 2] = 1.0
+    >>> round(stable_distance(t, 0.25 * t, frame), 6)      # e = 1 m at t = 4 s, at 1 m/s
+    4.0
+    >>> round(stable_distance(t, 0.0 * t, frame), 6)       # never: the whole path
+    10.0
+    """
+    t = _check_series("t", t)
+    e = _check_series("e", e, t.size)
+    threshold = _check_level("threshold", threshold)
+    s = reference_distance(t, frame)
+    above = ~(e <= threshold)
+    below = np.flatnonzero(~above)
+    if below.size == 0:
+        return 0.0
+    later = np.flatnonzero(above[below[0] :])
+    if later.size == 0:
+        return float(s[-1])
+    k = int(below[0] + later[0])
+    # e[k-1] is finite and <= threshold < e[k], so the denominator is > 0.
+    frac = (threshold - e[k - 1]) / (e[k] - e[k - 1]) if math.isfinite(e[k]) else 0.0
+    if frac == 0.0:
+        return float(s[k - 1])
+    with np.errstate(invalid="ignore"):
+        return float(s[k - 1] + frac * (s[k] - s[k - 1]))
+
+
+# --------------------------------------------------------------------------- heading, effort
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
+    """Wrap angles to ``(−π, π]`` (for display and metrics only, never in the integrator).
+
+    Parameters
+    ----------
+    angle : array_like
+        Radians.
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Examples
+    --------
+    >>> wrap_angle(np.array([np.pi, -np.pi, 3 * np.pi / 2])).round(6).tolist()
+    [3.141593, 3.141593, -1.570796]
+    """
+    angle = np.asarray(angle, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+def heading_error(log: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """Wrapped heading of each robot relative to the formation, ``|wrap(θ_i − ψ)|``.
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+    frame : numpy.ndarray
+        ``(rows, 9)`` formation frame.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(rows, N)`` radians in ``[0, π]``.
+
+    Examples
+    --------
+    >>> log = np.zeros((1, 1, 19)); log[0, 0, 2] = np.pi - 0.01
+    >>> frame = np.zeros((1, 9)); frame[0, 6] = -np.pi + 0.01
+    >>> heading_error(log, frame).round(6).tolist()
+    [[0.02]]
+    """
+    log = _check_log(log)
+    frame = _check_frame(frame, log.shape[0])
+    with np.errstate(invalid="ignore"):
+        return np.abs(wrap_angle(log[:, :, _THETA] - frame[:, _PSI, None]))
+
+
+def _swing_after(heading: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Max of ``heading (rows, K)`` per column over rows >= start (all rows where start < 0)."""
+    rows = np.arange(heading.shape[0])[:, None]
+    masked = np.where(rows >= np.maximum(start, 0)[None, :], heading, np.nan)
+    return _nanmax(masked, axis=0)
+
+
+def turn_accel_integral(log: np.ndarray) -> np.ndarray:
+    """Per-robot ``∫|ω̇| dt`` with ω̇ from differences of the logged ω between rows.
+
+    With ω̇ ≈ Δω/Δt the integral is the total variation ``Σ|Δω|`` of the logged turn rate, so it
+    is a log-resolution measure: oscillation faster than the logging period is not seen.
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N,)`` rad/s (non-finite rows are skipped).
+
+    Examples
+    --------
+    >>> log = np.zeros((3, 1, 19)); log[:, 0, 4] = (0.0, 1.0, 0.5)
+    >>> turn_accel_integral(log).tolist()
+    [1.5]
+    """
+    log = _check_log(log)
+    with np.errstate(invalid="ignore"):
+        return np.nansum(np.abs(np.diff(log[:, :, _OMEGA], axis=0)), axis=0)
+
+
+def control_effort(t: np.ndarray, log: np.ndarray) -> np.ndarray:
+    """Per-robot control effort ``∫(F² + τ²) dt``.
+
+    F and τ are held from each row to the next (zero-order hold), so this is the left Riemann
+    sum ``Σ_k (F_k² + τ_k²)(t_{k+1} − t_k)``; the input at the last row is held beyond the log
+    and does not count. N²·s and (N·m)²·s are added as plain numbers. Non-finite rows are
+    skipped.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        ``(rows,)`` seconds.
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N,)``.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 2.0, 5); log = np.zeros((5, 1, 19)); log[:, 0, 5:7] = (3.0, 4.0)
+    >>> control_effort(t, log).tolist()                   # (9 + 16) * 2 s
+    [50.0]
+    """
+    log = _check_log(log)
+    t = _check_series("t", t, log.shape[0])
+    f, tau = log[:-1, :, _F], log[:-1, :, _TAU]
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.nansum((f * f + tau * tau) * np.diff(t)[:, None], axis=0)
+
+
+# --------------------------------------------------------------------------- contacts
+
+
+def contact_events(touching: np.ndarray) -> int:
+    """Number of contact events in a ``(rows, K)`` boolean history of K pairs (or robots).
+
+    An event is a pair going from not touching to touching between consecutive rows; a pair
+    already touching at row 0 counts as one event.
+
+    Parameters
+    ----------
+    touching : numpy.ndarray
+        ``(rows, K)`` booleans.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> contact_events(np.array([[True], [False], [True], [True]]))
+    2
+    """
+    touching = np.asarray(touching, dtype=bool)
+    if touching.ndim != 2:
+        raise ConfigError("touching", touching.shape, "a boolean array (rows, K)")
+    if touching.shape[0] == 0:
+        return 0
+    starts = np.count_nonzero(touching[0]) + np.count_nonzero(touching[1:] & ~touching[:-1])
+    return int(starts)
+
+
+def _pair_gap(p: np.ndarray, r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    # One formula for both paths so dense and KD-tree results agree bit for bit.
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.hypot(p[..., i, 0] - p[..., j, 0], p[..., i, 1] - p[..., j, 1]) - (r[i] + r[j])
+
+
+def _scan_dense(p: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, int]:
+    rows, n = p.shape[:2]
+    i, j = np.triu_indices(n, 1)
+    per_row = np.full(rows, np.nan)
+    events = 0
+    previous = np.zeros(i.size, dtype=bool)
+    step = max(1, _PAIR_BUDGET // i.size)
+    for start in range(0, rows, step):
+        gap = _pair_gap(p[start : start + step], radius, i, j)
+        per_row[start : start + step] = _nanmin(gap, axis=1)
+        touching = gap < 0.0
+        # The first row of a chunk continues the last row of the previous one.
+        events += int(np.count_nonzero(touching[0] & ~previous))
+        events += int(np.count_nonzero(touching[1:] & ~touching[:-1]))
+        previous = touching[-1]
+    return per_row, events
+
+
+def _kdtree_row(q: np.ndarray, radius: np.ndarray, r_max: float) -> tuple[float, np.ndarray]:
+    """Exact min gap of one row and the sorted keys ``i·N + j`` (i < j) of touching pairs."""
+    n = q.shape[0]
+    ok = np.flatnonzero(np.isfinite(q).all(axis=1))
+    if ok.size < 2:
+        return math.nan, np.zeros(0, dtype=np.int64)
+    pts, r = q[ok], radius[ok]
+    tree = cKDTree(pts)
+    _, nn = tree.query(pts, k=2)
+    own = np.arange(ok.size)
+    # With coincident points the query may list the point itself second.
+    other = np.where(nn[:, 1] == own, nn[:, 0], nn[:, 1])
+    best = float(_nanmin(_pair_gap(pts, r, own, other)))
+    # A pair beating `best` has d < best + r_i + r_j <= best + 2 r_max; a touching pair has
+    # d < 2 r_max. The slack covers the tree's distances differing from ours by an ulp.
+    reach = (max(best, 0.0) + 2.0 * r_max) * (1.0 + 1e-9) + 1e-12
+    pairs = tree.query_pairs(reach, output_type="ndarray")
+    if pairs.shape[0] == 0:
+        return best, np.zeros(0, dtype=np.int64)
+    gap = _pair_gap(pts, r, pairs[:, 0], pairs[:, 1])
+    best = min(best, float(gap.min()))
+    hit = pairs[gap < 0.0]
+    keys = ok[hit.min(axis=1)].astype(np.int64) * n + ok[hit.max(axis=1)]
+    return best, np.unique(keys)
+
+
+def _scan_kdtree(p: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, int]:
+    rows = p.shape[0]
+    r_max = float(radius.max())
+    per_row = np.full(rows, np.nan)
+    events = 0
+    previous = np.zeros(0, dtype=np.int64)
+    for k in range(rows):
+        per_row[k], keys = _kdtree_row(p[k], radius, r_max)
+        events += int(np.count_nonzero(~np.isin(keys, previous, assume_unique=True)))
+        previous = keys
+    return per_row, events
+
+
+def _scan_pairs(log: np.ndarray, radius: np.ndarray, method: str) -> tuple[np.ndarray, int]:
+    log = _check_log(log)
+    n = log.shape[1]
+    radius = _check_radius(radius, n)
+    if method not in _METHODS:
+        raise UnknownNameError("method", method, _METHODS)
+    if n < 2:
+        return np.full(log.shape[0], np.nan), 0
+    p = log[:, :, _X : _Y + 1]
+    if method == "dense" or (method == "auto" and n <= DENSE_MAX_ROBOTS):
+        return _scan_dense(p, radius)
+    return _scan_kdtree(p, radius)
+
+
+def separation(log: np.ndarray, radius: np.ndarray, method: Method = "auto") -> np.ndarray:
+    """Smallest gap between robot discs at each row, ``min_{i<j} ‖p_i − p_j‖ − r_i − r_j``.
+
+    Exact on both paths: dense over all pairs for N <= :data:`DENSE_MAX_ROBOTS` (chunked over
+    rows to bound memory), otherwise a KD-tree per row (nearest neighbours give an upper bound
+    ``b``, then every pair closer than ``b + 2·r_max`` is checked exactly, which covers
+    heterogeneous radii). Robots with non-finite positions are left out.
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``; the robot centres are columns ``x, y``.
+    radius : numpy.ndarray
+        ``(N,)`` disc radii in metres.
+    method : {"auto", "dense", "kdtree"}, default "auto"
+        Force a path (for tests and benchmarks).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(rows,)`` metres (negative when discs overlap); NaN where fewer than two robots.
+
+    Examples
+    --------
+    >>> log = np.zeros((1, 3, 19)); log[0, :, 0] = (0.0, 1.0, 3.0)
+    >>> separation(log, np.array([0.25, 0.25, 0.5])).tolist()
+    [0.5]
+    """
+    return _scan_pairs(log, radius, method)[0]
+
+
+def min_separation(log: np.ndarray, radius: np.ndarray, method: Method = "auto") -> float | None:
+    """Smallest gap between any two robot discs over the whole log (see :func:`separation`).
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+    radius : numpy.ndarray
+        ``(N,)`` disc radii.
+    method : {"auto", "dense", "kdtree"}, default "auto"
+
+    Returns
+    -------
+    float or None
+        Metres; None with fewer than two robots.
+
+    Examples
+    --------
+    >>> log = np.zeros((2, 2, 19)); log[:, 1, 0] = (2.0, 0.5)
+    >>> min_separation(log, np.array([0.25, 0.25]))
+    0.0
+    """
+    value = float(_nanmin(separation(log, radius, method)))
+    return None if math.isnan(value) else value
+
+
+def collision_events(log: np.ndarray, radius: np.ndarray, method: Method = "auto") -> int:
+    """Number of robot–robot collision events (see :func:`contact_events`; gap < 0 touches).
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        Engine log ``(rows, N, 19)``.
+    radius : numpy.ndarray
+        ``(N,)`` disc radii.
+    method : {"auto", "dense", "kdtree"}, default "auto"
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> log = np.zeros((4, 2, 19)); log[:, 1, 0] = (0.1, 2.0, 0.1, 0.1)  # touch, apart, touch
+    >>> collision_events(log, np.array([0.25, 0.25]))
+    2
+    """
+    return _scan_pairs(log, radius, method)[1]
+
+
+# --------------------------------------------------------------------------- summaries
+
+
+def _none_if_nan(value: float) -> float | None:
+    return None if math.isnan(value) else value
+
+
+def _first_nonfinite_time(t: np.ndarray, log: np.ndarray) -> float | None:
+    bad = ~np.isfinite(log).all(axis=(1, 2))
+    return float(t[np.argmax(bad)]) if bad.any() else None
+
+
+def team_metrics(
+    t: np.ndarray,
+    log: np.ndarray,
+    frame: np.ndarray,
+    radius: np.ndarray,
+    edges: np.ndarray,
+    *,
+    diverged: bool = False,
+    diverged_at: float | None = None,
+    clearance: np.ndarray | None = None,
+    band: float = 0.05,
+    threshold: float = 1.0,
+    method: Method = "auto",
+) -> dict[str, Any]:
+    """Team metrics of one run (DESIGN §6), as a flat dict with units in the key names.
+
+    Parameters
+    ----------
+    t, log, frame, radius, edges : numpy.ndarray
+        The logged arrays (see the module docstring).
+    diverged : bool, default False
+        The engine's divergence flag; the reported ``diverged`` is this flag or any
+        non-finite value in the log.
+    diverged_at : float or None
+        When the engine stopped the team; if None and the log holds non-finite values, the time
+        of the first such row is reported.
+    clearance : numpy.ndarray or None
+        ``(rows, N)`` robot-disc-to-world clearances (distance minus radius), if there is a world.
+    band : float, default 0.05
+        Settling band in metres.
+    threshold : float, default 1.0
+        Divergence threshold of ``stable_distance_m`` in metres.
+    method : {"auto", "dense", "kdtree"}, default "auto"
+        Separation path (see :func:`separation`).
+
+    Returns
+    -------
+    dict
+        Keys, in this order: ``final_error_m, max_error_m, rms_error_m`` (RMS of e over the
+        logged samples), ``settling_time_s, stable_distance_m, path_length_m, diverged,
+        diverged_at_s, final_shape_error_m, max_shape_error_m, heading_swing_rad`` (max
+        ``|wrap(θ_i − ψ)|`` over robots and rows from the settling time on, all rows if never
+        settled), ``turn_accel_integral_rad_per_s`` (mean over robots, see
+        :func:`turn_accel_integral`), ``control_effort`` (sum over robots, see
+        :func:`control_effort`), ``peak_force_N, peak_torque_Nm, min_separation_m, collisions,
+        min_clearance_m, world_collisions, n_robots, duration_s``. Floats keep full precision;
+        undefined values are None; values spoilt by non-finite data may be NaN or inf.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 3); frame = np.zeros((3, 9)); log = np.zeros((3, 2, 19))
+    >>> log[:, 1, 0] = 2.0
+    >>> m = team_metrics(t, log, frame, np.full(2, 0.5), np.array([[0, 1]]))
+    >>> m["final_error_m"], m["settling_time_s"], m["min_separation_m"], m["collisions"]
+    (0.0, 0.0, 1.0, 0)
+    """
+    log = _check_log(log)
+    rows, n = log.shape[:2]
+    t = _check_series("t", t, rows)
+    frame = _check_frame(frame, rows)
+    radius = _check_radius(radius, n)
+    edges = _check_edges(edges, n)
+    band = _check_level("band", band)
+
+    e = formation_error(log)
+    shape = shape_error(log, edges)
+    settle = int(_settle_index((e <= band)[:, None])[0])
+    swing = _nanmax(heading_error(log, frame)[max(settle, 0) :])
+    gaps, collisions = _scan_pairs(log, radius, method)
+    nonfinite = has_nonfinite(log) or has_nonfinite(t)
+    if diverged_at is None and nonfinite:
+        diverged_at = _first_nonfinite_time(t, log)
+
+    if clearance is None:
+        min_clearance, world_collisions = None, 0
+    else:
+        clearance = np.asarray(clearance, dtype=np.float64)
+        if clearance.shape != (rows, n):
+            raise ConfigError("clearance", clearance.shape, f"an array of shape ({rows}, {n})")
+        min_clearance = _none_if_nan(float(_nanmin(clearance)))
+        world_collisions = contact_events(clearance < 0.0)
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        rms = float(np.sqrt(_nanmean(e * e)))
+    return {
+        "final_error_m": float(e[-1]),
+        "max_error_m": float(_nanmax(e)),
+        "rms_error_m": rms,
+        "settling_time_s": None if settle < 0 else float(t[settle]),
+        "stable_distance_m": stable_distance(t, e, frame, threshold),
+        "path_length_m": float(reference_distance(t, frame)[-1]),
+        "diverged": bool(diverged) or nonfinite,
+        "diverged_at_s": None if diverged_at is None else float(diverged_at),
+        "final_shape_error_m": _none_if_nan(float(shape[-1])) if edges.size else None,
+        "max_shape_error_m": _none_if_nan(float(_nanmax(shape))) if edges.size else None,
+        "heading_swing_rad": float(swing),
+        "turn_accel_integral_rad_per_s": float(np.mean(turn_accel_integral(log))),
+        "control_effort": float(np.sum(control_effort(t, log))),
+        "peak_force_N": float(_nanmax(np.abs(log[:, :, _F]))),
+        "peak_torque_Nm": float(_nanmax(np.abs(log[:, :, _TAU]))),
+        "min_separation_m": _none_if_nan(float(_nanmin(gaps))),
+        "collisions": collisions,
+        "min_clearance_m": min_clearance,
+        "world_collisions": world_collisions,
+        "n_robots": n,
+        "duration_s": float(t[-1] - t[0]),
+    }
+
+
+def robot_metrics(
+    t: np.ndarray, log: np.ndarray, frame: np.ndarray, *, band: float = 0.05
+) -> list[dict[str, Any]]:
+    """Per-robot metrics of one run, one dict per robot, robot 1 first.
+
+    Parameters
+    ----------
+    t, log, frame : numpy.ndarray
+        The logged arrays (see the module docstring).
+    band : float, default 0.05
+        Settling band in metres, applied to each robot's own error ``‖h̃_i‖``.
+
+    Returns
+    -------
+    list of dict
+        Keys, in this order: ``robot`` (1-based), ``final_error_m, max_error_m, rms_error_m,
+        settling_time_s`` (of ``‖h̃_i‖``), ``heading_swing_rad`` (from the robot's own settling
+        time on, all rows if never settled), ``peak_force_N, peak_torque_Nm, control_effort``.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 3); log = np.zeros((3, 2, 19)); log[:, 1, 9] = 1.0
+    >>> [(m["robot"], m["final_error_m"], m["settling_time_s"])
+    ...  for m in robot_metrics(t, log, np.zeros((3, 9)))]
+    [(1, 0.0, 0.0), (2, 1.0, None)]
+    """
+    log = _check_log(log)
+    t = _check_series("t", t, log.shape[0])
+    frame = _check_frame(frame, log.shape[0])
+    band = _check_level("band", band)
+
+    err = robot_errors(log)
+    settle = _settle_index(err <= band)
+    swing = _swing_after(heading_error(log, frame), settle)
+    with np.errstate(over="ignore", invalid="ignore"):
+        rms = np.sqrt(_nanmean(err * err, axis=0))
+    columns = {
+        "final_error_m": err[-1],
+        "max_error_m": _nanmax(err, axis=0),
+        "rms_error_m": rms,
+        "settling_time_s": np.where(settle >= 0, t[np.maximum(settle, 0)], np.nan),
+        "heading_swing_rad": swing,
+        "peak_force_N": _nanmax(np.abs(log[:, :, _F]), axis=0),
+        "peak_torque_Nm": _nanmax(np.abs(log[:, :, _TAU]), axis=0),
+        "control_effort": control_effort(t, log),
+    }
+    # tolist() turns whole columns into Python floats at once, NaN for "never settled".
+    lists = {key: np.asarray(values, dtype=np.float64).tolist() for key, values in columns.items()}
+    out = []
+    for i in range(log.shape[1]):
+        row: dict[str, Any] = {"robot": i + 1}
+        row.update({key: values[i] for key, values in lists.items()})
+        if settle[i] < 0:
+            row["settling_time_s"] = None
+        out.append(row)
+    return out

@@ -1,0 +1,586 @@
+"""Results of a simulation: the logged arrays of one team, their metrics and their files.
+
+:class:`SimulationResult` holds what the engine logged for one team plus the resolved
+scenario; :meth:`SimulationResult.save` writes the public files of DESIGN §5 into a directory
+and :meth:`SimulationResult.load` reads them back bit for bit. :class:`BatchResult` is a
+sequence of them (one per team of a batch).
+
+Files written by ``save(DIR)`` (names and columns are a public interface):
+
+``trajectory.parquet``
+    Long format, one row per robot per logged sample, ordered by ``t`` then ``robot``, columns
+    :data:`TRAJECTORY_COLUMNS` (``robot`` int32 1-based, the rest float64). Zstd level 3, no
+    timestamps: the same data give a byte-identical file. The rest of the result is stored as
+    JSON under the key ``formationlab`` of the file's key-value schema metadata::
+
+        {"format": "formationlab.trajectory", "version": 1, "n_robots": N, "n_rows": rows,
+         "frame_columns": [...], "frame": [[...9 floats...] per row], "radius": [N floats],
+         "edges": [[i, j], ...]  (1-based robots, like the robot column),
+         "diverged": bool, "diverged_at": float | null, "switch_times": [float | null, ...]}
+
+    Floats are written with Python's shortest round-trip repr (exact); NaN and infinities,
+    which JSON cannot hold, as the strings ``"nan"``, ``"inf"``, ``"-inf"``.
+``metrics.json``
+    ``{"robots": [...], "team": {...}}`` (:meth:`SimulationResult.metrics`), indent 2, sorted
+    keys, NaN/inf written as ``null``, trailing newline.
+``scenario.yaml``
+    ``yaml.safe_dump(scenario, sort_keys=False)``.
+``world.json``
+    The world and plan (``world``), only when it is not None; indent 2, non-finite as ``null``.
+
+The world clearances (``clearance``) are not stored: their metrics are in ``metrics.json`` and
+they can be recomputed from ``world.json`` and the trajectory; ``load`` returns
+``clearance=None``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, overload
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import yaml
+
+from formationlab.errors import ConfigError, UnknownNameError
+from formationlab.metrics import (
+    FRAME_COLUMNS,
+    LOG_COLUMNS,
+    has_nonfinite,
+    robot_metrics,
+    team_metrics,
+)
+
+__all__ = [
+    "FRAME_COLUMNS",
+    "LOG_COLUMNS",
+    "METADATA_KEY",
+    "METRICS_FILE",
+    "SCENARIO_FILE",
+    "TRAJECTORY_COLUMNS",
+    "TRAJECTORY_FILE",
+    "WORLD_FILE",
+    "BatchResult",
+    "SimulationResult",
+]
+
+TRAJECTORY_FILE = "trajectory.parquet"
+METRICS_FILE = "metrics.json"
+SCENARIO_FILE = "scenario.yaml"
+WORLD_FILE = "world.json"
+
+#: Columns of ``trajectory.parquet``, in order.
+TRAJECTORY_COLUMNS: tuple[str, ...] = ("t", "robot", *LOG_COLUMNS)
+
+#: Key of the parquet schema metadata holding the non-tabular part of a result.
+METADATA_KEY = "formationlab"
+_FORMAT = "formationlab.trajectory"
+_VERSION = 1
+
+# Long rows per parquet row group: bounds the memory of writing a large team.
+_ROW_GROUP = 1 << 20
+_COMPRESSION = "zstd"
+_COMPRESSION_LEVEL = 3
+
+
+# --------------------------------------------------------------------------- JSON helpers
+
+
+def _encode_float(value: float) -> float | str:
+    if math.isfinite(value):
+        return value
+    return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+
+
+def _decode_float(value: float | str | None) -> float | None:
+    return None if value is None else float(value)
+
+
+def _encode_floats(values: np.ndarray) -> Any:
+    """Nested lists of floats with non-finite values spelled as strings."""
+    if values.ndim == 0:
+        return _encode_float(float(values))
+    if np.all(np.isfinite(values)):
+        return values.tolist()
+    return [_encode_floats(v) for v in values]
+
+
+def _to_json(value: Any) -> Any:
+    """Plain JSON data: numpy scalars and arrays unwrapped, non-finite floats as None."""
+    if isinstance(value, dict):
+        return {str(k): _to_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_to_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _to_json(value.tolist())
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def _json_text(value: Any, sort_keys: bool) -> str:
+    return json.dumps(_to_json(value), indent=2, sort_keys=sort_keys, allow_nan=False) + "\n"
+
+
+# --------------------------------------------------------------------------- array checks
+
+
+def _float_array(name: str, value: Any, ndim: int) -> np.ndarray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim != ndim:
+        raise ConfigError(name, array.shape, f"a {ndim}-D float array")
+    return array
+
+
+def _same_array(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return (
+        a.dtype == b.dtype
+        and a.shape == b.shape
+        and np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
+    )
+
+
+# --------------------------------------------------------------------------- result
+
+
+@dataclass(eq=False, repr=False)
+class SimulationResult:
+    """What the engine logged for one team, with the resolved scenario.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        ``(rows,)`` seconds of the logged control ticks (rows >= 1).
+    log : numpy.ndarray
+        ``(rows, N, 19)`` with the columns :data:`LOG_COLUMNS`.
+    frame : numpy.ndarray
+        ``(rows, 9)`` formation frame with the columns :data:`FRAME_COLUMNS`.
+    radius : numpy.ndarray
+        ``(N,)`` robot disc radii in metres.
+    edges : numpy.ndarray
+        ``(E, 2)`` 0-based robot pairs of the topology (stored as int64).
+    diverged : bool
+        The engine stopped the team (its rows end at ``diverged_at``).
+    diverged_at : float or None
+        When it stopped.
+    switch_times : list of float or None
+        Firing time of each planned formation switch, None for one that never fired.
+    scenario : dict
+        The fully resolved scenario as plain YAML-able data.
+    world : dict or None
+        GeoJSON-style world and plan, written as ``world.json``.
+    clearance : numpy.ndarray or None
+        ``(rows, N)`` robot-disc-to-world clearances (not saved, see the module docstring).
+
+    Equality compares every field, arrays bit for bit (dtype, shape and bytes).
+
+    Examples
+    --------
+    >>> log = np.zeros((3, 2, 19)); log[:, 1, 0] = 2.0
+    >>> r = SimulationResult(t=np.linspace(0.0, 1.0, 3), log=log, frame=np.zeros((3, 9)),
+    ...     radius=np.full(2, 0.25), edges=np.array([[0, 1]]), diverged=False,
+    ...     diverged_at=None, switch_times=[], scenario={"seed": 1})
+    >>> r.n_robots, r.n_rows, r.duration, r.column("x")[0].tolist()
+    (2, 3, 1.0, [0.0, 2.0])
+    >>> r.metrics()["team"]["min_separation_m"]
+    1.5
+    """
+
+    t: np.ndarray
+    log: np.ndarray
+    frame: np.ndarray
+    radius: np.ndarray
+    edges: np.ndarray
+    diverged: bool
+    diverged_at: float | None
+    switch_times: list[float | None]
+    scenario: dict[str, Any]
+    world: dict[str, Any] | None = None
+    clearance: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.log = _float_array("log", self.log, 3)
+        rows, n = self.log.shape[:2]
+        if rows < 1 or n < 1 or self.log.shape[2] != len(LOG_COLUMNS):
+            raise ConfigError(
+                "log", self.log.shape, f"an array of shape (rows>=1, N>=1, {len(LOG_COLUMNS)})"
+            )
+        self.t = _float_array("t", self.t, 1)
+        if self.t.shape != (rows,):
+            raise ConfigError("t", self.t.shape, f"shape ({rows},) like the log's rows")
+        self.frame = _float_array("frame", self.frame, 2)
+        if self.frame.shape != (rows, len(FRAME_COLUMNS)):
+            raise ConfigError("frame", self.frame.shape, f"shape ({rows}, {len(FRAME_COLUMNS)})")
+        self.radius = _float_array("radius", self.radius, 1)
+        if self.radius.shape != (n,):
+            raise ConfigError("radius", self.radius.shape, f"shape ({n},), one radius per robot")
+        self.edges = self._checked_edges(self.edges, n)
+        if self.clearance is not None:
+            self.clearance = _float_array("clearance", self.clearance, 2)
+            if self.clearance.shape != (rows, n):
+                raise ConfigError("clearance", self.clearance.shape, f"shape ({rows}, {n})")
+        self.diverged = bool(self.diverged)
+        self.diverged_at = None if self.diverged_at is None else float(self.diverged_at)
+        self.switch_times = [None if s is None else float(s) for s in self.switch_times]
+        if not isinstance(self.scenario, dict):
+            raise ConfigError("scenario", type(self.scenario).__name__, "a dict of plain data")
+
+    @staticmethod
+    def _checked_edges(edges: Any, n: int) -> np.ndarray:
+        array = np.asarray(edges)
+        if array.size == 0:
+            return np.zeros((0, 2), dtype=np.int64)
+        if (
+            array.ndim != 2
+            or array.shape[1] != 2
+            or not np.issubdtype(array.dtype, np.integer)
+            or array.min() < 0
+            or array.max() >= n
+        ):
+            raise ConfigError("edges", array.tolist(), f"integer pairs (E, 2) of robots 0..{n - 1}")
+        return array.astype(np.int64, copy=False)
+
+    # ----------------------------------------------------------------------- views
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots N."""
+        return int(self.log.shape[1])
+
+    @property
+    def n_rows(self) -> int:
+        """Number of logged rows."""
+        return int(self.log.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Logged time span ``t[-1] − t[0]`` in seconds (shorter than planned if diverged)."""
+        return float(self.t[-1] - self.t[0])
+
+    def column(self, name: str) -> np.ndarray:
+        """A ``(rows, N)`` view of one log column.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`LOG_COLUMNS`.
+
+        Returns
+        -------
+        numpy.ndarray
+            A view (no copy) into the log.
+
+        Raises
+        ------
+        UnknownNameError
+            For a name that is not a log column (with a "did you mean").
+        """
+        try:
+            index = LOG_COLUMNS.index(name)
+        except ValueError:
+            raise UnknownNameError("column", name, LOG_COLUMNS) from None
+        return self.log[:, :, index]
+
+    def metrics(self, band: float = 0.05, threshold: float = 1.0) -> dict[str, Any]:
+        """Team and per-robot metrics (:mod:`formationlab.metrics`).
+
+        Parameters
+        ----------
+        band : float, default 0.05
+            Settling band in metres.
+        threshold : float, default 1.0
+            Divergence threshold of the stable distance in metres.
+
+        Returns
+        -------
+        dict
+            ``{"team": team_metrics(...), "robots": robot_metrics(...)}``.
+        """
+        return {
+            "team": self.team_metrics(band, threshold),
+            "robots": robot_metrics(self.t, self.log, self.frame, band=band),
+        }
+
+    def team_metrics(self, band: float = 0.05, threshold: float = 1.0) -> dict[str, Any]:
+        """Team metrics only (:func:`formationlab.metrics.team_metrics`); see :meth:`metrics`."""
+        return team_metrics(
+            self.t,
+            self.log,
+            self.frame,
+            self.radius,
+            self.edges,
+            diverged=self.diverged,
+            diverged_at=self.diverged_at,
+            clearance=self.clearance,
+            band=band,
+            threshold=threshold,
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, SimulationResult):
+            return NotImplemented
+        arrays = ("t", "log", "frame", "radius", "edges", "clearance")
+        plain = ("diverged", "diverged_at", "switch_times", "scenario", "world")
+        return all(_same_array(getattr(self, k), getattr(other, k)) for k in arrays) and all(
+            getattr(self, k) == getattr(other, k) for k in plain
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # mutable arrays inside
+
+    def __repr__(self) -> str:
+        return (
+            f"SimulationResult(n_robots={self.n_robots}, n_rows={self.n_rows}, "
+            f"duration={self.duration!r}, diverged={self.diverged})"
+        )
+
+    # ----------------------------------------------------------------------- files
+
+    def save(
+        self, directory: str | os.PathLike[str], *, band: float = 0.05, threshold: float = 1.0
+    ) -> Path:
+        """Write the result's files (module docstring) into ``directory``, all or nothing.
+
+        Everything is first written into a temporary directory beside the target (same file
+        system), then moved into place, so a failure leaves none of the new files behind.
+        The directory is created if needed; existing files of these names are replaced, and a
+        stale ``world.json`` is removed when ``world`` is None.
+
+        Parameters
+        ----------
+        directory : path-like
+            Output directory.
+        band, threshold : float
+            Passed to :meth:`metrics` for ``metrics.json``.
+
+        Returns
+        -------
+        pathlib.Path
+            The (absolute) output directory.
+        """
+        target = Path(directory).resolve()
+        if target.exists() and not target.is_dir():
+            raise ConfigError("directory", str(directory), "a directory (it is a file)")
+        metrics = self.metrics(band=band, threshold=threshold)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(
+            tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        )
+        try:
+            _write_trajectory(self, staging / TRAJECTORY_FILE)
+            _write_scenario(self.scenario, staging / SCENARIO_FILE)
+            if self.world is not None:
+                _write_world(self.world, staging / WORLD_FILE)
+            _write_metrics(metrics, staging / METRICS_FILE)
+            target.mkdir(exist_ok=True)
+            for path in sorted(staging.iterdir()):
+                os.replace(path, target / path.name)
+            if self.world is None:
+                (target / WORLD_FILE).unlink(missing_ok=True)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+        return target
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike[str]) -> SimulationResult:
+        """Read a result saved by :meth:`save` (arrays bit-identical, ``clearance=None``).
+
+        Parameters
+        ----------
+        directory : path-like
+            A directory holding ``trajectory.parquet`` and ``scenario.yaml`` (and optionally
+            ``world.json``).
+
+        Returns
+        -------
+        SimulationResult
+        """
+        root = Path(directory)
+        for name in (TRAJECTORY_FILE, SCENARIO_FILE):
+            if not (root / name).is_file():
+                raise ConfigError("directory", str(directory), f"a result directory with {name}")
+        fields = _read_trajectory(root / TRAJECTORY_FILE)
+        scenario = yaml.safe_load((root / SCENARIO_FILE).read_text(encoding="utf-8"))
+        world_path = root / WORLD_FILE
+        world = json.loads(world_path.read_text(encoding="utf-8")) if world_path.is_file() else None
+        return cls(**fields, scenario={} if scenario is None else scenario, world=world)
+
+
+# --------------------------------------------------------------------------- writers
+
+
+def _trajectory_schema(result: SimulationResult) -> pa.Schema:
+    meta = {
+        "format": _FORMAT,
+        "version": _VERSION,
+        "n_robots": result.n_robots,
+        "n_rows": result.n_rows,
+        "frame_columns": list(FRAME_COLUMNS),
+        "frame": _encode_floats(result.frame),
+        "radius": _encode_floats(result.radius),
+        "edges": (result.edges + 1).tolist(),
+        "diverged": result.diverged,
+        "diverged_at": None if result.diverged_at is None else _encode_float(result.diverged_at),
+        "switch_times": [None if s is None else _encode_float(s) for s in result.switch_times],
+    }
+    text = json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    fields = [pa.field("t", pa.float64(), nullable=False), pa.field("robot", pa.int32(), False)]
+    fields += [pa.field(name, pa.float64(), nullable=False) for name in LOG_COLUMNS]
+    return pa.schema(fields, metadata={METADATA_KEY: text})
+
+
+def _write_trajectory(result: SimulationResult, path: Path) -> None:
+    schema = _trajectory_schema(result)
+    rows, n = result.n_rows, result.n_robots
+    step = max(1, _ROW_GROUP // n)
+    robot = np.arange(1, n + 1, dtype=np.int32)
+    with pq.ParquetWriter(
+        path,
+        schema,
+        compression=_COMPRESSION,
+        compression_level=_COMPRESSION_LEVEL,
+        version="2.6",
+        use_dictionary=["robot"],
+        write_statistics=True,
+    ) as writer:
+        for start in range(0, rows, step):
+            block = result.log[start : start + step]
+            count = block.shape[0]
+            columns = [np.repeat(result.t[start : start + count], n), np.tile(robot, count)]
+            columns += [
+                np.ascontiguousarray(block[:, :, k]).reshape(-1) for k in range(block.shape[2])
+            ]
+            table = pa.Table.from_arrays([pa.array(c) for c in columns], schema=schema)
+            writer.write_table(table, row_group_size=count * n)
+
+
+def _write_metrics(metrics: dict[str, Any], path: Path) -> None:
+    path.write_text(_json_text(metrics, sort_keys=True), encoding="utf-8")
+
+
+def _write_scenario(scenario: dict[str, Any], path: Path) -> None:
+    path.write_text(yaml.safe_dump(scenario, sort_keys=False), encoding="utf-8")
+
+
+def _write_world(world: dict[str, Any], path: Path) -> None:
+    path.write_text(_json_text(world, sort_keys=False), encoding="utf-8")
+
+
+def _read_trajectory(path: Path) -> dict[str, Any]:
+    table = pq.read_table(path)
+    if tuple(table.column_names) != TRAJECTORY_COLUMNS:
+        raise ConfigError(
+            str(path), table.column_names, "the columns " + ", ".join(TRAJECTORY_COLUMNS)
+        )
+    raw = (table.schema.metadata or {}).get(METADATA_KEY.encode())
+    if raw is None:
+        raise ConfigError(str(path), "no metadata", f"schema metadata under {METADATA_KEY!r}")
+    meta = json.loads(raw)
+    if meta.get("format") != _FORMAT or meta.get("version") != _VERSION:
+        raise ConfigError(str(path), meta.get("version"), f"{_FORMAT} version {_VERSION}")
+    n, rows = int(meta["n_robots"]), int(meta["n_rows"])
+    if table.num_rows != n * rows:
+        raise ConfigError(str(path), table.num_rows, f"{n} robots x {rows} rows")
+    robot = table.column("robot").to_numpy().reshape(rows, n)
+    if not np.array_equal(robot, np.broadcast_to(np.arange(1, n + 1), (rows, n))):
+        raise ConfigError(str(path), "robot column", "rows ordered by t then robot 1..N")
+    log = np.empty((rows, n, len(LOG_COLUMNS)))
+    for k, name in enumerate(LOG_COLUMNS):
+        log[:, :, k] = table.column(name).to_numpy().reshape(rows, n)
+    t = np.ascontiguousarray(table.column("t").to_numpy().reshape(rows, n)[:, 0])
+    edges = np.asarray(meta["edges"], dtype=np.int64).reshape(-1, 2) - 1
+    return {
+        "t": t,
+        "log": log,
+        "frame": _decode_array(meta["frame"]).reshape(rows, len(FRAME_COLUMNS)),
+        "radius": _decode_array(meta["radius"]).reshape(n),
+        "edges": edges,
+        "diverged": bool(meta["diverged"]),
+        "diverged_at": _decode_float(meta["diverged_at"]),
+        "switch_times": [_decode_float(s) for s in meta["switch_times"]],
+    }
+
+
+def _decode_array(values: Any) -> np.ndarray:
+    # numpy parses the strings "nan", "inf", "-inf" written for non-finite values.
+    return np.asarray(values, dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- batches
+
+
+class BatchResult(Sequence[SimulationResult]):
+    """The results of a batch of teams, in batch order (a read-only sequence).
+
+    Parameters
+    ----------
+    results : iterable of SimulationResult
+
+    Examples
+    --------
+    >>> log = np.zeros((2, 1, 19))
+    >>> one = SimulationResult(np.array([0.0, 1.0]), log, np.zeros((2, 9)), np.ones(1),
+    ...     np.zeros((0, 2), int), False, None, [], {})
+    >>> batch = BatchResult([one, one])
+    >>> len(batch), batch.any_diverged, [row["index"] for row in batch.metrics_table()]
+    (2, False, [0, 1])
+    """
+
+    def __init__(self, results: Iterable[SimulationResult]):
+        self._results = tuple(results)
+        for k, result in enumerate(self._results):
+            if not isinstance(result, SimulationResult):
+                raise ConfigError(f"results[{k}]", type(result).__name__, "a SimulationResult")
+
+    def __len__(self) -> int:
+        return len(self._results)
+
+    @overload
+    def __getitem__(self, index: int) -> SimulationResult: ...
+    @overload
+    def __getitem__(self, index: slice) -> BatchResult: ...
+    def __getitem__(self, index: int | slice) -> SimulationResult | BatchResult:
+        if isinstance(index, slice):
+            return BatchResult(self._results[index])
+        return self._results[index]
+
+    def __iter__(self) -> Iterator[SimulationResult]:
+        return iter(self._results)
+
+    def __repr__(self) -> str:
+        return f"BatchResult({len(self)} teams, any_diverged={self.any_diverged})"
+
+    @property
+    def any_diverged(self) -> bool:
+        """Whether any team diverged (engine flag or non-finite logged values)."""
+        return any(r.diverged or has_nonfinite(r.log) for r in self._results)
+
+    def metrics_table(self, band: float = 0.05, threshold: float = 1.0) -> list[dict[str, Any]]:
+        """Team metrics of every team, one dict each with its batch ``index`` first.
+
+        Parameters
+        ----------
+        band, threshold : float
+            As in :meth:`SimulationResult.metrics`.
+
+        Returns
+        -------
+        list of dict
+        """
+        return [
+            {"index": index, **result.team_metrics(band, threshold)}
+            for index, result in enumerate(self._results)
+        ]

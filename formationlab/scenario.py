@@ -1,0 +1,482 @@
+"""Scenarios: the validated, fully resolved description of one simulation.
+
+A scenario is plain data (YAML or a dict) validated by pydantic models, strict: unknown keys get
+"did you mean", wrong types get the field path and what is expected, and every error of a file
+is reported at once in a :class:`ScenarioError` (a :class:`~formationlab.errors.ConfigError`).
+:meth:`Scenario.resolved` returns the scenario with every default filled in — written as
+``scenario.yaml`` next to a run, and giving the same run when loaded again.
+
+Units are SI everywhere (m, s, rad, kg, N, N·m). Robots are numbered from 1.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from formationlab.errors import ConfigError, did_you_mean
+from formationlab.formations import shape_offsets
+from formationlab.laws import get_law
+
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario"]
+
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class ScenarioError(ConfigError):
+    """One or more problems in a scenario; ``errors`` lists them as ConfigErrors."""
+
+    def __init__(self, errors: list[ConfigError], source: str | None = None):
+        self.errors = errors
+        first = errors[0]
+        super().__init__(first.field, first.value, first.expected, first.hint)
+        text = "; ".join(str(ConfigError(e.field, e.value, e.expected, e.hint)) for e in errors)
+        if source:
+            text = f"{source}: {text}"
+        self.args = (text,)
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True, frozen=False)
+
+
+class Robot(_Strict):
+    """Physical parameters of one robot (paper Eq. 1)."""
+
+    m: PosFloat = Field(10.0, description="mass [kg]")
+    J: PosFloat = Field(1.0, description="moment of inertia about the axle centre [kg·m²]")
+    L: Finite = Field(0.5, description="distance from axle centre to the hand point [m], ≠ 0")
+    radius: PosFloat = Field(0.3, description="radius of the robot's disc [m]")
+
+    @field_validator("L")
+    @classmethod
+    def _nonzero(cls, value: float) -> float:
+        if value == 0:
+            raise ValueError("a hand-point distance L ≠ 0 m (the linearization needs L ≠ 0)")
+        return value
+
+
+class Team(_Strict):
+    """Shorthand for a team: ``count`` robots with the same parameters, some overridden."""
+
+    count: int = Field(5, ge=2, description="number of robots")
+    m: PosFloat = 10.0
+    J: PosFloat = 1.0
+    L: Finite = 0.5
+    radius: PosFloat = 0.3
+    overrides: dict[int, dict[str, Any]] = Field(
+        default_factory=dict, description="robot number (1-based) → parameters that differ"
+    )
+
+    def expand(self) -> list[dict[str, Any]]:
+        base = {"m": self.m, "J": self.J, "L": self.L, "radius": self.radius}
+        robots = [dict(base) for _ in range(self.count)]
+        for number, values in self.overrides.items():
+            if not 1 <= number <= self.count:
+                raise ValueError(f"override for robot {number}: robots are 1…{self.count}")
+            robots[number - 1].update(values)
+        return robots
+
+
+class Law(_Strict):
+    """The control law and its gains (the symbols of DESIGN §3)."""
+
+    model_config = ConfigDict(extra="allow", validate_default=True)
+    name: str = Field("coupled", description="coupled | passivity | saturated")
+    feedforward: bool = Field(True, description="add ḧ^d and damp the error velocity")
+
+    @model_validator(mode="after")
+    def _gains(self) -> Law:
+        law = get_law(self.name)
+        law.parse_gains(self.model_extra or {}, prefix="law")
+        return self
+
+    def gains(self) -> dict[str, Any]:
+        """Validated gains (floats or 2×2 arrays), defaults filled."""
+        return get_law(self.name).parse_gains(self.model_extra or {}, prefix="law")
+
+    def resolved(self) -> dict[str, Any]:
+        law = get_law(self.name)
+        return {"name": self.name, "feedforward": self.feedforward, **law.resolved(self.gains())}
+
+
+class Comms(_Strict):
+    """Sampling, delays, losses and calculation order (DESIGN §3.7)."""
+
+    order: Literal["synchronous", "sequential"] = "synchronous"
+    latency_own: NonNegFloat = Field(0.0, description="delay of the robot's own measurement [s]")
+    latency_neighbour: NonNegFloat = Field(0.0, description="delay of neighbour data [s]")
+    loss: float = Field(0.0, ge=0.0, lt=1.0, description="probability a message is lost")
+
+
+class Limits(_Strict):
+    """Actuator limits; ``null`` means unlimited."""
+
+    force: PosFloat | None = Field(None, description="max |F| [N]")
+    torque: PosFloat | None = Field(None, description="max |τ| [N·m]")
+
+
+class Noise(_Strict):
+    """Standard deviations of Gaussian sensor noise."""
+
+    position: NonNegFloat = Field(0.0, description="on x and y [m]")
+    heading: NonNegFloat = Field(0.0, description="on θ [rad]")
+    speed: NonNegFloat = Field(0.0, description="on v [m/s]")
+    turn_rate: NonNegFloat = Field(0.0, description="on ω [rad/s]")
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.position, self.position, self.heading, self.speed, self.turn_rate])
+
+
+class Integration(_Strict):
+    """Time stepping."""
+
+    dt: PosFloat = Field(0.001, description="physics step (RK4) [s]")
+    control_period: PosFloat = Field(0.01, description="controller period, a multiple of dt [s]")
+    duration: PosFloat = Field(30.0, description="simulated time [s]")
+    log_every: int = Field(1, ge=1, description="log one row every this many control ticks")
+
+    @model_validator(mode="after")
+    def _multiples(self) -> Integration:
+        ratio = self.control_period / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ValueError(
+                f"integration.control_period: got {self.control_period!r}, expected a whole "
+                f"multiple of dt = {self.dt!r}"
+            )
+        return self
+
+    @property
+    def steps_per_tick(self) -> int:
+        return round(self.control_period / self.dt)
+
+    @property
+    def n_ticks(self) -> int:
+        return max(1, round(self.duration / self.control_period))
+
+
+class Formation(_Strict):
+    """The shape the team holds (see :mod:`formationlab.formations`)."""
+
+    shape: str = "line"
+    spacing: PosFloat = Field(2.0, description="neighbour distance d [m]")
+    half_angle_deg: float = Field(45.0, description="arm half-angle of wedge/vee/echelon/j [°]")
+    centre: Literal["leader", "centroid"] = "leader"
+    offsets: list[tuple[Finite, Finite]] | None = Field(None, description="custom slots [m]")
+
+
+class Motion(_Strict):
+    """How the formation frame moves.
+
+    ``static``: it stays at ``start``. ``constant_velocity``: it moves at ``velocity`` forever.
+    ``path``: it follows ``path`` (a list of primitives, each with a smooth start and stop).
+    """
+
+    kind: Literal["static", "constant_velocity", "path"] = "static"
+    start: tuple[Finite, Finite, Finite] = Field((0.0, 0.0, 0.0), description="x, y [m], ψ [rad]")
+    velocity: tuple[Finite, Finite] = Field((0.0, 0.0), description="for constant_velocity [m/s]")
+    cruise_speed: PosFloat = Field(0.5, description="for path [m/s]")
+    max_accel: PosFloat = Field(0.25, description="for path [m/s²]")
+    path: list[dict[str, Any]] = Field(default_factory=list, description="path primitives")
+
+
+class Initial(_Strict):
+    """Where the robots start: at their slots, displaced, or at explicit states."""
+
+    offset: tuple[Finite, Finite] = Field(
+        (0.0, 0.0), description="displacement of every hand point from its slot [m]"
+    )
+    position_noise: NonNegFloat = Field(0.0, description="std of random hand displacement [m]")
+    heading_noise: NonNegFloat = Field(0.0, description="std of random heading error [rad]")
+    match_velocity: bool = Field(True, description="start with the reference velocity")
+    states: list[tuple[Finite, Finite, Finite, Finite, Finite]] | None = Field(
+        None, description="explicit (x, y, θ, v, ω) per robot, overrides everything else"
+    )
+
+
+class Metrics(_Strict):
+    """Thresholds used by the engine and the metrics."""
+
+    settle_band: PosFloat = Field(0.05, description="band of the settling time [m]")
+    stable_threshold: PosFloat = Field(1.0, description="error that ends stable_distance [m]")
+    divergence_threshold: PosFloat = Field(
+        100.0, description="formation error at which the engine stops a team as diverged [m]"
+    )
+
+
+class Scenario(_Strict):
+    """A complete simulation description. Everything has a default.
+
+    Examples
+    --------
+    >>> sc = Scenario.model_validate({"robots": {"count": 3}, "law": {"name": "saturated"}})
+    >>> len(sc.robots), sc.law.name, sc.law.gains()["k"]
+    (3, 'saturated', 1.0)
+    """
+
+    name: str = "scenario"
+    description: str = ""
+    robots: list[Robot] = Field(default_factory=lambda: [Robot() for _ in range(5)])
+    law: Law = Field(default_factory=Law)
+    topology: Literal["ring", "chain", "complete"] | list[list[int]] = "ring"
+    formation: Formation = Field(default_factory=Formation)
+    motion: Motion = Field(default_factory=Motion)
+    initial: Initial = Field(default_factory=Initial)
+    comms: Comms = Field(default_factory=Comms)
+    limits: Limits = Field(default_factory=Limits)
+    noise: Noise = Field(default_factory=Noise)
+    integration: Integration = Field(default_factory=Integration)
+    metrics: Metrics = Field(default_factory=Metrics)
+    seed: int = Field(0, ge=0, description="seed of every random draw")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _expand_team(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("robots"), dict):
+            team = Team.model_validate(data["robots"])
+            data = {**data, "robots": team.expand()}
+        return data
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        n = len(self.robots)
+        if n < 2:
+            raise ValueError("robots: expected at least 2 robots for a coupled topology")
+        f = self.formation
+        shape_offsets(
+            f.shape, n, f.spacing, half_angle_deg=f.half_angle_deg, offsets=f.offsets,
+            centre=f.centre,
+        )  # fmt: skip
+        if self.initial.states is not None and len(self.initial.states) != n:
+            raise ValueError(f"initial.states: expected {n} states, one per robot")
+        return self
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.robots)
+
+    def resolved(self) -> dict[str, Any]:
+        """Every value, defaults filled, as plain YAML-able data (the fixed keys of DESIGN §5)."""
+        data = self.model_dump(mode="json")
+        data["law"] = _plain(self.law.resolved())
+        return _plain(data)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
+        """A copy with dotted-path values replaced, e.g. ``{"law.kg": 2.0}``."""
+        data = self.resolved()
+        data["law"].pop("P", None)
+        for path, value in overrides.items():
+            _set_path(data, path, value)
+        return parse_scenario(data)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _set_path(data: dict, path: str, value: Any) -> None:
+    keys = path.split(".")
+    node: Any = data
+    for depth, key in enumerate(keys[:-1]):
+        if isinstance(node, list):
+            node = node[_index(key, len(node), ".".join(keys[: depth + 1]))]
+            continue
+        if key not in node or not isinstance(node[key], dict | list):
+            raise _unknown_path(path, key, node)
+        node = node[key]
+    last = keys[-1]
+    if isinstance(node, list):
+        node[_index(last, len(node), path)] = value
+    elif last in node or (path.startswith("law.") and len(keys) == 2):
+        node[last] = value
+    else:
+        raise _unknown_path(path, last, node)
+
+
+def _index(key: str, size: int, path: str) -> int:
+    if not key.isdigit() or not 1 <= int(key) <= size:
+        raise ConfigError(path, key, f"an item number from 1 to {size}")
+    return int(key) - 1
+
+
+def _unknown_path(path: str, key: str, node: Any) -> ConfigError:
+    choices = list(node) if isinstance(node, dict) else []
+    close = did_you_mean(key, choices)
+    hint = "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
+    return ConfigError(path, key, "a key of the scenario", hint)
+
+
+# --- turning pydantic's errors into ours ----------------------------------------------------
+
+
+def _loc_text(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part + 1}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _model_at(model: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
+    current: Any = model
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if not (isinstance(current, type) and issubclass(current, BaseModel)):
+            return None
+        field = current.model_fields.get(part)
+        if field is None:
+            return None
+        current = _inner_model(field.annotation)
+    return current if isinstance(current, type) and issubclass(current, BaseModel) else None
+
+
+def _inner_model(annotation: Any) -> Any:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _inner_model(arg)
+        if found is not None:
+            return found
+    if isinstance(annotation, types.UnionType):
+        return None
+    return None
+
+
+_EXPECTED = {
+    "float_parsing": "a number",
+    "float_type": "a number",
+    "int_parsing": "a whole number",
+    "int_type": "a whole number",
+    "int_from_float": "a whole number",
+    "bool_parsing": "true or false",
+    "bool_type": "true or false",
+    "string_type": "a string",
+    "list_type": "a list",
+    "tuple_type": "a list",
+    "dict_type": "a mapping",
+    "model_type": "a mapping",
+    "finite_number": "a finite number",
+    "missing": "a value (this field is required)",
+}
+
+
+def _convert(err: dict, model: type[BaseModel]) -> ConfigError:
+    loc = tuple(err.get("loc", ()))
+    kind = err.get("type", "")
+    value = err.get("input")
+    if kind == "extra_forbidden":
+        parent = _model_at(model, loc[:-1])
+        choices = list(parent.model_fields) if parent else []
+        key = str(loc[-1])
+        close = did_you_mean(key, choices)
+        hint = "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
+        return ConfigError(_loc_text(loc), key, "a known key: " + ", ".join(choices), hint)
+    if kind == "value_error":
+        exc = err.get("ctx", {}).get("error")
+        if isinstance(exc, ConfigError):
+            return exc
+        message = str(exc) if exc is not None else err.get("msg", "")
+        if ": got " in message and ", expected " in message:
+            field, rest = message.split(": got ", 1)
+            got, expected = rest.split(", expected ", 1)
+            return ConfigError(field, _Raw(got), expected)
+        if message.startswith(("robots: expected", "initial.states: expected")):
+            field, expected = message.split(": expected ", 1)
+            return ConfigError(field, value, expected)
+        return ConfigError(_loc_text(loc) or "scenario", value, message)
+    ctx = err.get("ctx", {})
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        sign = {"greater_than": ">", "greater_than_equal": "≥", "less_than": "<",
+                "less_than_equal": "≤"}[kind]  # fmt: skip
+        bound = next(iter(ctx.values()))
+        return ConfigError(_loc_text(loc), value, f"a number {sign} {bound}")
+    if kind in ("literal_error", "enum"):
+        return ConfigError(_loc_text(loc), value, "one of " + str(ctx.get("expected", "")))
+    expected = _EXPECTED.get(kind, err.get("msg", "a valid value"))
+    return ConfigError(_loc_text(loc) or "scenario", value, expected)
+
+
+class _Raw:
+    """A value already printed in a message (kept verbatim by ConfigError)."""
+
+    def __init__(self, text: str):
+        self.text = text
+
+    def __repr__(self) -> str:
+        return self.text
+
+
+def parse_scenario(data: Any, source: str | None = None) -> Scenario:
+    """Validate plain data into a :class:`Scenario` (all problems in one ScenarioError)."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError([ConfigError("scenario", data, "a mapping of sections")], source)
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        errors = [_convert(e, Scenario) for e in exc.errors(include_url=False)]
+        raise ScenarioError(_dedupe(errors), source) from None
+    except ConfigError as exc:
+        raise ScenarioError([exc], source) from None
+
+
+def _dedupe(errors: list[ConfigError]) -> list[ConfigError]:
+    seen: set[str] = set()
+    out = []
+    for e in errors:
+        if str(e) not in seen:
+            seen.add(str(e))
+            out.append(e)
+    return out
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a YAML scenario file (``yaml.safe_load``: no Python objects)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError("scenario", str(path), "a readable YAML file", exc.strerror) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(str(path), f"invalid YAML at {where}", "valid YAML", problem) from None
+    return parse_scenario(data, source=str(path))
+
+
+def is_finite_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
