@@ -1,0 +1,39 @@
+"""formationlab: decentralized formation control of multi-robot teams.
+
+Examples
+--------
+>>> import formationlab as fl
+>>> res = fl.simulate({"robots": {"count": 4}, "initial": {"offset": [0.2, 0.1]},
+...                    "integration": {"duration": 12.0}})
+>>> res.metrics()["team"]["final_error_m"] < 1e-3
+True
+"""
+
+from formationlab.catalogue import get_scenario, scenario_names
+from formationlab.errors import ConfigError, FormationLabError, UnknownNameError
+from formationlab.laws import LAWS, get_law, law_names, register_law
+from formationlab.result import BatchResult, SimulationResult
+from formationlab.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+from formationlab.simulate import simulate, simulate_batch
+
+__all__ = [
+    "LAWS",
+    "BatchResult",
+    "ConfigError",
+    "FormationLabError",
+    "Scenario",
+    "ScenarioError",
+    "SimulationResult",
+    "UnknownNameError",
+    "get_law",
+    "get_scenario",
+    "law_names",
+    "load_scenario",
+    "parse_scenario",
+    "register_law",
+    "scenario_names",
+    "simulate",
+    "simulate_batch",
+]
+
+__version__ = "0.1.0"

@@ -67,7 +67,9 @@ def _csr(lists: Sequence[Sequence[int]]) -> Topology:
     return Topology(ptr, idx)
 
 
-def build_topology(spec: str | Sequence[Sequence[int]], n: int, field: str = "topology") -> Topology:
+def build_topology(
+    spec: str | Sequence[Sequence[int]], n: int, field: str = "topology"
+) -> Topology:
     """Neighbour lists for ``n`` robots.
 
     Parameters

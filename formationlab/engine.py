@@ -256,7 +256,7 @@ def _store_measurement(hist, slot, i, x, y, th, v, w, noise, noisy):
     if noisy:
         for c in range(5):
             if noise[c] > 0.0:
-                hist[slot, i, c] += noise[c] * np.random.standard_normal()
+                hist[slot, i, c] += noise[c] * np.random.standard_normal()  # noqa: NPY002 (numba's per-thread generator)
 
 
 @nb.njit(cache=True, inline="always")
@@ -325,7 +325,9 @@ def _run_teams(
     n_rows = log.shape[1]
     n_frame_steps = frames.shape[1] - 1
     for b in nb.prange(n_teams):
-        np.random.seed(team_int[b, TI_SEED])
+        # numba's generator is per thread; seeding it per team makes a team's stream
+        # independent of which thread runs it.
+        np.random.seed(team_int[b, TI_SEED])  # noqa: NPY002
         feedforward = team_int[b, TI_FEEDFORWARD] != 0
         lat_own = team_int[b, TI_LAT_OWN]
         lat_nbr = team_int[b, TI_LAT_NBR]
@@ -354,7 +356,6 @@ def _run_teams(
         ref_now = np.empty((n, 6))
         hand_now = np.empty((n, 4))
         cs_now = np.empty((n, 2))
-        off_now = np.empty((n, 6))
         off = np.empty(6)
         ref = np.empty(6)
         pos = np.empty((n, 2))
@@ -386,9 +387,10 @@ def _run_teams(
 
             # 1. formation planning: the next switch is armed once the previous morph is over
             if n_fired < n_switch:
-                armed = n_fired == 0 or t >= fire_b[n_fired - 1] + swf[
-                    n_fired - 1, SF_DURATION
-                ] - 0.5 * dt
+                armed = (
+                    n_fired == 0
+                    or t >= fire_b[n_fired - 1] + swf[n_fired - 1, SF_DURATION] - 0.5 * dt
+                )
                 if armed:
                     for i in range(n):
                         pos[i, 0] = st[i, 0]
@@ -456,7 +458,7 @@ def _run_teams(
                             swi, swf, fire_b, n_fired, off, ref, nb_err, nb_meas,
                         )  # fmt: skip
                         nb_step[j] = at
-                    if k == 0 or loss <= 0.0 or np.random.random() >= loss:
+                    if k == 0 or loss <= 0.0 or np.random.random() >= loss:  # noqa: NPY002
                         recv_h[edge, 0] = nb_err[j, 0]
                         recv_h[edge, 1] = nb_err[j, 1]
                         recv_v[edge, 0] = nb_err[j, 2]

@@ -70,8 +70,8 @@ class UnknownNameError(ConfigError):
 
     Examples
     --------
-    >>> str(UnknownNameError("law.name", "coupld", ["coupled", "passivity", "saturated"]))
-    "law.name: got 'coupld', expected one of coupled, passivity, saturated (did you mean 'coupled'?)"
+    >>> print(UnknownNameError("law.name", "coupld", ["coupled", "saturated"]))
+    law.name: got 'coupld', expected one of coupled, saturated (did you mean 'coupled'?)
     """
 
     def __init__(self, field: str, value: Any, choices: Iterable[str]):

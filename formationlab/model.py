@@ -52,9 +52,7 @@ def hand_point(state: np.ndarray, L) -> np.ndarray:
     """Hand point ``h = (x + L cos θ, y + L sin θ)``, shape ``(..., 2)``."""
     state = np.asarray(state, dtype=float)
     theta = state[..., 2]
-    return np.stack(
-        [state[..., 0] + L * np.cos(theta), state[..., 1] + L * np.sin(theta)], axis=-1
-    )
+    return np.stack([state[..., 0] + L * np.cos(theta), state[..., 1] + L * np.sin(theta)], axis=-1)
 
 
 def hand_velocity(state: np.ndarray, L) -> np.ndarray:

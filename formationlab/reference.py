@@ -40,9 +40,10 @@ for the tangent-following primitives; :class:`Backward` and :class:`Wait` keep `
 
 Limits worth knowing
 --------------------
-* :class:`Waypoints` corners are not stopped at: the lateral acceleration ``ṡ² κ`` peaks at
-  ``V_p² |Δ| / ℓ`` at the apex of a corner turning by ``Δ`` with spirals of length ``ℓ``
-  (``PathMotion.lateral_accel_bound``). It is reported, never clamped.
+* ``max_accel`` limits ``|s̈|`` only. :class:`Waypoints` corners are not stopped at, so the
+  lateral acceleration ``ṡ² κ`` peaks at ``V_p² |Δ| / ℓ`` at the apex of a corner turning by
+  ``Δ`` with spirals of length ``ℓ`` (``V_p²/r`` on an arc of radius ``r``); see
+  ``PathMotion.lateral_accel_bound``. It is reported, never clamped.
 * An Euler spiral is only curvature-continuous: ``κ'`` steps between ``0`` and ``±|Δ|/ℓ²``
   at its ends, so at those points ``ψ̈`` steps by ``|Δ| ṡ²/ℓ²`` (twice that at the apex)
   while every other column stays continuous. A slot at distance ``|d|`` from the reference
@@ -68,7 +69,7 @@ from __future__ import annotations
 import math
 import numbers
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -320,8 +321,9 @@ class SpeedProfile:
         # Pin the end exactly: the difference above is only equal to L up to rounding.
         s = np.where(tau >= self.duration, self.length, np.clip(s, 0.0, self.length))
         s = np.where(tau <= 0.0, 0.0, s)
-        s_dot = self.peak_speed * (sig_up - sig_dn)
-        s_ddot = self.peak_speed / big_t * (dsig_up - dsig_dn)
+        done = tau >= self.duration
+        s_dot = np.where(done, 0.0, self.peak_speed * (sig_up - sig_dn))
+        s_ddot = np.where(done, 0.0, self.peak_speed / big_t * (dsig_up - dsig_dn))
         return s, s_dot, s_ddot
 
 
@@ -795,10 +797,7 @@ different from points[0]
         raw = self.points
         if isinstance(raw, str | bytes) or not isinstance(raw, Sequence | np.ndarray):
             raise ConfigError(name, raw, "a list of (x, y) points")
-        points = tuple(
-            _vector(p, 2, f"{name}[{k}]", "a point (x, y)")
-            for k, p in enumerate(raw)  # type: ignore[arg-type]
-        )
+        points = tuple(_vector(p, 2, f"{name}[{k}]", "a point (x, y)") for k, p in enumerate(raw))
         if not points:
             raise ConfigError(name, raw, "at least one (x, y) point")
         for k in range(1, len(points)):
@@ -1091,9 +1090,11 @@ class ConstantVelocity:
         times = _as_times(t)
         out = _rest_rows(self.pose, times.size)
         moving = times > 0.0
-        for axis in range(2):
-            out[moving, axis] += self.velocity[axis] * times[moving]
-            out[moving, 2 + axis] = self.velocity[axis]
+        for axis, speed in enumerate(self.velocity):
+            # Skipping still axes keeps 0 · inf (t = inf) from turning a fixed coordinate NaN.
+            if speed != 0.0:
+                out[moving, axis] += speed * times[moving]
+                out[moving, 2 + axis] = speed
         return out
 
     def final_pose(self) -> Pose:
@@ -1123,8 +1124,9 @@ class PathMotion:
     cruise_speed : float, default 0.5
         Speed limit along the path (m/s), > 0.
     max_accel : float, default 0.25
-        Limit of the tangential acceleration ``|s̈|`` (m/s²), > 0. The lateral acceleration at
-        :class:`Waypoints` corners is not limited (see :attr:`lateral_accel_bound`).
+        Limit of the tangential acceleration ``|s̈|`` (m/s²), > 0. The lateral acceleration
+        ``ṡ²κ`` on arcs and :class:`Waypoints` corners is not limited (see
+        :attr:`lateral_accel_bound`).
     pivot_rate : float, default 0.25
         Angular speed limit (rad/s) of the in-place pivot that aligns the frame with the first
         segment of a :class:`Waypoints`. The defaults equal the linear ones 2 m from the
@@ -1218,8 +1220,9 @@ class PathMotion:
     def lateral_accel_bound(self) -> float:
         """Upper bound of the lateral acceleration ``ṡ²|κ|`` (m/s²), over the whole motion.
 
-        It is ``V_p² κ_max`` of the worst primitive, reached when a corner or arc is driven at
-        the peak speed (always the case for Waypoints corners on the cruise part).
+        It is ``V_p² κ_max`` of the worst primitive. Arcs are driven at the peak speed in their
+        middle, and so are Waypoints corners that lie on the cruise part, so the bound is
+        usually attained. It is reported, not enforced: it may exceed ``max_accel``.
         """
         bounds = [
             p.profile.peak_speed**2 * p.path.max_abs_curvature
@@ -1251,7 +1254,7 @@ class PathMotion:
         local = np.clip(times - self._starts[index], 0.0, durations[index])
         return index, local, np.argsort(index, kind="stable")
 
-    def _groups(self, index: np.ndarray, order: np.ndarray):
+    def _groups(self, index: np.ndarray, order: np.ndarray) -> Iterator[tuple[_Phase, np.ndarray]]:
         bounds = np.searchsorted(index[order], np.arange(len(self._phases) + 1))
         for k, phase in enumerate(self._phases):
             rows = order[bounds[k] : bounds[k + 1]]

@@ -29,10 +29,11 @@ class Registry(Generic[T]):
     1
     >>> shapes.get("line")
     1
-    >>> shapes.get("lnie")
-    Traceback (most recent call last):
-    ...
-    formationlab.errors.UnknownNameError: shape: got 'lnie', expected one of line (did you mean 'line'?)
+    >>> try:
+    ...     shapes.get("lnie")
+    ... except UnknownNameError as exc:
+    ...     print(exc)
+    shape: got 'lnie', expected one of line (did you mean 'line'?)
     """
 
     def __init__(self, kind: str, field: str | None = None):

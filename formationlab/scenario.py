@@ -15,7 +15,7 @@ import math
 import types
 import typing
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 import yaml
@@ -28,15 +28,15 @@ from pydantic import (
     model_validator,
 )
 
+from formationlab._schema import Finite, NonNegFloat, PosFloat
+from formationlab._schema import Strict as _Strict
 from formationlab.errors import ConfigError, did_you_mean
 from formationlab.formations import shape_offsets
 from formationlab.laws import get_law
+from formationlab.planning import Switch, lateral_width
+from formationlab.world import World
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario"]
-
-PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
 
 
 class ScenarioError(ConfigError):
@@ -53,10 +53,6 @@ class ScenarioError(ConfigError):
 
     def __str__(self) -> str:
         return self.args[0]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True, frozen=False)
 
 
 class Robot(_Strict):
@@ -245,6 +241,8 @@ class Scenario(_Strict):
     limits: Limits = Field(default_factory=Limits)
     noise: Noise = Field(default_factory=Noise)
     integration: Integration = Field(default_factory=Integration)
+    world: World = Field(default_factory=World)
+    plan: list[Switch] = Field(default_factory=list)
     metrics: Metrics = Field(default_factory=Metrics)
     seed: int = Field(0, ge=0, description="seed of every random draw")
 
@@ -261,14 +259,75 @@ class Scenario(_Strict):
         n = len(self.robots)
         if n < 2:
             raise ValueError("robots: expected at least 2 robots for a coupled topology")
-        f = self.formation
-        shape_offsets(
-            f.shape, n, f.spacing, half_angle_deg=f.half_angle_deg, offsets=f.offsets,
-            centre=f.centre,
-        )  # fmt: skip
+        shapes = self.shapes()
         if self.initial.states is not None and len(self.initial.states) != n:
             raise ValueError(f"initial.states: expected {n} states, one per robot")
+        self._check_plan(shapes)
         return self
+
+    def formations(self) -> list[Formation]:
+        """The initial formation, then the target of every planned switch."""
+        out = [self.formation]
+        base = self.formation.model_dump()
+        for k, switch in enumerate(self.plan):
+            try:
+                out.append(Formation.model_validate({**base, **switch.formation}))
+            except ValidationError as exc:
+                err = exc.errors(include_url=False)[0]
+                loc = ".".join(str(p) for p in err["loc"])
+                raise ConfigError(
+                    f"plan[{k + 1}].formation.{loc}", err.get("input"), err["msg"]
+                ) from None
+        return out
+
+    def shapes(self) -> list[np.ndarray]:
+        """Slot offsets ``(N, 2)`` of :meth:`formations`."""
+        out = []
+        for k, f in enumerate(self.formations()):
+            prefix = "formation" if k == 0 else f"plan[{k}].formation"
+            try:
+                out.append(
+                    shape_offsets(
+                        f.shape,
+                        len(self.robots),
+                        f.spacing,
+                        half_angle_deg=f.half_angle_deg,
+                        offsets=f.offsets,
+                        centre=f.centre,
+                    )
+                )
+            except ConfigError as exc:
+                field = exc.field.replace("formation", prefix, 1)
+                raise ConfigError(field, exc.value, exc.expected, exc.hint) from None
+        return out
+
+    def _check_plan(self, shapes: list[np.ndarray]) -> None:
+        from formationlab.world import compile_world
+
+        geometry = compile_world(self.world)
+        n = len(self.robots)
+        radius = max(r.radius for r in self.robots)
+        for k, switch in enumerate(self.plan):
+            trig = switch.trigger
+            where = f"plan[{k + 1}].trigger"
+            for r in trig.robots:
+                if not 1 <= r <= n:
+                    raise ConfigError(f"{where}.robots", r, f"a robot number from 1 to {n}")
+            if trig.feature is not None:
+                geometry.feature(trig.feature, f"{where}.feature")
+        used = {s.trigger.feature for s in self.plan}
+        narrowest = min(lateral_width(s) for s in shapes) + 2 * radius
+        for w, wall in enumerate(self.world.walls):
+            wname = wall.name or f"wall{w + 1}"
+            for d, door in enumerate(wall.doors):
+                dname = door.name or f"{wname}.door{d + 1}"
+                if dname in used and door.width <= narrowest:
+                    raise ConfigError(
+                        f"world.walls[{w + 1}].doors[{d + 1}].width",
+                        door.width,
+                        f"more than {narrowest:.3g} m, the narrowest planned formation with "
+                        "its robot discs",
+                    )
 
     @property
     def n_robots(self) -> int:
@@ -284,6 +343,9 @@ class Scenario(_Strict):
         """A copy with dotted-path values replaced, e.g. ``{"law.kg": 2.0}``."""
         data = self.resolved()
         data["law"].pop("P", None)
+        if overrides.get("law.name", self.law.name) != self.law.name:
+            # another law has other gains: start from its defaults
+            data["law"] = {"name": self.law.name, "feedforward": self.law.feedforward}
         for path, value in overrides.items():
             _set_path(data, path, value)
         return parse_scenario(data)

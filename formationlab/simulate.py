@@ -33,11 +33,18 @@ from formationlab.engine import (
     EngineInputs,
     run_engine,
 )
-from formationlab.formations import shape_offsets
 from formationlab.laws import get_law
+from formationlab.planning import PlanArrays, compile_plan, travel_direction
 from formationlab.reference import ConstantVelocity, Motion, PathMotion, Stationary, frame_table
 from formationlab.result import BatchResult, SimulationResult
 from formationlab.scenario import Scenario, load_scenario, parse_scenario
+from formationlab.world import (
+    WorldGeometry,
+    check_start_clear,
+    clearance,
+    compile_world,
+    to_geojson,
+)
 
 __all__ = ["desired_hand", "initial_states", "simulate", "simulate_batch", "to_scenario"]
 
@@ -109,9 +116,7 @@ def initial_states(
     n = scenario.n_robots
     L = np.array([r.L for r in scenario.robots])
     target = desired_hand(frame0, offsets)
-    hand = target[:, :2] + np.asarray(ini.offset) + ini.position_noise * rng.standard_normal(
-        (n, 2)
-    )
+    hand = target[:, :2] + np.asarray(ini.offset) + ini.position_noise * rng.standard_normal((n, 2))
     theta = frame0[6] + ini.heading_noise * rng.standard_normal(n)
     c, s = np.cos(theta), np.sin(theta)
     state = np.zeros((n, 5))
@@ -136,7 +141,8 @@ class _Team:
     law_params: np.ndarray
     law_state: np.ndarray
     frame: np.ndarray
-    shapes: np.ndarray
+    plan: PlanArrays
+    geometry: WorldGeometry
     team_int: np.ndarray
     team_float: np.ndarray
 
@@ -160,14 +166,17 @@ def _prepare(scenario: Scenario) -> _Team:
     g = scenario.integration
     rng = np.random.default_rng(scenario.seed)
     topology = build_topology(scenario.topology, n)
-    f = scenario.formation
-    offsets = shape_offsets(
-        f.shape, n, f.spacing, half_angle_deg=f.half_angle_deg, offsets=f.offsets,
-        centre=f.centre,
-    )  # fmt: skip
+    shapes = scenario.shapes()
+    offsets = shapes[0]
     n_steps = g.n_ticks * g.steps_per_tick
-    frame = frame_table(motion_of(scenario), g.dt, n_steps)
+    motion = motion_of(scenario)
+    frame = frame_table(motion, g.dt, n_steps)
     state = initial_states(scenario, frame[0], offsets, rng)
+    geometry = compile_world(scenario.world)
+    check_start_clear(geometry, state[:, :2], np.array([r.radius for r in scenario.robots]))
+    start = np.asarray(scenario.motion.start[:2])
+    direction = travel_direction(start, motion.final_pose()[:2], scenario.motion.start[2])
+    plan = compile_plan(scenario.plan, shapes, geometry, direction, n)
 
     robot_par = np.empty((n, 5))
     robot_par[:, 0] = [r.m for r in scenario.robots]
@@ -194,13 +203,13 @@ def _prepare(scenario: Scenario) -> _Team:
     team_int[TI_LAT_NBR] = round(comms.latency_neighbour / g.dt)
     team_int[TI_SEQUENTIAL] = int(comms.order == "sequential")
     team_int[TI_SEED] = int(rng.integers(0, 2**32 - 1))
-    team_int[TI_N_SWITCH] = 0
+    team_int[TI_N_SWITCH] = len(scenario.plan)
     team_float = np.zeros(N_TEAM_FLOAT)
     team_float[TF_LOSS] = comms.loss
     team_float[TF_DIVERGENCE] = scenario.metrics.divergence_threshold
     team_float[TF_NOISE : TF_NOISE + 5] = scenario.noise.vector()
     return _Team(
-        scenario, topology, state, robot_par, law_params, law_state, frame, offsets[None],
+        scenario, topology, state, robot_par, law_params, law_state, frame, plan, geometry,
         team_int, team_float,
     )  # fmt: skip
 
@@ -214,6 +223,21 @@ def _run_group(teams: list[_Team]) -> list[SimulationResult]:
     team_int = np.stack([t.team_int for t in teams])
     team_int[:, TI_FRAME] = frame_ids
     b = len(teams)
+    k_max = max(t.plan.shapes.shape[0] for t in teams)
+    s_max = max(t.plan.sw_int.shape[0] for t in teams)
+    g_max = max(t.plan.sw_geom.shape[1] for t in teams)
+    shapes = np.zeros((b, k_max, n, 2))
+    sw_int = np.zeros((b, s_max, N_SW_INT), dtype=np.int64)
+    sw_float = np.zeros((b, s_max, N_SW_FLOAT))
+    sw_geom = np.zeros((b, s_max, g_max, 4))
+    sw_robots = np.zeros((b, s_max, n), dtype=np.uint8)
+    for k, t in enumerate(teams):
+        p = t.plan
+        shapes[k, : len(p.shapes)] = p.shapes
+        sw_int[k, : len(p.sw_int)] = p.sw_int
+        sw_float[k, : len(p.sw_float)] = p.sw_float
+        sw_geom[k, : len(p.sw_geom), : p.sw_geom.shape[1]] = p.sw_geom
+        sw_robots[k, : len(p.sw_robots)] = p.sw_robots
     inputs = EngineInputs(
         state=np.stack([t.state for t in teams]),
         robot_par=np.stack([t.robot_par for t in teams]),
@@ -223,11 +247,11 @@ def _run_group(teams: list[_Team]) -> list[SimulationResult]:
         nbr_ptr=first.topology.ptr,
         nbr_idx=first.topology.idx,
         frames=frames,
-        shapes=np.stack([t.shapes for t in teams]),
-        sw_int=np.zeros((b, 0, N_SW_INT), dtype=np.int64),
-        sw_float=np.zeros((b, 0, N_SW_FLOAT)),
-        sw_geom=np.zeros((b, 0, 1, 4)),
-        sw_robots=np.zeros((b, 0, n), dtype=np.uint8),
+        shapes=shapes,
+        sw_int=sw_int,
+        sw_float=sw_float,
+        sw_geom=sw_geom,
+        sw_robots=sw_robots,
         team_int=team_int,
         team_float=np.stack([t.team_float for t in teams]),
         dt=g.dt,
@@ -241,17 +265,32 @@ def _run_group(teams: list[_Team]) -> list[SimulationResult]:
     for k, team in enumerate(teams):
         rows = max(int(out.rows[k]), 1)
         diverged = bool(out.diverged[k])
+        log = out.log[k, :rows]
+        radius = np.array([r.radius for r in team.scenario.robots])
+        n_switch = len(team.scenario.plan)
+        fired = [None if np.isnan(x) else float(x) for x in out.fire_time[k, :n_switch]]
+        world = None
+        gap = None
+        if not team.geometry.empty or n_switch:
+            gap = clearance(team.geometry, log[:, :, :2], radius)
+            world = to_geojson(team.scenario.world, team.geometry, radius)
+            world["plan"] = [
+                {**sw.model_dump(mode="json"), "fired_at_s": fired[j]}
+                for j, sw in enumerate(team.scenario.plan)
+            ]
         results.append(
             SimulationResult(
                 t=row_steps[:rows] * g.dt,
-                log=out.log[k, :rows],
+                log=log,
                 frame=frames[frame_ids[k], np.minimum(row_steps[:rows], frames.shape[1] - 1)],
-                radius=np.array([r.radius for r in team.scenario.robots]),
+                radius=radius,
                 edges=team.topology.edges(),
                 diverged=diverged,
                 diverged_at=float(out.diverged_at[k]) if diverged else None,
-                switch_times=[],
+                switch_times=fired,
                 scenario=team.scenario.resolved(),
+                world=world,
+                clearance=None if team.geometry.empty else gap,
             )
         )
     return results

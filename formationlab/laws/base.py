@@ -41,7 +41,16 @@ _i8_1d = types.int64[::1]
 #: The engine calls it once for the whole team (synchronous order) or once per robot
 #: (sequential order), so a law must only touch rows i0…i1−1.
 LAW_SIGNATURE = types.void(
-    _f8_1d, _f8_2d, _f8_2d, _i8_1d, _i8_1d, _f8_2d, _f8_2d, _f8_2d, _f8_2d, types.int64,
+    _f8_1d,
+    _f8_2d,
+    _f8_2d,
+    _i8_1d,
+    _i8_1d,
+    _f8_2d,
+    _f8_2d,
+    _f8_2d,
+    _f8_2d,
+    types.int64,
     types.int64,
 )
 

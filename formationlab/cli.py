@@ -1,0 +1,147 @@
+"""The ``formationlab`` command line: a thin shell over scenarios, the simulator and results.
+
+Exit status: 0 success, 1 the run diverged or collided (its files are still written), 2 bad
+input (one line on stderr, no traceback, no output files).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+import yaml
+from rich.console import Console
+from rich.table import Table
+
+from formationlab.errors import ConfigError, FormationLabError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Decentralized formation control of multi-robot teams: simulate, compare, analyse.",
+    pretty_exceptions_enable=False,
+)
+_out = Console()
+_err = Console(stderr=True)
+
+
+def _fail(exc: Exception) -> None:
+    _err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
+    raise typer.Exit(2)
+
+
+def parse_sets(items: list[str]) -> dict[str, Any]:
+    """``["law.kg=2", "comms.order=sequential"]`` → ``{"law.kg": 2, ...}`` (values are YAML)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("--set", item, "key.path=value")
+        try:
+            out[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {key}", text, "a YAML value") from None
+    return out
+
+
+def _metrics_table(team: dict[str, Any], title: str) -> Table:
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key, value in team.items():
+        text = "—" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
+        table.add_row(key, text)
+    return table
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
+    out: Annotated[Path | None, typer.Option("--out", help="output directory")] = None,
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="override, e.g. --set law.kg=2")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no table")] = False,
+) -> None:
+    """Run a scenario and write trajectory.parquet, metrics.json, scenario.yaml."""
+    from formationlab.simulate import simulate, to_scenario
+
+    try:
+        sc = to_scenario(scenario)
+        overrides = parse_sets(set_ or [])
+        if overrides:
+            sc = sc.with_overrides(overrides)
+        result = simulate(sc)
+    except FormationLabError as exc:
+        _fail(exc)
+        return
+    directory = out or Path("runs") / sc.name
+    m = sc.metrics
+    result.save(directory, band=m.settle_band, threshold=m.stable_threshold)
+    team = result.metrics(band=m.settle_band, threshold=m.stable_threshold)["team"]
+    if not quiet:
+        _out.print(_metrics_table(team, f"{sc.name} — {sc.law.name} law"))
+    _out.print(f"wrote {directory}", highlight=False)
+    bad = team["diverged"] or team["collisions"] > 0 or team.get("world_collisions", 0) > 0
+    raise typer.Exit(1 if bad else 0)
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios."""
+    from formationlab.catalogue import get_scenario, scenario_names
+
+    table = Table(show_header=True, header_style="bold")
+    table.add_column("name")
+    table.add_column("description")
+    for name in scenario_names():
+        table.add_row(name, get_scenario(name).description)
+    _out.print(table)
+
+
+@app.command()
+def validate(files: Annotated[list[str], typer.Argument(help="scenario files or names")]) -> None:
+    """Check scenario files; exit 2 at the first invalid one."""
+    from formationlab.simulate import to_scenario
+
+    for name in files:
+        try:
+            to_scenario(name)
+        except FormationLabError as exc:
+            _fail(exc)
+        _out.print(f"{name}: ok", highlight=False)
+
+
+@app.command()
+def schema() -> None:
+    """Print the JSON Schema of scenario files."""
+    from formationlab.scenario import Scenario
+
+    _out.print_json(json.dumps(Scenario.model_json_schema()))
+
+
+@app.command()
+def bench(
+    quick: Annotated[bool, typer.Option("--quick", help="shorter runs")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON only")] = False,
+) -> None:
+    """Measure steps/s and robot-steps/s of the engine (see docs/benchmarks.md)."""
+    from formationlab.bench import format_table, run_benchmarks
+
+    rows = run_benchmarks(quick=quick, progress=None if as_json else _err)
+    if as_json:
+        sys.stdout.write(json.dumps(rows, indent=2) + "\n")
+    else:
+        _out.print(format_table(rows))
+
+
+def main() -> None:
+    """Entry point of the ``formationlab`` script."""
+    try:
+        app()
+    except ConfigError as exc:  # raised outside a command (e.g. while parsing options)
+        _err.print(f"error: {exc}", markup=False, highlight=False)
+        sys.exit(2)

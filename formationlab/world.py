@@ -1,0 +1,301 @@
+"""The world: walls with door gaps, polygon obstacles, and clearance queries.
+
+Geometry is reduced to two arrays: wall/obstacle-edge segments ``(G, 4)`` (x0, y0, x1, y1)
+and obstacle polygons (for inside tests). :func:`clearance` gives the signed distance from
+robot discs to the world — negative when a disc overlaps a wall or an obstacle — vectorised over
+any number of points. shapely is used for validation-time geometry (overlaps at the start) and
+as the reference the tests compare against.
+
+Examples
+--------
+>>> w = World.model_validate({"obstacles": [{"name": "box", "center": [0, 0], "size": [2, 2]}]})
+>>> geo = compile_world(w)
+>>> clearance(geo, np.array([[3.0, 0.0], [0.0, 0.0]]), 0.5).round(6).tolist()
+[1.5, -1.5]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from pydantic import Field, model_validator
+
+from formationlab._schema import Finite, Point, PosFloat, Strict
+from formationlab.errors import ConfigError
+
+__all__ = [
+    "Door",
+    "Obstacle",
+    "Wall",
+    "World",
+    "WorldGeometry",
+    "clearance",
+    "compile_world",
+    "point_segment_distance",
+]
+
+
+class Door(Strict):
+    """A gap in a wall: its centre at ``at`` metres from the wall's start, ``width`` wide."""
+
+    name: str | None = None
+    at: Finite = Field(description="distance of the door centre from the wall's start [m]")
+    width: PosFloat = Field(description="clear width of the gap [m]")
+
+
+class Wall(Strict):
+    """A straight wall from ``start`` to ``end``, with door gaps."""
+
+    name: str | None = None
+    start: Point
+    end: Point
+    doors: list[Door] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _doors_fit(self) -> Wall:
+        length = float(np.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1]))
+        if length <= 0:
+            raise ValueError(f"wall end: got {list(self.end)}, expected a point ≠ start")
+        spans = sorted((d.at - d.width / 2, d.at + d.width / 2) for d in self.doors)
+        for k, (lo, hi) in enumerate(spans):
+            if lo < 0 or hi > length:
+                raise ValueError(
+                    f"doors: got a door spanning {lo:g}…{hi:g} m, expected it within the "
+                    f"wall's 0…{length:g} m"
+                )
+            if k and lo < spans[k - 1][1]:
+                raise ValueError("doors: got overlapping doors, expected separate gaps")
+        return self
+
+
+class Obstacle(Strict):
+    """A polygon obstacle: ``polygon`` vertices, or an axis-aligned ``center`` + ``size``."""
+
+    name: str | None = None
+    polygon: list[Point] | None = None
+    center: Point | None = None
+    size: tuple[PosFloat, PosFloat] | None = None
+
+    @model_validator(mode="after")
+    def _one_form(self) -> Obstacle:
+        if (self.polygon is None) == (self.center is None or self.size is None):
+            raise ValueError(
+                "obstacle: got an incomplete shape, expected either polygon or center and size"
+            )
+        if self.polygon is not None:
+            poly = shapely.Polygon(self.polygon)
+            if len(self.polygon) < 3 or not poly.is_valid or poly.area <= 0:
+                raise ValueError(
+                    "polygon: got an invalid polygon, expected ≥ 3 vertices, not self-crossing"
+                )
+        return self
+
+    def vertices(self) -> np.ndarray:
+        if self.polygon is not None:
+            return np.asarray(self.polygon, dtype=float)
+        cx, cy = self.center
+        hx, hy = self.size[0] / 2, self.size[1] / 2
+        return np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy],
+                         [cx - hx, cy + hy]])  # fmt: skip
+
+
+class World(Strict):
+    """Walls and obstacles. Feature names must be unique (triggers refer to them)."""
+
+    walls: list[Wall] = Field(default_factory=list)
+    obstacles: list[Obstacle] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _unique_names(self) -> World:
+        names = [n for n in self.feature_names() if n is not None]
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        if dupes:
+            raise ValueError(f"world: got duplicate feature names {dupes}, expected unique names")
+        return self
+
+    def feature_names(self) -> list[str | None]:
+        out: list[str | None] = []
+        for wall in self.walls:
+            out.append(wall.name)
+            out.extend(d.name for d in wall.doors)
+        out.extend(o.name for o in self.obstacles)
+        return out
+
+    @property
+    def empty(self) -> bool:
+        return not self.walls and not self.obstacles
+
+
+@dataclass(frozen=True)
+class Feature:
+    """A named world feature: its outline segments and vertices (for triggers)."""
+
+    name: str
+    kind: str  # "wall", "door" or "obstacle"
+    segments: np.ndarray
+    vertices: np.ndarray
+    width: float | None = None
+
+
+@dataclass(frozen=True)
+class WorldGeometry:
+    """The world reduced to arrays for fast queries."""
+
+    segments: np.ndarray  # (G, 4) solid wall pieces and obstacle edges
+    polygons: tuple[np.ndarray, ...]  # obstacle vertex rings
+    features: dict[str, Feature] = field(default_factory=dict)
+
+    @property
+    def empty(self) -> bool:
+        return len(self.segments) == 0
+
+    def feature(self, name: str, field_name: str) -> Feature:
+        if name not in self.features:
+            from formationlab.errors import UnknownNameError
+
+            raise UnknownNameError(field_name, name, self.features)
+        return self.features[name]
+
+    def doors(self) -> list[Feature]:
+        return [f for f in self.features.values() if f.kind == "door"]
+
+
+def _wall_pieces(wall: Wall) -> tuple[list[np.ndarray], list[tuple[Door, np.ndarray]]]:
+    start = np.asarray(wall.start, dtype=float)
+    end = np.asarray(wall.end, dtype=float)
+    length = float(np.linalg.norm(end - start))
+    unit = (end - start) / length
+    pieces, gaps = [], []
+    cursor = 0.0
+    for door in sorted(wall.doors, key=lambda d: d.at):
+        lo, hi = door.at - door.width / 2, door.at + door.width / 2
+        if lo > cursor:
+            pieces.append(np.concatenate([start + cursor * unit, start + lo * unit]))
+        gaps.append((door, np.concatenate([start + lo * unit, start + hi * unit])))
+        cursor = hi
+    if cursor < length:
+        pieces.append(np.concatenate([start + cursor * unit, end]))
+    return pieces, gaps
+
+
+def compile_world(world: World) -> WorldGeometry:
+    """Reduce a :class:`World` to segment and polygon arrays, and index its named features."""
+    segments: list[np.ndarray] = []
+    features: dict[str, Feature] = {}
+    for w, wall in enumerate(world.walls):
+        pieces, gaps = _wall_pieces(wall)
+        segments.extend(pieces)
+        name = wall.name or f"wall{w + 1}"
+        seg = np.array(pieces).reshape(-1, 4)
+        features[name] = Feature(name, "wall", seg, seg.reshape(-1, 2))
+        for d, (door, gap) in enumerate(gaps):
+            dname = door.name or f"{name}.door{d + 1}"
+            features[dname] = Feature(dname, "door", gap[None], gap.reshape(2, 2), door.width)
+    polygons = []
+    for o, obstacle in enumerate(world.obstacles):
+        ring = obstacle.vertices()
+        polygons.append(ring)
+        edges = np.concatenate([ring, np.roll(ring, -1, axis=0)], axis=1)
+        segments.extend(edges)
+        name = obstacle.name or f"obstacle{o + 1}"
+        features[name] = Feature(name, "obstacle", edges, ring)
+    seg = np.array(segments, dtype=float).reshape(-1, 4)
+    return WorldGeometry(seg, tuple(polygons), features)
+
+
+def point_segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Distance from each point ``(P, 2)`` to the nearest segment ``(G, 4)`` → ``(P,)``."""
+    points = np.asarray(points, dtype=float)
+    if len(segments) == 0:
+        return np.full(len(points), np.inf)
+    a = segments[None, :, :2]
+    e = segments[None, :, 2:] - segments[None, :, :2]
+    rel = points[:, None, :] - a
+    length2 = np.sum(e * e, axis=-1)
+    u = np.clip(np.sum(rel * e, axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    gap = rel - u[..., None] * e
+    return np.sqrt(np.min(np.sum(gap * gap, axis=-1), axis=1))
+
+
+def _inside(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Even-odd rule: is each point inside the polygon ``ring``?"""
+    x, y = points[:, 0:1], points[:, 1:2]
+    x0, y0 = ring[:, 0], ring[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    crosses = (y0 > y) != (y1 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_at = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    return np.count_nonzero(crosses & (x < x_at), axis=1) % 2 == 1
+
+
+def clearance(geometry: WorldGeometry, points: np.ndarray, radius: Any, chunk: int = 8192):
+    """Signed clearance of robot discs to the world (distance minus radius), ``points.shape[:-1]``.
+
+    Negative inside an obstacle or where a disc overlaps a wall. ``inf`` in an empty world.
+    NaN positions give NaN.
+    """
+    points = np.asarray(points, dtype=float)
+    shape = points.shape[:-1]
+    flat = points.reshape(-1, 2)
+    out = np.empty(len(flat))
+    finite = np.all(np.isfinite(flat), axis=1)
+    for start in range(0, len(flat), chunk):
+        block = flat[start : start + chunk]
+        dist = point_segment_distance(np.where(np.isfinite(block), block, 0.0), geometry.segments)
+        for ring in geometry.polygons:
+            dist = np.where(_inside(block, ring), -dist, dist)
+        out[start : start + chunk] = dist
+    out[~finite] = np.nan
+    return out.reshape(shape) - np.broadcast_to(np.asarray(radius, dtype=float), shape)
+
+
+def to_geojson(world: World, geometry: WorldGeometry, radius: np.ndarray) -> dict[str, Any]:
+    """The world as a GeoJSON FeatureCollection plus the robot radii."""
+    feats = []
+    for w, wall in enumerate(world.walls):
+        name = wall.name or f"wall{w + 1}"
+        f = geometry.features[name]
+        feats.append({
+            "type": "Feature",
+            "properties": {"kind": "wall", "name": name},
+            "geometry": {"type": "MultiLineString",
+                         "coordinates": [[s[:2].tolist(), s[2:].tolist()] for s in f.segments]},
+        })  # fmt: skip
+    for f in geometry.doors():
+        feats.append({
+            "type": "Feature",
+            "properties": {"kind": "door", "name": f.name, "width_m": f.width},
+            "geometry": {"type": "LineString", "coordinates": f.vertices.tolist()},
+        })  # fmt: skip
+    for o, ring in enumerate(geometry.polygons):
+        name = world.obstacles[o].name or f"obstacle{o + 1}"
+        closed = np.vstack([ring, ring[:1]]).tolist()
+        feats.append({
+            "type": "Feature",
+            "properties": {"kind": "obstacle", "name": name},
+            "geometry": {"type": "Polygon", "coordinates": [closed]},
+        })  # fmt: skip
+    return {
+        "type": "FeatureCollection",
+        "features": feats,
+        "robot_radius_m": [float(r) for r in radius],
+    }
+
+
+def check_start_clear(geometry: WorldGeometry, starts: np.ndarray, radius: np.ndarray) -> None:
+    """Reject a world whose walls or obstacles overlap a robot's starting disc."""
+    if geometry.empty:
+        return
+    gap = clearance(geometry, starts, radius)
+    bad = np.flatnonzero(gap <= 0)
+    if len(bad):
+        i = int(bad[0])
+        raise ConfigError(
+            "world",
+            f"robot {i + 1} starting at ({starts[i, 0]:.3g}, {starts[i, 1]:.3g})",
+            "walls and obstacles clear of every robot's starting disc",
+            f"clearance {gap[i]:.3g} m",
+        )

@@ -1,0 +1,569 @@
+"""Tests of formationlab.reference: frame motion, speed profiles and the frame table."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import brentq
+
+from formationlab.errors import ConfigError
+from formationlab.reference import (
+    FRAME_COLUMNS,
+    Backward,
+    ConstantVelocity,
+    Forward,
+    Motion,
+    PathMotion,
+    SpeedProfile,
+    Stationary,
+    TurnLeft,
+    TurnRight,
+    Wait,
+    Waypoints,
+    clothoid_corner,
+    frame_table,
+    make_primitive,
+    primitive_kinds,
+    smoothstep5,
+)
+
+PX, PY, VX, VY, AX, AY, PSI, PSI_DOT, PSI_DDOT = range(9)
+# (integrated column, derivative column)
+DERIVATIVE_PAIRS = [(PX, VX), (PY, VY), (VX, AX), (VY, AY), (PSI, PSI_DOT), (PSI_DOT, PSI_DDOT)]
+# Sixth-order central difference of the first derivative.
+FD6 = np.array([-1 / 60, 3 / 20, -3 / 4, 0.0, 3 / 4, -3 / 20, 1 / 60])
+
+CORNERS = [(8.0, 0.0), (8.0, 6.0), (14.0, 6.0), (14.0, 0.0)]  # three corners, start (0, 0, 0)
+
+
+def mixed_chain() -> tuple[PathMotion, int]:
+    """Forward, TurnRight, Backward, Waypoints with 3 corners, Wait; and the Waypoints index."""
+    motion = PathMotion(
+        [
+            Forward(3.0),
+            TurnRight(2.0, 60.0),
+            Backward(2.0),
+            Waypoints([(8.0, -6.0), (12.0, -2.0), (16.0, -6.0), (20.0, -2.0)], corner_length=1.0),
+            Wait(2.0),
+        ]
+    )
+    return motion, 3
+
+
+def fd_residual(motion: Motion, t: np.ndarray, h: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each derivative pair: (interior times, |finite difference − analytic derivative|)."""
+    rows = motion.sample(t)
+    out = []
+    for col, dcol in DERIVATIVE_PAIRS:
+        numeric = np.correlate(rows[:, col], FD6, mode="valid") / h
+        out.append((t[3:-3], np.abs(numeric - rows[3:-3, dcol])))
+    return out
+
+
+def corner_knots(motion: PathMotion, index: int, ell: float) -> list[tuple[float, float]]:
+    """(time, dκ/ds step) where the Euler spirals of Waypoints primitive ``index`` start/end."""
+    primitive = motion.primitives[index]
+    begin, end = motion.spans[index]
+    start = tuple(motion.sample(np.array([begin]))[0, :2])
+    vertices = np.array([start, *primitive.points])
+    seg = np.diff(vertices, axis=0)
+    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    units = seg / lengths[:, None]
+    s0 = float(motion.travelled(np.array([begin]))[0])
+    knots, polyline, saved = [], 0.0, 0.0
+    for k in range(1, len(vertices) - 1):
+        polyline += lengths[k - 1]
+        a, b = units[k - 1], units[k]
+        turn = math.atan2(a[0] * b[1] - a[1] * b[0], float(a @ b))
+        tangent, _ = clothoid_corner(turn, ell)
+        s_in = s0 + polyline - tangent - saved
+        sharp = abs(turn) / ell**2
+        for s_knot, step in ((s_in, sharp), (s_in + ell, 2 * sharp), (s_in + 2 * ell, sharp)):
+            time = brentq(lambda t, s=s_knot: motion.travelled(np.array([t]))[0] - s, begin, end)
+            knots.append((time, step))
+        saved += 2 * tangent - 2 * ell
+    return knots
+
+
+def far_from(t: np.ndarray, knots: list[float], width: float) -> np.ndarray:
+    mask = np.ones(t.shape, dtype=bool)
+    for knot in knots:
+        mask &= np.abs(t - knot) > width
+    return mask
+
+
+# --------------------------------------------------------------------------------------------
+# Derivatives and continuity
+
+SINGLE_PRIMITIVES = {
+    "forward": PathMotion([Forward(5.0)]),
+    "short_forward": PathMotion([Forward(0.3)]),
+    "backward": PathMotion([Backward(3.0)], start=(1.0, 2.0, 0.7)),
+    "turn_left": PathMotion([TurnLeft(2.0, 120.0)]),
+    "turn_right": PathMotion([TurnRight(1.5, 300.0)], start=(0.0, 0.0, -2.0)),
+    "waypoints": PathMotion([Waypoints(CORNERS, corner_length=1.5)]),
+    "waypoints_pivot": PathMotion([Waypoints([(0.0, 4.0), (5.0, 9.0)], corner_length=1.0)]),
+    "wait": PathMotion([Wait(3.0)], start=(1.0, -1.0, 0.3)),
+}
+
+
+def knots_of(motion: PathMotion) -> list[float]:
+    out = []
+    for i, primitive in enumerate(motion.primitives):
+        if isinstance(primitive, Waypoints):
+            out += [t for t, _ in corner_knots(motion, i, primitive.corner_length)]
+    return out
+
+
+@pytest.mark.parametrize("name", [*SINGLE_PRIMITIVES, "mixed"])
+def test_analytic_derivatives_match_finite_differences(name):
+    motion = mixed_chain()[0] if name == "mixed" else SINGLE_PRIMITIVES[name]
+    # The speed ramps are C² in ṡ, so a sixth-order stencil is only O(h²) across ramp ends:
+    # a small step keeps that far below the tolerance while rounding stays ~1e-11.
+    h = 2.5e-4
+    t = np.arange(-0.05, motion.duration + 0.05, h)
+    knots = knots_of(motion)
+    for (_, dcol), (times, residual) in zip(
+        DERIVATIVE_PAIRS, fd_residual(motion, t, h), strict=True
+    ):
+        smooth = far_from(times, knots, 4 * h)
+        assert residual[smooth].max() < 1e-7, (name, FRAME_COLUMNS[dcol], residual[smooth].max())
+        if dcol != PSI_DDOT and (~smooth).any():
+            # A stencil across a clothoid end sees a kink (the derivative is still continuous):
+            # the disagreement is O(h), not O(1).
+            assert residual[~smooth].max() < 1e-3, (name, FRAME_COLUMNS[dcol])
+
+
+@pytest.mark.parametrize("name", [*SINGLE_PRIMITIVES, "mixed"])
+def test_every_column_is_continuous(name):
+    motion = mixed_chain()[0] if name == "mixed" else SINGLE_PRIMITIVES[name]
+    dt = 1e-4
+    t = np.arange(-0.01, motion.duration + 0.01, dt)
+    jumps = np.abs(np.diff(motion.sample(t), axis=0))
+    knots = knots_of(motion)
+    for col in range(9):
+        keep = far_from(t[1:], knots, 2 * dt) if col == PSI_DDOT else slice(None)
+        # Every rate in these motions is below 2 (m/s, m/s², rad/s, ...): a step is a bug.
+        assert jumps[keep, col].max() < 2.0 * dt, (name, FRAME_COLUMNS[col])
+
+
+def test_psi_ddot_steps_at_clothoid_ends_exactly_as_documented():
+    motion, index = mixed_chain()
+    dt = 1e-6
+    steps = []
+    for knot, sharp in corner_knots(motion, index, 1.0):
+        rows = motion.sample(np.array([knot - dt, knot, knot + dt]))
+        speed = math.hypot(rows[1, VX], rows[1, VY])
+        observed = abs(rows[2, PSI_DDOT] - rows[0, PSI_DDOT])
+        assert observed == pytest.approx(sharp * speed**2, rel=1e-3, abs=1e-6)
+        # The rest of the row does not step.
+        assert np.abs(rows[2, :PSI_DDOT] - rows[0, :PSI_DDOT]).max() < 1e-5
+        steps.append(observed)
+    assert max(steps) <= motion.heading_accel_jump_bound + 1e-9
+    assert max(steps) == pytest.approx(motion.heading_accel_jump_bound, rel=1e-3)
+
+
+def test_no_heading_accel_step_without_clothoids():
+    motion = PathMotion([Forward(2.0), TurnLeft(1.0), Backward(1.0)])
+    assert motion.heading_accel_jump_bound == 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# End poses
+
+
+def test_forward_ends_at_distance_at_rest():
+    motion = PathMotion([Forward(24.0)])
+    assert motion.final_pose() == (24.0, 0.0, 0.0)
+    end = motion.sample(np.array([motion.duration, motion.duration + 100.0]))
+    assert end[:, :2].tolist() == [[24.0, 0.0], [24.0, 0.0]]
+    assert np.all(end[:, [VX, VY, AX, AY, PSI_DOT, PSI_DDOT]] == 0.0)
+    assert motion.length == 24.0
+
+
+def test_backward_moves_back_without_turning():
+    motion = PathMotion([Backward(5.0)])
+    x, y, psi = motion.final_pose()
+    assert (x, y, psi) == pytest.approx((-5.0, 0.0, 0.0), abs=1e-12)
+    rows = motion.sample(np.linspace(0.0, motion.duration, 2001))
+    assert np.all(rows[:, PSI] == 0.0)
+    assert np.all(rows[:, PSI_DOT] == 0.0)
+    assert np.all(rows[:, PSI_DDOT] == 0.0)
+    assert np.all(rows[:, VX] <= 0.0)
+    assert np.abs(rows[:, VY]).max() < 1e-15
+
+
+@pytest.mark.parametrize("radius", [0.5, 3.0, 10.0])
+def test_turns_end_on_the_quarter_circle(radius):
+    left = PathMotion([TurnLeft(radius, 90.0)]).final_pose()
+    right = PathMotion([TurnRight(radius, 90.0)]).final_pose()
+    assert left == pytest.approx((radius, radius, math.pi / 2), abs=1e-12)
+    assert right == pytest.approx((radius, -radius, -math.pi / 2), abs=1e-12)
+
+
+def test_full_circle_returns_to_start_with_heading_wound_up():
+    assert PathMotion([TurnLeft(2.0, 360.0)]).final_pose() == pytest.approx(
+        (0.0, 0.0, 2 * math.pi), abs=1e-12
+    )
+
+
+def test_chained_final_pose():
+    motion = PathMotion([Forward(2.0), TurnLeft(1.0), Forward(3.0), TurnRight(2.0), Backward(1.0)])
+    # (2, 0) → arc to (3, 1) facing +y → (3, 4) → arc to (5, 6) facing +x → back to (4, 6).
+    assert motion.final_pose() == pytest.approx((4.0, 6.0, 0.0), abs=1e-12)
+
+
+primitive_strategy = st.one_of(
+    st.builds(Forward, st.floats(0.1, 20.0)),
+    st.builds(Backward, st.floats(0.1, 20.0)),
+    st.builds(TurnLeft, st.floats(0.2, 10.0), st.floats(1.0, 360.0)),
+    st.builds(TurnRight, st.floats(0.2, 10.0), st.floats(1.0, 360.0)),
+    st.builds(Wait, st.floats(0.1, 5.0)),
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(primitive_strategy, min_size=1, max_size=4),
+    st.lists(primitive_strategy, min_size=1, max_size=4),
+)
+def test_final_poses_compose(first, second):
+    whole = PathMotion(first + second)
+    half = PathMotion(first)
+    rest = PathMotion(second, start=half.final_pose())
+    assert whole.final_pose() == pytest.approx(rest.final_pose(), abs=1e-9)
+    assert whole.duration == pytest.approx(half.duration + rest.duration)
+    assert whole.length == pytest.approx(half.length + rest.length)
+
+
+# --------------------------------------------------------------------------------------------
+# Speed profile
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    length=st.floats(1e-3, 100.0),
+    speed=st.floats(0.05, 3.0),
+    accel=st.floats(0.05, 3.0),
+)
+def test_speed_and_acceleration_limits(length, speed, accel):
+    motion = PathMotion([Forward(length)], cruise_speed=speed, max_accel=accel)
+    profile = SpeedProfile.fit(length, speed, accel)
+    t = np.concatenate(
+        (np.linspace(0.0, motion.duration, 4001), [profile.ramp_time / 2, motion.duration])
+    )
+    rows = motion.sample(t)
+    assert rows[:, VX].max() <= speed + 1e-12
+    assert rows[:, VX].min() >= 0.0
+    assert np.abs(rows[:, AX]).max() <= accel + 1e-12
+    # The limit is reached exactly, mid-ramp: the profile is the fastest one allowed.
+    assert np.abs(rows[:, AX]).max() == pytest.approx(accel, rel=1e-9)
+    assert rows[-1, PX] == length
+    assert np.all(np.diff(rows[np.argsort(t), PX]) >= 0.0)
+
+
+def test_short_primitive_has_no_cruise_and_respects_max_accel():
+    profile = SpeedProfile.fit(1.0, cruise_speed=0.5, max_accel=0.25)
+    assert not profile.cruises
+    assert profile.peak_speed == pytest.approx(math.sqrt(8 * 0.25 * 1.0 / 15))
+    assert profile.peak_speed < 0.5
+    tau = np.linspace(0.0, profile.duration, 10001)
+    s, s_dot, s_ddot = profile(tau)
+    assert np.abs(s_ddot).max() == pytest.approx(0.25, rel=1e-6)
+    assert np.abs(s_ddot).max() <= 0.25 + 1e-12
+    assert s[-1] == 1.0
+    assert s_dot[-1] == 0.0
+    assert s_dot.max() == pytest.approx(profile.peak_speed, rel=1e-6)
+
+
+def test_long_primitive_cruises_at_cruise_speed():
+    profile = SpeedProfile.fit(24.0, cruise_speed=0.5, max_accel=0.25)
+    assert profile.cruises
+    assert profile.ramp_time == pytest.approx(15 * 0.5 / (8 * 0.25))
+    assert profile.duration == pytest.approx(24.0 / 0.5 + profile.ramp_time)
+    _, s_dot, s_ddot = profile(np.array([10.0, 20.0]))
+    assert s_dot.tolist() == [0.5, 0.5]
+    assert s_ddot.tolist() == [0.0, 0.0]
+
+
+def test_smoothstep5():
+    u = np.linspace(-0.5, 1.5, 2001)
+    sigma, dsigma, ddsigma = smoothstep5(u)
+    inside = (u >= 0) & (u <= 1)
+    x = u[inside]
+    assert sigma[inside] == pytest.approx(10 * x**3 - 15 * x**4 + 6 * x**5, abs=1e-14)
+    assert np.all(sigma[u < 0] == 0.0) and np.all(sigma[u > 1] == 1.0)
+    assert np.all(dsigma[~inside] == 0.0) and np.all(ddsigma[~inside] == 0.0)
+    assert dsigma.max() == pytest.approx(15 / 8)
+    assert np.all((sigma >= 0.0) & (sigma <= 1.0))
+
+
+# --------------------------------------------------------------------------------------------
+# Waypoints
+
+
+def test_waypoints_pass_by_each_corner_and_end_on_the_last_point():
+    ell = 1.5
+    motion = PathMotion([Waypoints(CORNERS, corner_length=ell)])
+    rows = motion.sample(np.arange(0.0, motion.duration + 1e-3, 1e-3))
+    vertices = np.array([(0.0, 0.0), *CORNERS])
+    for k in range(1, len(vertices) - 1):
+        seg_in, seg_out = vertices[k] - vertices[k - 1], vertices[k + 1] - vertices[k]
+        cross = seg_in[0] * seg_out[1] - seg_in[1] * seg_out[0]
+        turn = math.atan2(cross, float(seg_in @ seg_out))
+        _, deviation = clothoid_corner(turn, ell)
+        closest = np.hypot(*(rows[:, :2] - vertices[k]).T).min()
+        # Samples are 0.5 mm apart along the path: the closest one is within 1e-6 m of the apex.
+        assert closest <= deviation + 1e-6
+        assert closest >= deviation - 1e-12
+    assert motion.final_pose()[:2] == pytest.approx(CORNERS[-1], abs=1e-12)
+    assert motion.final_pose()[2] == pytest.approx(-math.pi / 2, abs=1e-12)
+    assert rows[-1, :2] == pytest.approx(CORNERS[-1], abs=1e-12)
+
+
+def test_waypoints_curvature_is_continuous_and_heading_follows_the_tangent():
+    motion = PathMotion([Waypoints(CORNERS, corner_length=1.5)])
+    dt = 1e-4
+    rows = motion.sample(np.arange(0.0, motion.duration, dt))
+    speed = np.hypot(rows[:, VX], rows[:, VY])
+    moving = speed > 0.05
+    rows, speed = rows[moving], speed[moving]
+    kappa = (rows[:, VX] * rows[:, AY] - rows[:, VY] * rows[:, AX]) / speed**3
+    assert np.abs(np.diff(kappa)).max() < 1e-3
+    assert kappa == pytest.approx(rows[:, PSI_DOT] / speed, abs=1e-9)
+    tangent = np.arctan2(rows[:, VY], rows[:, VX])
+    assert np.abs(np.angle(np.exp(1j * (tangent - rows[:, PSI])))).max() < 1e-9
+    assert abs(kappa).max() == pytest.approx(math.pi / 2 / 1.5, rel=1e-3)
+
+
+def test_corners_keep_speed_and_report_lateral_acceleration():
+    motion = PathMotion([Waypoints(CORNERS, corner_length=1.5)])
+    rows = motion.sample(np.arange(0.0, motion.duration, 1e-3))
+    speed = np.hypot(rows[:, VX], rows[:, VY])
+    lateral = np.abs(rows[:, VX] * rows[:, AY] - rows[:, VY] * rows[:, AX]) / np.maximum(
+        speed, 1e-9
+    )
+    assert speed[(speed > 0)].size and speed[len(speed) // 2] == pytest.approx(0.5)
+    assert lateral.max() <= motion.lateral_accel_bound + 1e-12
+    # Corners are passed at cruise speed: the bound V² κ_max is attained (and exceeds max_accel).
+    assert lateral.max() == pytest.approx(0.5**2 * (math.pi / 2) / 1.5, rel=1e-3)
+    assert motion.lateral_accel_bound > motion.max_accel
+
+
+def test_misaligned_waypoints_pivot_in_place_first():
+    motion = PathMotion([Waypoints([(0.0, 4.0)])])
+    begin, end = motion.spans[0]
+    t = np.linspace(begin, end, 20001)
+    rows = motion.sample(t)
+    pivoting = rows[:, PSI] < math.pi / 2 - 1e-12
+    assert pivoting.any() and not pivoting.all()
+    assert np.all(rows[pivoting, :2] == 0.0)
+    assert np.all(rows[pivoting, VX : AY + 1] == 0.0)
+    assert rows[pivoting, PSI_DOT].max() <= motion.pivot_rate + 1e-12
+    assert np.abs(rows[pivoting, PSI_DDOT]).max() <= motion.pivot_accel + 1e-12
+    assert motion.final_pose() == pytest.approx((0.0, 4.0, math.pi / 2), abs=1e-12)
+    assert motion.length == pytest.approx(4.0)
+
+
+def test_collinear_waypoints_need_no_corner():
+    motion = PathMotion([Waypoints([(2.0, 0.0), (5.0, 0.0)], corner_length=10.0)])
+    assert motion.final_pose() == (5.0, 0.0, 0.0)
+    assert motion.lateral_accel_bound == 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# Other motions, sampling, table
+
+
+def test_stationary():
+    motion = Stationary(1.0, -2.0, 0.4)
+    rows = motion.sample(np.array([-5.0, 0.0, 3.0, np.inf]))
+    assert rows.shape == (4, 9)
+    assert np.all(rows == [1.0, -2.0, 0, 0, 0, 0, 0.4, 0, 0])
+    assert motion.duration == 0.0 and motion.length == 0.0
+    assert motion.final_pose() == (1.0, -2.0, 0.4)
+    assert isinstance(motion, Motion)
+
+
+def test_constant_velocity():
+    motion = ConstantVelocity(1.0, 2.0, 0.3, velocity=(0.5, -0.25))
+    t = np.array([-1.0, 0.0, 2.0, 10.0])
+    rows = motion.sample(t)
+    assert rows[1:, PX].tolist() == [1.0, 2.0, 6.0]
+    assert rows[1:, PY].tolist() == [2.0, 1.5, -0.5]
+    assert np.all(rows[2:, VX] == 0.5) and np.all(rows[2:, VY] == -0.25)
+    assert np.all(rows[:, [AX, AY, PSI_DOT, PSI_DDOT]] == 0.0)
+    assert np.all(rows[:, PSI] == 0.3)
+    assert rows[0].tolist() == [1.0, 2.0, 0, 0, 0, 0, 0.3, 0, 0]  # before t = 0: at rest
+    assert motion.duration == math.inf and motion.length == math.inf
+    assert motion.final_pose() == (math.inf, -math.inf, 0.3)
+    assert ConstantVelocity(0.0, 0.0, 0.0, (0.0, 0.0)).length == 0.0
+    assert isinstance(motion, Motion)
+
+
+def test_sample_before_start_and_after_end():
+    motion = PathMotion([Forward(2.0), TurnLeft(1.0)], start=(1.0, 1.0, 0.5))
+    rows = motion.sample(np.array([-10.0, -np.inf, motion.duration + 1.0, np.inf]))
+    assert rows[0].tolist() == [1.0, 1.0, 0, 0, 0, 0, 0.5, 0, 0]
+    assert rows[1].tolist() == rows[0].tolist()
+    x, y, psi = motion.final_pose()
+    assert rows[2].tolist() == [x, y, 0, 0, 0, 0, psi, 0, 0]
+    assert rows[3].tolist() == rows[2].tolist()
+
+
+def test_sample_order_does_not_matter():
+    motion = mixed_chain()[0]
+    t = np.random.default_rng(0).uniform(-1.0, motion.duration + 1.0, 500)
+    order = np.argsort(t)
+    assert np.array_equal(motion.sample(t)[order], motion.sample(t[order]))
+
+
+def test_travelled_is_monotone_and_ends_at_length():
+    motion = mixed_chain()[0]
+    t = np.linspace(-1.0, motion.duration + 1.0, 5001)
+    covered = motion.travelled(t)
+    assert covered[0] == 0.0 and covered[-1] == pytest.approx(motion.length)
+    assert np.all(np.diff(covered) >= -1e-12)
+
+
+def test_frame_table():
+    motion = mixed_chain()[0]
+    table = frame_table(motion, dt=0.01, n_steps=500)
+    assert table.shape == (501, 9) and table.dtype == np.float64
+    assert table.flags.c_contiguous
+    assert np.array_equal(table, motion.sample(np.arange(501) * 0.01))
+    assert len(FRAME_COLUMNS) == 9 and FRAME_COLUMNS[6] == "psi"
+
+
+def test_mappings_build_primitives():
+    motion = PathMotion(
+        [
+            {"kind": "forward", "distance": 2},
+            {"kind": "turn_left", "radius": 1, "angle_deg": 90},
+            {"kind": "waypoints", "points": [[1, 6]], "corner_length": 0.5},
+        ]
+    )
+    assert motion.primitives[:2] == (Forward(2.0), TurnLeft(1.0))
+    assert motion.final_pose() == pytest.approx((1.0, 6.0, math.atan2(5.0, -2.0)), abs=1e-12)
+    assert set(primitive_kinds()) == {
+        "forward",
+        "backward",
+        "turn_left",
+        "turn_right",
+        "waypoints",
+        "wait",
+    }
+    assert make_primitive(Wait(1.0)) == Wait(1.0)
+
+
+# --------------------------------------------------------------------------------------------
+# Equivariance
+
+LOCAL_WAYPOINTS = [(6.0, 2.0), (10.0, 8.0), (16.0, 6.0)]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    angle=st.floats(-math.pi, math.pi),
+    shift=st.tuples(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0)),
+    tail=st.lists(primitive_strategy, min_size=0, max_size=3),
+)
+def test_rigid_motion_of_start_moves_the_whole_path(angle, shift, tail):
+    rot = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    moved_points = [tuple(rot @ p + shift) for p in LOCAL_WAYPOINTS]
+    base = PathMotion([Waypoints(LOCAL_WAYPOINTS, corner_length=0.5), *tail])
+    moved = PathMotion([Waypoints(moved_points, corner_length=0.5), *tail], start=(*shift, angle))
+    assert moved.duration == pytest.approx(base.duration, rel=1e-12)
+    t = np.linspace(-1.0, base.duration + 1.0, 1001)
+    a, b = base.sample(t), moved.sample(t)
+    for cols in ((PX, PY), (VX, VY), (AX, AY)):
+        expected = a[:, cols] @ rot.T + (shift if cols == (PX, PY) else 0.0)
+        assert b[:, cols] == pytest.approx(expected, abs=1e-9)
+    assert b[:, PSI] == pytest.approx(a[:, PSI] + angle, abs=1e-9)
+    assert b[:, PSI_DOT:] == pytest.approx(a[:, PSI_DOT:], abs=1e-9)
+
+
+# --------------------------------------------------------------------------------------------
+# Errors
+
+ERROR_CASES = [
+    (lambda: Forward(0.0), "Forward.distance: got 0.0", "zero-length"),
+    (lambda: Forward(-1.0), "Forward.distance: got -1.0", "> 0 m"),
+    (lambda: Forward(math.inf), "Forward.distance: got inf", "finite"),
+    (lambda: Forward(math.nan), "Forward.distance: got nan", "finite"),
+    (lambda: Forward("3"), "Forward.distance: got '3'", "distance"),
+    (lambda: Backward(0.0), "Backward.distance: got 0.0", "zero-length"),
+    (lambda: TurnLeft(0.0), "TurnLeft.radius: got 0.0", "radius > 0 m"),
+    (lambda: TurnRight(-2.0), "TurnRight.radius: got -2.0", "radius > 0 m"),
+    (lambda: TurnLeft(1.0, 0.0), "TurnLeft.angle_deg: got 0.0", "(0, 360]"),
+    (lambda: TurnLeft(1.0, -30.0), "TurnLeft.angle_deg: got -30.0", "(0, 360]"),
+    (lambda: TurnRight(1.0, 361.0), "TurnRight.angle_deg: got 361.0", "(0, 360]"),
+    (lambda: Wait(0.0), "Wait.duration: got 0.0", "> 0 s"),
+    (lambda: Waypoints([]), "Waypoints.points: got []", "at least one"),
+    (
+        lambda: Waypoints([(1.0, 2.0), (1.0, 2.0)]),
+        "Waypoints.points[1]: got (1.0, 2.0)",
+        "points[0]",
+    ),
+    (lambda: Waypoints([(1.0, math.nan)]), "Waypoints.points[0]", "finite"),
+    (lambda: Waypoints([(1.0, 1.0)], corner_length=0.0), "Waypoints.corner_length: got 0.0", "> 0"),
+    (lambda: PathMotion([]), "motion: got []", "at least one motion primitive"),
+    (lambda: PathMotion([Forward(1.0)], cruise_speed=0.0), "cruise_speed: got 0.0", "> 0 m/s"),
+    (lambda: PathMotion([Forward(1.0)], max_accel=-1.0), "max_accel: got -1.0", "> 0 m/s²"),
+    (lambda: PathMotion([Forward(1.0)], start=(0.0, 0.0)), "start: got (0.0, 0.0)", "pose"),
+    (
+        lambda: PathMotion([Forward(1.0), Waypoints([(1.0, 0.0)])]),
+        "motion[1].points[0]: got (1.0, 0.0)",
+        "current position",
+    ),
+    (
+        lambda: PathMotion([Waypoints([(2.0, 0.0), (2.0, 1.0)], corner_length=2.0)]),
+        "motion[0].corner_length: got 2.0",
+        "fit on the segment",
+    ),
+    (
+        lambda: PathMotion([Wait(1.0), Waypoints([(5.0, 0.0), (1.0, 0.0)])]),
+        "motion[1].points[1]: got (1.0, 0.0)",
+        "180°",
+    ),
+    (
+        lambda: PathMotion(
+            [{"kind": "forward", "distance": 1}, {"kind": "forward", "distance": 0}]
+        ),
+        "motion[1].distance: got 0",
+        "zero-length",
+    ),
+    (lambda: PathMotion([{"kind": "fowrard", "distance": 1}]), "motion[0].kind", "'forward'"),
+    (lambda: PathMotion([{"kind": "forward", "distnce": 1}]), "motion[0].distnce", "distance"),
+    (lambda: PathMotion([{"kind": "forward"}]), "motion[0].distance", "required"),
+    (lambda: PathMotion([3.0]), "motion[0]: got 3.0", "motion primitive"),
+    (
+        lambda: PathMotion([{"kind": "turn_left", "radius": -1}], field="reference.motion"),
+        "reference.motion[0].radius: got -1",
+        "radius",
+    ),
+    (
+        lambda: PathMotion([Forward(1.0)], cruise_speed=-1, field="reference.motion"),
+        "reference.cruise_speed: got -1",
+        "speed",
+    ),
+    (lambda: ConstantVelocity(0, 0, 0, (1.0, math.nan)), "motion.velocity", "velocity"),
+    (lambda: Stationary(math.inf), "motion.x: got inf", "finite"),
+    (lambda: frame_table(Stationary(), dt=0.0, n_steps=3), "dt: got 0.0", "> 0 s"),
+    (lambda: frame_table(Stationary(), dt=0.1, n_steps=-1), "n_steps: got -1", "≥ 0"),
+    (lambda: Stationary().sample(np.array([0.0, math.nan])), "t:", "NaN"),
+]
+
+
+@pytest.mark.parametrize(("build", "starts", "mentions"), ERROR_CASES)
+def test_errors_name_the_field_and_value(build, starts, mentions):
+    with pytest.raises(ConfigError) as info:
+        build()
+    message = str(info.value)
+    assert message.startswith(starts), message
+    assert mentions in message, message
+    assert "\n" not in message
