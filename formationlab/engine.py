@@ -28,15 +28,12 @@ import numba as nb
 import numpy as np
 from numba import types
 
+from formationlab.columns import LOG_COLUMNS
 from formationlab.laws.base import LAW_SIGNATURE
 from formationlab.model import rk4_step
 
 __all__ = ["LOG_COLUMNS", "EngineInputs", "EngineOutputs", "run_engine"]
 
-LOG_COLUMNS = (
-    "x", "y", "theta", "v", "omega", "F", "tau", "nu_x", "nu_y",
-    "hx", "hy", "hvx", "hvy", "hx_d", "hy_d", "hvx_d", "hvy_d", "hax_d", "hay_d",
-)  # fmt: skip
 N_LOG = len(LOG_COLUMNS)
 
 # team_int columns

@@ -21,6 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.spatial import cKDTree
 
+from formationlab.columns import FRAME_COLUMNS, LOG_COLUMNS
 from formationlab.errors import ConfigError, UnknownNameError
 
 __all__ = [
@@ -46,17 +47,6 @@ __all__ = [
     "turn_accel_integral",
     "wrap_angle",
 ]
-
-#: Columns of the last axis of the engine log (``formationlab.result`` re-exports this).
-LOG_COLUMNS: tuple[str, ...] = (
-    "x", "y", "theta", "v", "omega", "F", "tau", "nu_x", "nu_y",
-    "hx", "hy", "hvx", "hvy", "hx_d", "hy_d", "hvx_d", "hvy_d", "hax_d", "hay_d",
-)  # fmt: skip
-
-#: Columns of the formation-frame table logged with each row.
-FRAME_COLUMNS: tuple[str, ...] = (
-    "px", "py", "vx", "vy", "ax", "ay", "psi", "psi_dot", "psi_ddot",
-)  # fmt: skip
 
 #: Largest team for which separations are computed densely over all pairs; above it a KD-tree.
 DENSE_MAX_ROBOTS = 64

@@ -53,7 +53,7 @@ _KINDS = {"time": SW_TIME, "near": SW_NEAR, "past": SW_PAST}
 class Trigger(Strict):
     """When a switch fires."""
 
-    kind: Literal["time", "near", "past"] = "time"
+    kind: Literal["time", "near", "past"] = Field("time", description="what is tested")
     at: NonNegFloat | None = Field(None, description="for time: the time [s]")
     robots: list[int] = Field(default_factory=lambda: [1], description="robot numbers (1-based)")
     feature: str | None = Field(None, description="for near/past: a named world feature")
@@ -75,8 +75,10 @@ class Trigger(Strict):
 class Switch(Strict):
     """Switch to ``formation`` (keys not given keep the scenario's formation) when triggered."""
 
-    trigger: Trigger
-    formation: dict[str, Any] = Field(default_factory=dict)
+    trigger: Trigger = Field(description="when the switch fires")
+    formation: dict[str, Any] = Field(
+        default_factory=dict, description="target formation keys (others kept)"
+    )
     transition: PosFloat = Field(3.0, description="duration of the morph [s]")
 
 

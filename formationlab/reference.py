@@ -76,6 +76,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 from scipy.special import fresnel
 
+from formationlab.columns import FRAME_COLUMNS
 from formationlab.errors import ConfigError
 from formationlab.registry import Registry
 
@@ -99,18 +100,6 @@ __all__ = [
     "primitive_kinds",
     "smoothstep5",
 ]
-
-FRAME_COLUMNS: tuple[str, ...] = (
-    "px",
-    "py",
-    "vx",
-    "vy",
-    "ax",
-    "ay",
-    "psi",
-    "psi_dot",
-    "psi_ddot",
-)
 
 Pose = tuple[float, float, float]
 

@@ -97,7 +97,7 @@ class Law(_Strict):
     """The control law and its gains (the symbols of DESIGN §3)."""
 
     model_config = ConfigDict(extra="allow", validate_default=True)
-    name: str = Field("coupled", description="coupled | passivity | saturated")
+    name: str = Field("coupled", description="a registered law: coupled, passivity, saturated")
     feedforward: bool = Field(True, description="add ḧ^d and damp the error velocity")
 
     @model_validator(mode="after")
@@ -118,7 +118,9 @@ class Law(_Strict):
 class Comms(_Strict):
     """Sampling, delays, losses and calculation order (DESIGN §3.7)."""
 
-    order: Literal["synchronous", "sequential"] = "synchronous"
+    order: Literal["synchronous", "sequential"] = Field(
+        "synchronous", description="all robots from one snapshot, or one after the other"
+    )
     latency_own: NonNegFloat = Field(0.0, description="delay of the robot's own measurement [s]")
     latency_neighbour: NonNegFloat = Field(0.0, description="delay of neighbour data [s]")
     loss: float = Field(0.0, ge=0.0, lt=1.0, description="probability a message is lost")
@@ -173,10 +175,12 @@ class Integration(_Strict):
 class Formation(_Strict):
     """The shape the team holds (see :mod:`formationlab.formations`)."""
 
-    shape: str = "line"
+    shape: str = Field("line", description="a registered shape (docs/formations.md)")
     spacing: PosFloat = Field(2.0, description="neighbour distance d [m]")
     half_angle_deg: float = Field(45.0, description="arm half-angle of wedge/vee/echelon/j [°]")
-    centre: Literal["leader", "centroid"] = "leader"
+    centre: Literal["leader", "centroid"] = Field(
+        "leader", description="reference point: robot 1's slot, or the slots' centroid"
+    )
     offsets: list[tuple[Finite, Finite]] | None = Field(None, description="custom slots [m]")
 
 
@@ -187,7 +191,9 @@ class Motion(_Strict):
     ``path``: it follows ``path`` (a list of primitives, each with a smooth start and stop).
     """
 
-    kind: Literal["static", "constant_velocity", "path"] = "static"
+    kind: Literal["static", "constant_velocity", "path"] = Field(
+        "static", description="how the formation frame moves"
+    )
     start: tuple[Finite, Finite, Finite] = Field((0.0, 0.0, 0.0), description="x, y [m], ψ [rad]")
     velocity: tuple[Finite, Finite] = Field((0.0, 0.0), description="for constant_velocity [m/s]")
     cruise_speed: PosFloat = Field(0.5, description="for path [m/s]")
@@ -229,21 +235,26 @@ class Scenario(_Strict):
     (3, 'saturated', 1.0)
     """
 
-    name: str = "scenario"
-    description: str = ""
-    robots: list[Robot] = Field(default_factory=lambda: [Robot() for _ in range(5)])
-    law: Law = Field(default_factory=Law)
-    topology: Literal["ring", "chain", "complete"] | list[list[int]] = "ring"
-    formation: Formation = Field(default_factory=Formation)
-    motion: Motion = Field(default_factory=Motion)
-    initial: Initial = Field(default_factory=Initial)
-    comms: Comms = Field(default_factory=Comms)
-    limits: Limits = Field(default_factory=Limits)
-    noise: Noise = Field(default_factory=Noise)
-    integration: Integration = Field(default_factory=Integration)
-    world: World = Field(default_factory=World)
-    plan: list[Switch] = Field(default_factory=list)
-    metrics: Metrics = Field(default_factory=Metrics)
+    name: str = Field("scenario", description="name of the run (default output folder)")
+    description: str = Field("", description="one line shown by `formationlab scenarios`")
+    robots: list[Robot] = Field(
+        default_factory=lambda: [Robot() for _ in range(5)],
+        description="the team, robot 1 first (or the count/overrides shorthand)",
+    )
+    law: Law = Field(default_factory=Law, description="control law and gains")
+    topology: Literal["ring", "chain", "complete"] | list[list[int]] = Field(
+        "ring", description="who talks to whom, or explicit 1-based neighbour lists"
+    )
+    formation: Formation = Field(default_factory=Formation, description="the shape held")
+    motion: Motion = Field(default_factory=Motion, description="the formation frame's motion")
+    initial: Initial = Field(default_factory=Initial, description="initial robot states")
+    comms: Comms = Field(default_factory=Comms, description="order, latency, packet loss")
+    limits: Limits = Field(default_factory=Limits, description="actuator limits")
+    noise: Noise = Field(default_factory=Noise, description="sensor noise")
+    integration: Integration = Field(default_factory=Integration, description="time grid")
+    world: World = Field(default_factory=World, description="walls, doors, obstacles")
+    plan: list[Switch] = Field(default_factory=list, description="formation switches")
+    metrics: Metrics = Field(default_factory=Metrics, description="thresholds")
     seed: int = Field(0, ge=0, description="seed of every random draw")
 
     @model_validator(mode="before")

@@ -41,7 +41,7 @@ __all__ = [
 class Door(Strict):
     """A gap in a wall: its centre at ``at`` metres from the wall's start, ``width`` wide."""
 
-    name: str | None = None
+    name: str | None = Field(None, description="feature name for triggers")
     at: Finite = Field(description="distance of the door centre from the wall's start [m]")
     width: PosFloat = Field(description="clear width of the gap [m]")
 
@@ -49,10 +49,10 @@ class Door(Strict):
 class Wall(Strict):
     """A straight wall from ``start`` to ``end``, with door gaps."""
 
-    name: str | None = None
-    start: Point
-    end: Point
-    doors: list[Door] = Field(default_factory=list)
+    name: str | None = Field(None, description="feature name for triggers")
+    start: Point = Field(description="first end point [m]")
+    end: Point = Field(description="second end point [m]")
+    doors: list[Door] = Field(default_factory=list, description="gaps in the wall")
 
     @model_validator(mode="after")
     def _doors_fit(self) -> Wall:
@@ -74,10 +74,10 @@ class Wall(Strict):
 class Obstacle(Strict):
     """A polygon obstacle: ``polygon`` vertices, or an axis-aligned ``center`` + ``size``."""
 
-    name: str | None = None
-    polygon: list[Point] | None = None
-    center: Point | None = None
-    size: tuple[PosFloat, PosFloat] | None = None
+    name: str | None = Field(None, description="feature name for triggers")
+    polygon: list[Point] | None = Field(None, description="vertices [m]")
+    center: Point | None = Field(None, description="centre of a rectangle [m]")
+    size: tuple[PosFloat, PosFloat] | None = Field(None, description="width, height [m]")
 
     @model_validator(mode="after")
     def _one_form(self) -> Obstacle:
@@ -105,8 +105,8 @@ class Obstacle(Strict):
 class World(Strict):
     """Walls and obstacles. Feature names must be unique (triggers refer to them)."""
 
-    walls: list[Wall] = Field(default_factory=list)
-    obstacles: list[Obstacle] = Field(default_factory=list)
+    walls: list[Wall] = Field(default_factory=list, description="straight walls with doors")
+    obstacles: list[Obstacle] = Field(default_factory=list, description="polygon obstacles")
 
     @model_validator(mode="after")
     def _unique_names(self) -> World:

@@ -1,0 +1,430 @@
+"""``formationlab bench``: throughput of the compiled engine, and the cold start of a process.
+
+A **step** is one physics step (``dt``) of the whole batch: a kernel run of ``n_ticks`` control
+ticks of ``steps_per_tick`` physics steps each is ``n_steps = n_ticks · steps_per_tick`` steps,
+whatever the team size and batch size; a **robot-step** is one robot advanced by one step, so a
+run is ``n_steps · N · batch`` robot-steps. With ``wall`` the kernel's wall time::
+
+    steps_per_s       = n_steps / wall
+    robot_steps_per_s = n_steps · N · batch / wall
+    ns_per_robot_step = 1e9 · wall / (n_steps · N · batch)
+
+Inputs are built the way the simulator builds them (scenario data →
+:func:`formationlab.simulate._prepare` → :class:`~formationlab.engine.EngineInputs`, stacked as
+``simulate._run_group`` does); only :func:`~formationlab.engine.run_engine` is timed (it
+includes the allocation of the log, which is part of any run). Every case is warmed up once
+(a 10-tick run of the same inputs, so dispatch and the on-disk kernel cache are loaded), then
+run until a time budget is spent (at most five times) and the best run is reported.
+
+The cases, each with every law (see ``docs/benchmarks.md``):
+
+``single``
+    one team of 5 (the built-in ``line-forward`` scenario), 60 s simulated, dt 1 ms, control
+    10 ms, logging every control tick (the normal use).
+``single+latency+loss``
+    the same with ``comms.latency_own = 0.02 s``, ``latency_neighbour = 0.05 s``,
+    ``loss = 0.2``.
+``batch``
+    1 000 teams of 5, 60 s simulated, in one kernel call (``prange`` over teams), logging every
+    100 ticks (every tick would be a 4.5 GB log).
+``large-1k``, ``large-100k``
+    one team of 1 000 (2 s simulated) and one of 100 000 (0.2 s), logging every 10 ticks; their
+    ``ns_per_robot_step`` show how the cost per robot-step scales with the team size.
+``startup``
+    a fresh ``python -c "from formationlab.simulate import simulate; simulate(tiny)"``
+    process (kernel cache on disk): ``wall_s`` is the time from spawning it to the first
+    result; the step fields are ``None``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from rich.table import Table
+
+__all__ = ["CASES", "LAWS", "Case", "case_specs", "format_table", "run_benchmarks"]
+
+#: The laws every case is run with.
+LAWS = ("coupled", "passivity", "saturated")
+
+#: Names of the case families, in run order (``cases=`` of :func:`run_benchmarks`).
+CASES = ("single", "single+latency+loss", "batch", "large", "startup")
+
+BASE_SCENARIO = "line-forward"
+LATENCY_LOSS = {"latency_own": 0.02, "latency_neighbour": 0.05, "loss": 0.2}
+WARMUP_TICKS = 10
+MAX_REPEATS = 5
+
+# simulated time, batch size and team sizes: full / --quick
+_FULL = {"single_s": 60.0, "batch": 1000, "batch_s": 60.0, "large": ((1_000, 2.0), (100_000, 0.2))}
+_QUICK = {"single_s": 10.0, "batch": 200, "batch_s": 10.0, "large": ((1_000, 1.0), (10_000, 0.2))}
+
+#: Every row has at least these keys (the ``--json`` contract).
+KEYS = ("case", "law", "n_robots", "batch", "steps_per_s", "robot_steps_per_s")
+
+_STARTUP_CODE = """\
+import json, sys, time
+t0 = time.time()
+from formationlab.simulate import simulate
+t1 = time.time()
+simulate({"robots": {"count": 3}, "integration": {"duration": 0.1}})
+t2 = time.time()
+sys.stdout.write(json.dumps([t0, t1, t2]))
+"""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One benchmark case: a family name, a team size, a batch size and scenario overrides."""
+
+    case: str
+    family: str
+    n_robots: int
+    batch: int
+    duration: float
+    log_every: int
+    comms: dict[str, float] = field(default_factory=dict)
+
+
+def _size_label(n: int) -> str:
+    if n >= 1000 and n % 1000 == 0:
+        return f"{n // 1000}k"
+    return str(n)
+
+
+def _duration(seconds: float) -> float:
+    """A simulated time rounded to whole control ticks (10 ms), at least one tick."""
+    return max(0.01, round(seconds, 2))
+
+
+def case_specs(quick: bool = False, scale: float = 1.0, cases: Iterable[str] = CASES) -> list[Case]:
+    """The engine cases run by :func:`run_benchmarks` (``startup`` is not an engine case).
+
+    ``scale`` multiplies every simulated time and the batch and large team sizes (for tests).
+    """
+    if not scale > 0:
+        raise ValueError(f"scale: got {scale!r}, expected a number > 0")
+    p = _QUICK if quick else _FULL
+    wanted = set(cases)
+    unknown = wanted - set(CASES)
+    if unknown:
+        raise ValueError(f"cases: got {sorted(unknown)}, expected some of {list(CASES)}")
+    single = _duration(p["single_s"] * scale)
+    out: list[Case] = []
+    if "single" in wanted:
+        out.append(Case("single", "single", 5, 1, single, 1))
+    if "single+latency+loss" in wanted:
+        out.append(Case("single+latency+loss", "single+latency+loss", 5, 1, single, 1,
+                        dict(LATENCY_LOSS)))  # fmt: skip
+    if "batch" in wanted:
+        teams = max(2, round(p["batch"] * scale))
+        out.append(Case("batch", "batch", 5, teams, _duration(p["batch_s"] * scale), 100))
+    if "large" in wanted:
+        for n, seconds in p["large"]:
+            size = max(10, round(n * scale))
+            out.append(Case(f"large-{_size_label(size)}", "large", size, 1,
+                            _duration(seconds * scale), 10))  # fmt: skip
+    return out
+
+
+# --- building the engine's inputs the way the simulator does -----------------------------------
+
+
+def _scenario_data(case: Case, law: str, seed: int) -> dict[str, Any]:
+    from formationlab.catalogue import scenario_data
+
+    data = scenario_data(BASE_SCENARIO)
+    data["name"] = f"bench-{case.case}"
+    data["law"] = {"name": law}
+    data["robots"] = {**data["robots"], "count": case.n_robots}
+    data["integration"] = {
+        **data.get("integration", {}),
+        "duration": case.duration,
+        "log_every": case.log_every,
+    }
+    if case.comms:
+        data["comms"] = {**data.get("comms", {}), **case.comms}
+    data["seed"] = seed
+    return data
+
+
+def engine_inputs(case: Case, law: str, distinct: int = 16):
+    """``EngineInputs`` for ``case`` with ``law``, through ``simulate._prepare``.
+
+    A batch cycles through ``min(batch, distinct)`` teams prepared with different seeds (so
+    the teams start differently); preparing 1 000 scenarios one by one would take half a minute
+    and changes nothing in the kernel's work.
+    """
+    from formationlab.engine import N_SW_FLOAT, N_SW_INT, TI_FRAME, TI_SEED, EngineInputs
+    from formationlab.laws import get_law
+    from formationlab.simulate import _prepare, _unique_frames, to_scenario
+
+    m = min(case.batch, distinct)
+    teams = [_prepare(to_scenario(_scenario_data(case, law, seed))) for seed in range(m)]
+    pick = np.arange(case.batch) % m
+    first = teams[0]
+    g = first.scenario.integration
+    n = first.scenario.n_robots
+    b = case.batch
+    frames, frame_ids = _unique_frames([t.frame for t in teams])
+    team_int = np.stack([t.team_int for t in teams])[pick]
+    team_int[:, TI_FRAME] = frame_ids[pick]
+    team_int[:, TI_SEED] += np.arange(b) // m  # every team its own random stream
+
+    def stack(name: str) -> np.ndarray:
+        return np.stack([getattr(t, name) for t in teams])[pick]
+
+    return EngineInputs(
+        state=stack("state"),
+        robot_par=stack("robot_par"),
+        law=get_law(law).kernel,
+        law_params=stack("law_params"),
+        law_state=stack("law_state"),
+        nbr_ptr=first.topology.ptr,
+        nbr_idx=first.topology.idx,
+        frames=frames,
+        shapes=stack("shapes"),
+        sw_int=np.zeros((b, 0, N_SW_INT), dtype=np.int64),
+        sw_float=np.zeros((b, 0, N_SW_FLOAT)),
+        sw_geom=np.zeros((b, 0, 1, 4)),
+        sw_robots=np.zeros((b, 0, n), dtype=np.uint8),
+        team_int=team_int,
+        team_float=stack("team_float"),
+        dt=g.dt,
+        steps_per_tick=g.steps_per_tick,
+        n_ticks=g.n_ticks,
+        log_every=g.log_every,
+    )
+
+
+# --- measuring ---------------------------------------------------------------------------------
+
+
+def _time_engine(inp, budget_s: float, max_repeats: int) -> tuple[float, int, int]:
+    """Best wall time of ``run_engine(inp)`` after a warm-up; (best, repeats, diverged teams)."""
+    from formationlab.engine import run_engine
+
+    run_engine(dataclasses.replace(inp, n_ticks=min(inp.n_ticks, WARMUP_TICKS)))
+    best = math.inf
+    spent = 0.0
+    repeats = 0
+    diverged = 0
+    while repeats < max_repeats and (repeats == 0 or spent < budget_s):
+        t0 = time.perf_counter()
+        out = run_engine(inp)
+        wall = time.perf_counter() - t0
+        diverged = int(np.count_nonzero(out.diverged))
+        del out  # free the log before the next run
+        best = min(best, wall)
+        spent += wall
+        repeats += 1
+    return best, repeats, diverged
+
+
+def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict[str, Any]:
+    import numba
+
+    inp = engine_inputs(case, law)
+    wall, repeats, diverged = _time_engine(inp, budget_s, max_repeats)
+    n_steps = inp.n_ticks * inp.steps_per_tick
+    robot_steps = n_steps * case.n_robots * case.batch
+    return {
+        "case": case.case,
+        "law": law,
+        "n_robots": case.n_robots,
+        "batch": case.batch,
+        "steps_per_s": n_steps / wall,
+        "robot_steps_per_s": robot_steps / wall,
+        "ns_per_robot_step": 1e9 * wall / robot_steps,
+        "n_steps": n_steps,
+        "sim_time_s": n_steps * inp.dt,
+        "wall_s": wall,
+        "repeats": repeats,
+        "dt_s": inp.dt,
+        "control_period_s": inp.dt * inp.steps_per_tick,
+        "log_every": inp.log_every,
+        "log_rows": inp.n_rows,
+        "threads": min(case.batch, numba.get_num_threads()),
+        "options": ", ".join(f"{k}={v:g}" for k, v in case.comms.items()),
+        "diverged": diverged,
+    }
+
+
+def _startup_row(repeats: int) -> dict[str, Any]:
+    """Best of ``repeats`` fresh processes: spawn → first simulation result."""
+    best: dict[str, float] | None = None
+    for _ in range(repeats):
+        spawn = time.time()
+        proc = subprocess.run(
+            [sys.executable, "-c", _STARTUP_CODE],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        done = time.time()
+        if proc.returncode != 0:
+            raise RuntimeError(f"startup benchmark failed:\n{proc.stderr.strip()}")
+        t0, t1, t2 = json.loads(proc.stdout)
+        got = {
+            "wall_s": t2 - spawn,
+            "interpreter_s": t0 - spawn,
+            "import_s": t1 - t0,
+            "first_run_s": t2 - t1,
+            "process_s": done - spawn,
+        }
+        if best is None or got["wall_s"] < best["wall_s"]:
+            best = got
+    assert best is not None
+    return {
+        "case": "startup",
+        "law": "coupled",
+        "n_robots": 3,
+        "batch": 1,
+        "steps_per_s": None,
+        "robot_steps_per_s": None,
+        "ns_per_robot_step": None,
+        **best,
+        "repeats": repeats,
+        "options": "fresh process, kernel cache on disk; 0.1 s simulated",
+        "bytecode_cached": _bytecode_cached(),
+    }
+
+
+def _bytecode_cached() -> bool:
+    """Whether formationlab's own modules have compiled bytecode (``.pyc``) to start from."""
+    import importlib.util
+
+    import formationlab.engine
+
+    return os.path.exists(importlib.util.cache_from_source(formationlab.engine.__file__))
+
+
+def _progress_line(row: dict[str, Any]) -> str:
+    if row["steps_per_s"] is None:
+        return (
+            f"{row['case']:<20} {row['wall_s']:.3f} s to the first result "
+            f"(import {row['import_s']:.3f} s, run {row['first_run_s']:.3f} s)"
+        )
+    return (
+        f"{row['case']:<20} {row['law']:<9} N={row['n_robots']:<6} B={row['batch']:<5} "
+        f"{row['steps_per_s']:.3g} steps/s  {row['robot_steps_per_s']:.3g} robot-steps/s  "
+        f"{row['ns_per_robot_step']:.1f} ns/robot-step  ({row['wall_s']:.3f} s)"
+    )
+
+
+def run_benchmarks(
+    quick: bool = False,
+    progress: Any = None,
+    *,
+    scale: float = 1.0,
+    cases: Iterable[str] = CASES,
+    laws: Sequence[str] = LAWS,
+    startup_repeats: int | None = None,
+) -> list[dict[str, Any]]:
+    """Run the benchmark cases and return one row (a JSON-able dict) per (case, law).
+
+    Parameters
+    ----------
+    quick : bool
+        Shorter runs (10 s simulated, a batch of 200, large teams of 1 000 and 10 000).
+    progress : rich Console or None
+        Where to print one line per finished row (the CLI passes its stderr console).
+    scale : float
+        Factor on every simulated time and on the batch and large team sizes (tests use a
+        small one).
+    cases : iterable of str
+        Which of :data:`CASES` to run.
+    laws : sequence of str
+        Which laws to run every engine case with.
+    startup_repeats : int, optional
+        Fresh processes for ``startup`` (best is kept); default 3, 2 with ``quick``.
+    """
+    cases = tuple(cases)
+    budget_s = 0.3 if quick else 1.0
+    rows: list[dict[str, Any]] = []
+
+    def emit(row: dict[str, Any]) -> None:
+        rows.append(row)
+        if progress is not None:
+            progress.print(_progress_line(row), markup=False, highlight=False)
+
+    for case in case_specs(quick, scale, cases):
+        for law in laws:
+            emit(_engine_row(case, law, budget_s, MAX_REPEATS))
+    if "startup" in cases:
+        emit(_startup_row(startup_repeats or (2 if quick else 3)))
+    return rows
+
+
+def machine() -> dict[str, Any]:
+    """The machine and versions a benchmark ran on (for ``docs/benchmarks.md``)."""
+    import numba
+
+    return {
+        "cpu": _cpu_model(),
+        "cpus": os.cpu_count(),
+        "numba_threads": numba.get_num_threads(),
+        "os": platform.platform(),
+        "python": platform.python_version(),
+        "numba": numba.__version__,
+        "numpy": np.__version__,
+    }
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+# --- the table -----------------------------------------------------------------------------------
+
+
+def _fmt(value: Any, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "—"
+    return format(value, spec)
+
+
+_COLUMNS: tuple[tuple[str, str, str, Callable[[dict[str, Any]], Any]], ...] = (
+    ("case", "left", "", lambda r: r["case"]),
+    ("law", "left", "", lambda r: r["law"]),
+    ("N", "right", "d", lambda r: r["n_robots"]),
+    ("batch", "right", "d", lambda r: r["batch"]),
+    ("sim s", "right", "g", lambda r: r.get("sim_time_s")),
+    ("log every", "right", "d", lambda r: r.get("log_every")),
+    ("wall s", "right", ".3f", lambda r: r.get("wall_s")),
+    ("steps/s", "right", ".3g", lambda r: r["steps_per_s"]),
+    ("robot-steps/s", "right", ".3g", lambda r: r["robot_steps_per_s"]),
+    ("ns/robot-step", "right", ".1f", lambda r: r.get("ns_per_robot_step")),
+)
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> Table:
+    """The rows as a rich Table (one line per row, "—" where a figure does not apply)."""
+    table = Table(title="formationlab bench", show_header=True, header_style="bold")
+    for title, justify, _, _ in _COLUMNS:
+        table.add_column(title, justify=justify)  # type: ignore[arg-type]
+    for row in rows:
+        cells = []
+        for _, _, spec, get in _COLUMNS:
+            value = get(row)
+            cells.append(str(value) if spec == "" else _fmt(value, spec))
+        table.add_row(*cells)
+    return table
