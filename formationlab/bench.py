@@ -39,6 +39,7 @@ The cases, each with every law (see ``docs/benchmarks.md``):
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import math
 import os
@@ -51,6 +52,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from rich import box
 from rich.table import Table
 
 __all__ = ["CASES", "LAWS", "Case", "case_specs", "format_table", "run_benchmarks"]
@@ -159,53 +161,61 @@ def _scenario_data(case: Case, law: str, seed: int) -> dict[str, Any]:
     return data
 
 
-def engine_inputs(case: Case, law: str, distinct: int = 16):
-    """``EngineInputs`` for ``case`` with ``law``, through ``simulate._prepare``.
+class _Captured(Exception):
+    def __init__(self, inputs: Any):
+        super().__init__("captured")
+        self.inputs = inputs
 
-    A batch cycles through ``min(batch, distinct)`` teams prepared with different seeds (so
-    the teams start differently); preparing 1 000 scenarios one by one would take half a minute
-    and changes nothing in the kernel's work.
+
+def _group_inputs(teams: list) -> Any:
+    """The ``EngineInputs`` that ``simulate._run_group`` builds for ``teams`` (not run).
+
+    The simulator's own builder is used, with its ``run_engine`` swapped for one that only
+    records its argument, so the benchmark runs exactly what a simulation would.
     """
-    from formationlab.engine import N_SW_FLOAT, N_SW_INT, TI_FRAME, TI_SEED, EngineInputs
-    from formationlab.laws import get_law
-    from formationlab.simulate import _prepare, _unique_frames, to_scenario
+    sim = importlib.import_module("formationlab.simulate")  # the package re-exports simulate()
+
+    def capture(inputs: Any, log: Any = None) -> Any:
+        raise _Captured(inputs)
+
+    real = sim.run_engine
+    sim.run_engine = capture
+    try:
+        sim._run_group(teams)
+    except _Captured as got:
+        return got.inputs
+    finally:
+        sim.run_engine = real
+    raise RuntimeError("formationlab.simulate._run_group did not call run_engine")
+
+
+_SHARED = ("nbr_ptr", "nbr_idx", "frames")  # the other arrays of EngineInputs are per team
+
+
+def engine_inputs(case: Case, law: str, distinct: int = 16) -> Any:
+    """``EngineInputs`` for ``case`` with ``law``, built by the simulator's own code.
+
+    ``min(batch, distinct)`` scenarios (different seeds, so the teams start differently) go
+    through ``simulate._prepare`` and ``simulate._run_group``'s builder; a larger batch repeats
+    them cyclically along the team axis, each copy with its own random seed. (Preparing 1 000
+    scenarios one by one takes half a minute and changes nothing in the kernel's work.)
+    """
+    from formationlab.engine import TI_SEED
+    from formationlab.simulate import _prepare, to_scenario
 
     m = min(case.batch, distinct)
     teams = [_prepare(to_scenario(_scenario_data(case, law, seed))) for seed in range(m)]
+    inp = _group_inputs(teams)
+    if case.batch == m:
+        return inp
     pick = np.arange(case.batch) % m
-    first = teams[0]
-    g = first.scenario.integration
-    n = first.scenario.n_robots
-    b = case.batch
-    frames, frame_ids = _unique_frames([t.frame for t in teams])
-    team_int = np.stack([t.team_int for t in teams])[pick]
-    team_int[:, TI_FRAME] = frame_ids[pick]
-    team_int[:, TI_SEED] += np.arange(b) // m  # every team its own random stream
-
-    def stack(name: str) -> np.ndarray:
-        return np.stack([getattr(t, name) for t in teams])[pick]
-
-    return EngineInputs(
-        state=stack("state"),
-        robot_par=stack("robot_par"),
-        law=get_law(law).kernel,
-        law_params=stack("law_params"),
-        law_state=stack("law_state"),
-        nbr_ptr=first.topology.ptr,
-        nbr_idx=first.topology.idx,
-        frames=frames,
-        shapes=stack("shapes"),
-        sw_int=np.zeros((b, 0, N_SW_INT), dtype=np.int64),
-        sw_float=np.zeros((b, 0, N_SW_FLOAT)),
-        sw_geom=np.zeros((b, 0, 1, 4)),
-        sw_robots=np.zeros((b, 0, n), dtype=np.uint8),
-        team_int=team_int,
-        team_float=stack("team_float"),
-        dt=g.dt,
-        steps_per_tick=g.steps_per_tick,
-        n_ticks=g.n_ticks,
-        log_every=g.log_every,
-    )
+    tiled = {
+        f.name: getattr(inp, f.name)[pick]
+        for f in dataclasses.fields(inp)
+        if f.name not in _SHARED and isinstance(getattr(inp, f.name), np.ndarray)
+    }
+    tiled["team_int"][:, TI_SEED] += np.arange(case.batch) // m  # own random stream
+    return dataclasses.replace(inp, **tiled)
 
 
 # --- measuring ---------------------------------------------------------------------------------
@@ -317,9 +327,9 @@ def _progress_line(row: dict[str, Any]) -> str:
             f"(import {row['import_s']:.3f} s, run {row['first_run_s']:.3f} s)"
         )
     return (
-        f"{row['case']:<20} {row['law']:<9} N={row['n_robots']:<6} B={row['batch']:<5} "
-        f"{row['steps_per_s']:.3g} steps/s  {row['robot_steps_per_s']:.3g} robot-steps/s  "
-        f"{row['ns_per_robot_step']:.1f} ns/robot-step  ({row['wall_s']:.3f} s)"
+        f"{row['case']:<19} {row['law']:<9} N={row['n_robots']:<6} B={row['batch']:<4} "
+        f"{row['steps_per_s']:8.3g} steps/s {row['robot_steps_per_s']:8.3g} robot-steps/s "
+        f"{row['ns_per_robot_step']:5.1f} ns ({row['wall_s']:.3f} s)"
     )
 
 
@@ -357,7 +367,7 @@ def run_benchmarks(
     def emit(row: dict[str, Any]) -> None:
         rows.append(row)
         if progress is not None:
-            progress.print(_progress_line(row), markup=False, highlight=False)
+            progress.print(_progress_line(row), markup=False, highlight=False, soft_wrap=True)
 
     for case in case_specs(quick, scale, cases):
         for law in laws:
@@ -402,29 +412,28 @@ def _fmt(value: Any, spec: str) -> str:
     return format(value, spec)
 
 
-_COLUMNS: tuple[tuple[str, str, str, Callable[[dict[str, Any]], Any]], ...] = (
-    ("case", "left", "", lambda r: r["case"]),
-    ("law", "left", "", lambda r: r["law"]),
-    ("N", "right", "d", lambda r: r["n_robots"]),
-    ("batch", "right", "d", lambda r: r["batch"]),
-    ("sim s", "right", "g", lambda r: r.get("sim_time_s")),
-    ("log every", "right", "d", lambda r: r.get("log_every")),
-    ("wall s", "right", ".3f", lambda r: r.get("wall_s")),
-    ("steps/s", "right", ".3g", lambda r: r["steps_per_s"]),
-    ("robot-steps/s", "right", ".3g", lambda r: r["robot_steps_per_s"]),
-    ("ns/robot-step", "right", ".1f", lambda r: r.get("ns_per_robot_step")),
+_COLUMNS: tuple[tuple[str, str, Callable[[dict[str, Any]], Any]], ...] = (
+    ("case", "", lambda r: r["case"]),
+    ("law", "", lambda r: r["law"]),
+    ("N", "d", lambda r: r["n_robots"]),
+    ("batch", "d", lambda r: r["batch"]),
+    ("sim\ns", "g", lambda r: r.get("sim_time_s")),
+    ("log\nevery", "d", lambda r: r.get("log_every")),
+    ("wall\ns", ".3f", lambda r: r.get("wall_s")),
+    ("steps\n/s", ".3g", lambda r: r["steps_per_s"]),
+    ("robot-\nsteps/s", ".3g", lambda r: r["robot_steps_per_s"]),
+    ("ns /\nrobot-step", ".1f", lambda r: r.get("ns_per_robot_step")),
 )
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> Table:
     """The rows as a rich Table (one line per row, "—" where a figure does not apply)."""
-    table = Table(title="formationlab bench", show_header=True, header_style="bold")
-    for title, justify, _, _ in _COLUMNS:
-        table.add_column(title, justify=justify)  # type: ignore[arg-type]
+    table = Table(
+        title="formationlab bench", box=box.SIMPLE_HEAD, header_style="bold", pad_edge=False
+    )
+    for title, spec, _ in _COLUMNS:
+        table.add_column(title, justify="left" if spec == "" else "right", no_wrap=True)
     for row in rows:
-        cells = []
-        for _, _, spec, get in _COLUMNS:
-            value = get(row)
-            cells.append(str(value) if spec == "" else _fmt(value, spec))
-        table.add_row(*cells)
+        table.add_row(*(str(get(row)) if spec == "" else _fmt(get(row), spec)
+                        for _, spec, get in _COLUMNS))  # fmt: skip
     return table
