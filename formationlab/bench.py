@@ -88,10 +88,9 @@ sys.stdout.write(json.dumps([t0, t1, t2]))
 
 @dataclass(frozen=True)
 class Case:
-    """One benchmark case: a family name, a team size, a batch size and scenario overrides."""
+    """One engine case: its name, team size, batch size, simulated time, logging, comms."""
 
     case: str
-    family: str
     n_robots: int
     batch: int
     duration: float
@@ -125,17 +124,17 @@ def case_specs(quick: bool = False, scale: float = 1.0, cases: Iterable[str] = C
     single = _duration(p["single_s"] * scale)
     out: list[Case] = []
     if "single" in wanted:
-        out.append(Case("single", "single", 5, 1, single, 1))
+        out.append(Case("single", 5, 1, single, 1))
     if "single+latency+loss" in wanted:
-        out.append(Case("single+latency+loss", "single+latency+loss", 5, 1, single, 1,
+        out.append(Case("single+latency+loss", 5, 1, single, 1,
                         dict(LATENCY_LOSS)))  # fmt: skip
     if "batch" in wanted:
         teams = max(2, round(p["batch"] * scale))
-        out.append(Case("batch", "batch", 5, teams, _duration(p["batch_s"] * scale), 100))
+        out.append(Case("batch", 5, teams, _duration(p["batch_s"] * scale), 100))
     if "large" in wanted:
         for n, seconds in p["large"]:
             size = max(10, round(n * scale))
-            out.append(Case(f"large-{_size_label(size)}", "large", size, 1,
+            out.append(Case(f"large-{_size_label(size)}", size, 1,
                             _duration(seconds * scale), 10))  # fmt: skip
     return out
 

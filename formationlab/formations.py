@@ -44,7 +44,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from formationlab.errors import ConfigError, UnknownNameError
 from formationlab.registry import Registry
@@ -330,6 +329,8 @@ def _check_centre(centre: Any) -> str:
 
 def _closest_pair(slots: NDArray[np.float64]) -> tuple[int, int, float]:
     """Row indices of the two closest slots and their distance (``len(slots) ≥ 2``)."""
+    from scipy.spatial import cKDTree  # lazy: scipy.spatial adds 0.2 s to start-up
+
     dist, idx = cKDTree(slots).query(slots, k=2)
     row = int(np.argmin(dist[:, 1]))
     # With duplicates, the query may return a slot as its own second neighbour.
@@ -536,6 +537,8 @@ def neighbour_distances(offsets: ArrayLike) -> NDArray[np.float64]:
     if len(slots) < 2:
         return np.full(len(slots), np.inf)
     # A k-d tree keeps this O(N log N): teams go up to 1e5 robots.
+    from scipy.spatial import cKDTree  # lazy: scipy.spatial adds 0.2 s to start-up
+
     dist, _ = cKDTree(slots).query(slots, k=2)
     return np.ascontiguousarray(dist[:, 1])
 

@@ -19,7 +19,6 @@ import math
 from typing import Any, Literal
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from formationlab.columns import FRAME_COLUMNS, LOG_COLUMNS
 from formationlab.errors import ConfigError, UnknownNameError
@@ -595,6 +594,8 @@ def _kdtree_row(q: np.ndarray, radius: np.ndarray, r_max: float) -> tuple[float,
     if ok.size < 2:
         return math.nan, np.zeros(0, dtype=np.int64)
     pts, r = q[ok], radius[ok]
+    from scipy.spatial import cKDTree  # lazy: scipy.spatial adds 0.2 s to start-up
+
     tree = cKDTree(pts)
     _, nn = tree.query(pts, k=2)
     own = np.arange(ok.size)

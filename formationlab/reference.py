@@ -74,7 +74,6 @@ from dataclasses import dataclass, fields
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
-from scipy.special import fresnel
 
 from formationlab.columns import FRAME_COLUMNS
 from formationlab.errors import ConfigError
@@ -327,6 +326,8 @@ def _fresnel_offset(
     # Completing the square: φ = φ₀ − κ₀²/(2c) + (c/2)(s + κ₀/c)².
     scale = np.sqrt(np.pi / np.abs(sharp))
     u0 = kappa0 / sharp
+    from scipy.special import fresnel  # lazy: only clothoid corners need it (0.1 s import)
+
     s1, c1 = fresnel((u0 + sigma) / scale)
     s0, c0 = fresnel(u0 / scale)
     d_cos = c1 - c0

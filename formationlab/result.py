@@ -43,12 +43,13 @@ import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, overload
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 import yaml
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 from formationlab.errors import ConfigError, UnknownNameError
 from formationlab.metrics import (
@@ -423,6 +424,8 @@ class SimulationResult:
 
 
 def _trajectory_schema(result: SimulationResult) -> pa.Schema:
+    import pyarrow as pa  # lazy: pyarrow adds 0.1 s to start-up
+
     meta = {
         "format": _FORMAT,
         "version": _VERSION,
@@ -443,6 +446,9 @@ def _trajectory_schema(result: SimulationResult) -> pa.Schema:
 
 
 def _write_trajectory(result: SimulationResult, path: Path) -> None:
+    import pyarrow as pa  # lazy: pyarrow adds 0.1 s to start-up
+    import pyarrow.parquet as pq
+
     schema = _trajectory_schema(result)
     rows, n = result.n_rows, result.n_robots
     step = max(1, _ROW_GROUP // n)
@@ -480,6 +486,8 @@ def _write_world(world: dict[str, Any], path: Path) -> None:
 
 
 def _read_trajectory(path: Path) -> dict[str, Any]:
+    import pyarrow.parquet as pq
+
     table = pq.read_table(path)
     if tuple(table.column_names) != TRAJECTORY_COLUMNS:
         raise ConfigError(

@@ -82,9 +82,10 @@ def test_hand_velocity_is_time_derivative_of_hand_point():
 def test_hand_acceleration_is_time_derivative_of_hand_velocity():
     """ḧ = (∂ḣ/∂s)·ṡ with (F, τ) held, by the same five-point stencil on g(ε) = ḣ(s + ε ṡ).
 
-    Along that line g = (v + εa) cos(θ + εω) − L(ω + εα) sin(θ + εω) (and similarly for y), so
-    |g⁽⁵⁾| ≤ |ω|⁴(|ω||v| + 5|a| + |L|(|ω|² + 5|α|)|ω|^0) ≲ 81·(9 + 15 + 2·(9 + 15)) ≈ 6e3 with
-    |ω|, |v|, |a|, |α| ≤ 3 and |L| ≤ 2: truncation ≤ 2e-10 at ε = 1e-3, rounding ≈ 1e-12.
+    Along that line g = (v + εa) cos(θ + εω) − L(ω + εα) sin(θ + εω) (and similarly for y);
+    by Leibniz |g⁽⁵⁾| ≤ ω⁴(|ω||v| + 5|a|) + |L|ω⁴(ω² + 5|α|) ≤ 81·24 + 2·81·24 ≈ 5.8e3 with
+    |ω|, |v|, |a|, |α| ≤ 3 and |L| ≤ 2: truncation ≤ 2e-10 at ε = 1e-3, rounding ≈ 1e-12, so
+    1e-8 again has a margin of 50.
     """
     rng = np.random.default_rng(12)
     n = 5000

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
-import scipy.linalg
 
 from formationlab.errors import ConfigError
 from formationlab.laws.base import LAW_SIGNATURE, GainSpec, Law, as_matrix, register_law
@@ -46,6 +45,8 @@ def solve_p(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     A = as_matrix(A)
     Q = as_matrix(Q)
     # scipy solves a X + X aᴴ = q, so pass a = Aᵀ and q = −Q.
+    import scipy.linalg  # lazy: keeps start-up short
+
     P = scipy.linalg.solve_continuous_lyapunov(A.T, -Q)
     P = 0.5 * (P + P.T)
     residual = A.T @ P + P @ A + Q
@@ -59,6 +60,8 @@ def solve_p(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
 def filter_matrices(A: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation ``Φ = e^{AT}``, ``Γ = A⁻¹(Φ − I)``."""
     A = as_matrix(A)
+    import scipy.linalg
+
     phi = scipy.linalg.expm(A * period)
     gamma = np.linalg.solve(A, phi - np.eye(2))
     return phi, gamma
