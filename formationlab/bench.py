@@ -220,32 +220,54 @@ def engine_inputs(case: Case, law: str, distinct: int = 16) -> Any:
 # --- measuring ---------------------------------------------------------------------------------
 
 
-def _time_engine(inp, budget_s: float, max_repeats: int) -> tuple[float, int, int]:
-    """Best wall time of ``run_engine(inp)`` after a warm-up; (best, repeats, diverged teams)."""
+@dataclass
+class _Timing:
+    wall_s: float = math.inf
+    cpu_s: float = math.nan
+    preempted: int = 0
+    repeats: int = 0
+    diverged: int = 0
+
+
+def _involuntary_switches() -> int:
+    try:
+        import resource
+    except ImportError:  # not on Windows
+        return 0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_nivcsw
+
+
+def _time_engine(inp: Any, budget_s: float, max_repeats: int) -> _Timing:
+    """Best wall time of ``run_engine(inp)`` after a warm-up, with that run's CPU time and
+    involuntary context switches (a sign that other processes took the cores)."""
     from formationlab.engine import run_engine
 
     run_engine(dataclasses.replace(inp, n_ticks=min(inp.n_ticks, WARMUP_TICKS)))
-    best = math.inf
+    best = _Timing()
     spent = 0.0
-    repeats = 0
-    diverged = 0
-    while repeats < max_repeats and (repeats == 0 or spent < budget_s):
+    while best.repeats < max_repeats and (best.repeats == 0 or spent < budget_s):
+        switches = _involuntary_switches()
+        cpu = time.process_time()
         t0 = time.perf_counter()
         out = run_engine(inp)
         wall = time.perf_counter() - t0
-        diverged = int(np.count_nonzero(out.diverged))
+        cpu = time.process_time() - cpu
+        switches = _involuntary_switches() - switches
+        best.diverged = int(np.count_nonzero(out.diverged))
         del out  # free the log before the next run
-        best = min(best, wall)
+        if wall < best.wall_s:
+            best.wall_s, best.cpu_s, best.preempted = wall, cpu, switches
         spent += wall
-        repeats += 1
-    return best, repeats, diverged
+        best.repeats += 1
+    return best
 
 
 def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict[str, Any]:
     import numba
 
     inp = engine_inputs(case, law)
-    wall, repeats, diverged = _time_engine(inp, budget_s, max_repeats)
+    timing = _time_engine(inp, budget_s, max_repeats)
+    wall = timing.wall_s
     n_steps = inp.n_ticks * inp.steps_per_tick
     robot_steps = n_steps * case.n_robots * case.batch
     return {
@@ -259,14 +281,16 @@ def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict
         "n_steps": n_steps,
         "sim_time_s": n_steps * inp.dt,
         "wall_s": wall,
-        "repeats": repeats,
+        "cpu_s": timing.cpu_s,
+        "preempted": timing.preempted,
+        "repeats": timing.repeats,
         "dt_s": inp.dt,
         "control_period_s": inp.dt * inp.steps_per_tick,
         "log_every": inp.log_every,
         "log_rows": inp.n_rows,
         "threads": min(case.batch, numba.get_num_threads()),
         "options": ", ".join(f"{k}={v:g}" for k, v in case.comms.items()),
-        "diverged": diverged,
+        "diverged": timing.diverged,
     }
 
 

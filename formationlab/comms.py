@@ -104,7 +104,7 @@ def _explicit(spec: Sequence[Sequence[int]], n: int, field: str) -> Topology:
         raise ConfigError(field, spec, f"'ring', 'chain', 'complete' or {n} neighbour lists")
     lists = []
     for i, row in enumerate(spec):
-        where = f"{field}[{i}]"
+        where = f"{field}[{i + 1}]"
         if isinstance(row, str | bytes) or not isinstance(row, Sequence):
             raise ConfigError(where, row, "a list of robot numbers")
         out = []

@@ -1174,7 +1174,7 @@ class PathMotion:
         )
         self.pivot_rate, self.pivot_accel = limits.pivot_rate, limits.pivot_accel
         self.primitives = tuple(
-            make_primitive(item, f"{field}[{i}]") for i, item in enumerate(primitives)
+            make_primitive(item, f"{field}[{i + 1}]") for i, item in enumerate(primitives)
         )
 
         phases: list[_Phase] = []
@@ -1182,7 +1182,7 @@ class PathMotion:
         pose, clock = self.start, 0.0
         for i, primitive in enumerate(self.primitives):
             begin = clock
-            for phase in primitive._phases(pose, limits, f"{field}[{i}]"):
+            for phase in primitive._phases(pose, limits, f"{field}[{i + 1}]"):
                 phases.append(phase)
                 clock += phase.duration
                 pose = phase.end_pose()

@@ -30,6 +30,7 @@ from pydantic import (
 
 from formationlab._schema import Finite, NonNegFloat, PosFloat
 from formationlab._schema import Strict as _Strict
+from formationlab.comms import build_topology
 from formationlab.errors import ConfigError, did_you_mean
 from formationlab.formations import shape_offsets
 from formationlab.laws import get_law
@@ -261,18 +262,34 @@ class Scenario(_Strict):
     @classmethod
     def _expand_team(cls, data: Any) -> Any:
         if isinstance(data, dict) and isinstance(data.get("robots"), dict):
-            team = Team.model_validate(data["robots"])
-            data = {**data, "robots": team.expand()}
+            try:
+                team = Team.model_validate(data["robots"])
+                robots = team.expand()
+            except ValidationError as exc:
+                errors = [_convert(e, Team, prefix=("robots",)) for e in exc.errors()]
+                raise ScenarioError(errors) from None
+            except ValueError as exc:
+                raise ConfigError(
+                    "robots.overrides", data["robots"].get("overrides"), str(exc)
+                ) from None
+            data = {**data, "robots": robots}
         return data
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
         n = len(self.robots)
         if n < 2:
-            raise ValueError("robots: expected at least 2 robots for a coupled topology")
+            raise ConfigError("robots", n, "at least 2 robots for a coupled topology")
+        build_topology(self.topology, n)
         shapes = self.shapes()
         if self.initial.states is not None and len(self.initial.states) != n:
-            raise ValueError(f"initial.states: expected {n} states, one per robot")
+            count = len(self.initial.states)
+            raise ConfigError("initial.states", count, f"{n} states, one per robot")
+        if self.motion.kind == "path":
+            from formationlab.reference import PathMotion
+
+            mo = self.motion
+            PathMotion(mo.path, mo.start, mo.cruise_speed, mo.max_accel, field="motion.path")
         self._check_plan(shapes)
         return self
 
@@ -463,12 +480,12 @@ _EXPECTED = {
 }
 
 
-def _convert(err: dict, model: type[BaseModel]) -> ConfigError:
-    loc = tuple(err.get("loc", ()))
+def _convert(err: dict, model: type[BaseModel], prefix: tuple = ()) -> ConfigError:
+    loc = prefix + tuple(err.get("loc", ()))
     kind = err.get("type", "")
     value = err.get("input")
     if kind == "extra_forbidden":
-        parent = _model_at(model, loc[:-1])
+        parent = _model_at(model, loc[len(prefix) : -1])
         choices = list(parent.model_fields) if parent else []
         key = str(loc[-1])
         close = did_you_mean(key, choices)
@@ -476,6 +493,8 @@ def _convert(err: dict, model: type[BaseModel]) -> ConfigError:
         return ConfigError(_loc_text(loc), key, "a known key: " + ", ".join(choices), hint)
     if kind == "value_error":
         exc = err.get("ctx", {}).get("error")
+        if isinstance(exc, ScenarioError):
+            return exc.errors  # type: ignore[return-value]  (flattened by the caller)
         if isinstance(exc, ConfigError):
             return exc
         message = str(exc) if exc is not None else err.get("msg", "")
@@ -518,7 +537,10 @@ def parse_scenario(data: Any, source: str | None = None) -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        errors = [_convert(e, Scenario) for e in exc.errors(include_url=False)]
+        errors: list[ConfigError] = []
+        for e in exc.errors(include_url=False):
+            converted = _convert(e, Scenario)
+            errors.extend(converted if isinstance(converted, list) else [converted])
         raise ScenarioError(_dedupe(errors), source) from None
     except ConfigError as exc:
         raise ScenarioError([exc], source) from None

@@ -174,8 +174,8 @@ def _prepare(scenario: Scenario) -> _Team:
     state = initial_states(scenario, frame[0], offsets, rng)
     geometry = compile_world(scenario.world)
     check_start_clear(geometry, state[:, :2], np.array([r.radius for r in scenario.robots]))
-    start = np.asarray(scenario.motion.start[:2])
-    direction = travel_direction(start, motion.final_pose()[:2], scenario.motion.start[2])
+    # the direction of this run's travel, from where the frame starts to where it is at the end
+    direction = travel_direction(frame[0, :2], frame[-1, :2], scenario.motion.start[2])
     plan = compile_plan(scenario.plan, shapes, geometry, direction, n)
 
     robot_par = np.empty((n, 5))

@@ -350,10 +350,9 @@ def test_registered_law_defaults_parse_and_pack(name):
 
 def test_expected_laws_registered():
     assert {"coupled", "passivity", "saturated"} <= set(law_names())
-    np.testing.assert_allclose(get_law("passivity").resolved(get_law("passivity").parse_gains({}))["P"], [
-        [10.0, 0.0],
-        [0.0, 10.0],
-    ], rtol=1e-14)
+    passivity = get_law("passivity")
+    P = passivity.resolved(passivity.parse_gains({}))["P"]
+    np.testing.assert_allclose(P, [[10.0, 0.0], [0.0, 10.0]], rtol=1e-14)
 
 
 @pytest.mark.parametrize("name", law_names())

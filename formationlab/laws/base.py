@@ -150,6 +150,7 @@ def _plain(value: Any) -> Any:
 
 def _parse_gain(spec: GainSpec, value: Any, path: str) -> Any:
     what = "a number" + (" or a 2×2 matrix" if spec.matrix else "")
+    finite = "a finite number" + (" or a finite 2×2 matrix" if spec.matrix else "")
     if isinstance(value, bool) or value is None:
         raise ConfigError(path, value, what)
     try:
@@ -159,13 +160,13 @@ def _parse_gain(spec: GainSpec, value: Any, path: str) -> Any:
     if arr.ndim == 0:
         scalar = float(arr)
         if not math.isfinite(scalar):
-            raise ConfigError(path, value, f"a finite {what}")
+            raise ConfigError(path, value, finite)
         _check_scalar(spec, scalar, path, value)
         return scalar
     if not spec.matrix or arr.shape != (2, 2):
         raise ConfigError(path, value, what)
     if not np.all(np.isfinite(arr)):
-        raise ConfigError(path, value, f"a finite {what}")
+        raise ConfigError(path, value, finite)
     _check_matrix(spec, arr, path, value)
     return arr
 

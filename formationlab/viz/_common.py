@@ -113,9 +113,18 @@ def formation_moments(result: SimulationResult) -> list[tuple[int, str]]:
 
 
 def draw_formation(
-    ax: Axes, result: SimulationResult, row: int, text: str | None = None, label: str | None = None
+    ax: Axes,
+    result: SimulationResult,
+    row: int,
+    text: str | None = None,
+    label: str | None = None,
+    below: bool = False,
 ) -> None:
-    """The desired hand points of ``row`` (slot markers) joined by the topology's edges."""
+    """The desired hand points of ``row`` (slot markers) joined by the topology's edges.
+
+    ``text`` is written above the formation and its robots (below with ``below=True``);
+    ``label`` is the legend entry of the slot markers.
+    """
     hx = result.log[row, :, _HXD]
     hy = result.log[row, :, _HYD]
     if result.edges.size:
@@ -125,7 +134,8 @@ def draw_formation(
             axis=1,
         )  # fmt: skip
         edges = LineCollection(
-            segs, colors=FORMATION_COLOR, linewidths=0.9, alpha=0.55, zorder=3,
+            segs, colors=FORMATION_COLOR, linewidths=0.9,
+            alpha=0.55 if result.n_robots <= LABEL_ROBOTS else 0.25, zorder=3,
             gid="formation-edges",
         )  # fmt: skip
         ax.add_collection(edges, autolim=False)
@@ -133,13 +143,17 @@ def draw_formation(
     colors = [robot_color(i) for i in range(n)]
     ax.scatter(
         hx, hy, s=22 if n <= MANY_ROBOTS else 6, marker="D", facecolors="white",
-        edgecolors=colors, linewidths=1.2, zorder=4, gid="formation-slots",
+        edgecolors=colors, linewidths=1.2, zorder=5.5, gid="formation-slots",
         label=label if label is not None else "_nolegend_",
     )  # fmt: skip
     if text and np.all(np.isfinite(hx)) and np.all(np.isfinite(hy)):
+        ys = result.log[row, :, _Y] + (-1 if below else 1) * result.radius
+        ys = np.append(ys[np.isfinite(ys)], hy)
+        anchor = float(np.min(ys) if below else np.max(ys))
         ax.annotate(
-            text, (float(np.mean(hx)), float(np.max(hy))), xytext=(0, 7),
-            textcoords="offset points", ha="center", va="bottom", fontsize=7.5,
+            text, (float(np.mean(hx)), anchor), xytext=(0, -6 if below else 10),
+            textcoords="offset points", ha="center", va="top" if below else "bottom",
+            fontsize=7.5,
             color=FORMATION_COLOR, zorder=6,
             bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.75},
         )  # fmt: skip
@@ -228,12 +242,18 @@ def _union(boxes: list[np.ndarray | None]) -> np.ndarray | None:
 
 
 def view_limits(
-    results: Sequence[SimulationResult], margin: float = 1.5
+    results: Sequence[SimulationResult],
+    margin: float = 1.5,
+    min_ratio: float = 0.4,
+    max_ratio: float = 1.25,
 ) -> tuple[float, float, float, float]:
     """``(xmin, xmax, ymin, ymax)`` framing the robots, the slots, doors and obstacles.
 
     Walls count only where they are near the rest (a 30 m wall does not zoom the view out);
-    robots of a diverged run that fly far off are clipped to twice the size of the rest.
+    robots of a diverged run that fly far off are clipped to twice the size of the rest. The
+    shorter side is widened about its centre so that height / width lies in
+    ``[min_ratio, max_ratio]`` (a long straight run shows more of its surroundings instead of
+    leaving the figure empty).
     """
     base_boxes: list[np.ndarray | None] = []
     robot_boxes: list[np.ndarray | None] = []
@@ -259,7 +279,15 @@ def view_limits(
              max(box[2], allowed[2]), min(box[3], allowed[3])]
         )  # fmt: skip
     pad = margin + 0.04 * max(box[1] - box[0], box[3] - box[2])
-    return (box[0] - pad, box[1] + pad, box[2] - pad, box[3] + pad)
+    x0, x1, y0, y1 = box[0] - pad, box[1] + pad, box[2] - pad, box[3] + pad
+    w, h = x1 - x0, y1 - y0
+    if h < min_ratio * w:
+        grow = (min_ratio * w - h) / 2
+        y0, y1 = y0 - grow, y1 + grow
+    elif h > max_ratio * w:
+        grow = (h / max_ratio - w) / 2
+        x0, x1 = x0 - grow, x1 + grow
+    return (float(x0), float(x1), float(y0), float(y1))
 
 
 def figure_size(

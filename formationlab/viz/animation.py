@@ -5,9 +5,11 @@ the desired slots joined by the topology edges, and the time. The rows of the lo
 subsampled evenly to at most ``max_frames`` frames (first and last row always included), so
 the playback speed is ``duration / (frames / fps)`` times real time (written in the frame).
 
-The figure is rendered with the Agg canvas directly and a handful of artists are updated per
-frame (no blitting, no ``FuncAnimation``); GIF frames share one palette built from the last
-frame (which holds every colour: all trails are drawn), so encoding is a cheap lookup.
+The figure is rendered with the Agg canvas directly, without ``FuncAnimation``: the static part
+(axes, ticks, world, title) is drawn once and kept as a pixel buffer, and each frame restores
+it and draws only the handful of moving artists (trails, discs, headings, slots, clock) on
+top. GIF frames share one palette built from the last frame (which holds every colour: all
+trails are drawn), so encoding is a cheap lookup.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection, LineCollection
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
+from matplotlib.transforms import ScaledTranslation
 from PIL import Image
 
 from formationlab.errors import ConfigError, FormationLabError
@@ -85,27 +88,34 @@ def find_ffmpeg() -> str | None:
 class _Scene:
     """The figure and the artists updated per frame."""
 
-    def __init__(self, result: SimulationResult, dpi: float, size: float) -> None:
+    def __init__(self, result: SimulationResult, dpi: float, size: float, speedup: float) -> None:
         self.result = result
-        limits = view_limits([result])
-        self.fig = Figure(figsize=figure_size(limits, size, extra_h=0.35), dpi=dpi)
+        limits = view_limits([result], min_ratio=0.5, max_ratio=1.0)
+        ratio = (limits[3] - limits[2]) / (limits[1] - limits[0])
+        long_side = min(size / np.sqrt(ratio), 1.4 * size)  # about size² of area
+        w, h = figure_size(limits, long_side, extra_h=0.35, min_ratio=0.5, max_ratio=1.0)
+        # Whole pixels, even (what H.264 wants).
+        w, h = (2 * round(v * dpi / 2) / dpi for v in (w, h))
+        self.fig = Figure(figsize=(w, h), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.fig)
         ax = self.fig.add_axes((0.085, 0.08, 0.89, 0.84))
         self.ax = ax
         draw_world(ax, result.world, legend=False)
         ax.set_xlim(limits[0], limits[1])
         ax.set_ylim(limits[2], limits[3])
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_aspect("equal", adjustable="box")
         ax.tick_params(labelsize=7)
         ax.set_xlabel("x [m]", fontsize=8, labelpad=1)
         ax.set_ylabel("y [m]", fontsize=8, labelpad=1)
         ax.grid(True, lw=0.4, alpha=0.35)
         ax.set_title(f"{scenario_name(result)} — {law_name(result)} law", fontsize=9, loc="left")
+        ax.set_title(f"{speedup:.3g}× real time", fontsize=8, loc="right", color="#555555")
         n = result.n_robots
         colors = np.array([to_rgba(robot_color(i)) for i in range(n)])
         self.trails = LineCollection([], colors=colors, linewidths=1.0, alpha=0.75, zorder=3)
         ax.add_collection(self.trails, autolim=False)
-        self.edges = LineCollection([], colors=FORMATION_COLOR, linewidths=0.8, alpha=0.5,
+        self.edges = LineCollection([], colors=FORMATION_COLOR, linewidths=0.8,
+                                    alpha=0.5 if n <= LABEL_ROBOTS else 0.2,
                                     zorder=3.5)  # fmt: skip
         ax.add_collection(self.edges, autolim=False)
         self.slots = ax.scatter(
@@ -123,18 +133,31 @@ class _Scene:
         ax.add_collection(self.discs, autolim=False)
         self.heading = LineCollection([], colors="black", linewidths=1.0, zorder=5.1)
         ax.add_collection(self.heading, autolim=False)
+        # Robot numbers as mathtext markers (cached paths: far cheaper to draw than texts),
+        # shifted up-right of the disc by a fixed offset in points.
         self.numbers = []
         if n <= LABEL_ROBOTS:
+            shift = ax.transData + ScaledTranslation(6 / 72, 6 / 72, self.fig.dpi_scale_trans)
             self.numbers = [
-                ax.annotate(str(i + 1), (0, 0), xytext=(3, 3), textcoords="offset points",
-                            fontsize=7, color=robot_color(i), fontweight="bold", zorder=7)
+                ax.plot([0.0], [0.0], ls="", marker=f"${i + 1}$", ms=5 if i < 9 else 8,
+                        color=robot_color(i), transform=shift, zorder=7)[0]
                 for i in range(n)
             ]  # fmt: skip
-        self.clock = ax.text(
-            0.99, 0.98, "", transform=ax.transAxes, ha="right", va="top", fontsize=8,
+        ax.text(  # the clock's box, static; its text (below) has none: cheaper per frame
+            0.99, 0.985, " " * 44, transform=ax.transAxes, ha="right", va="top", fontsize=7.5,
             family="monospace", zorder=8,
-            bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "#cccccc", "alpha": 0.85},
+            bbox={"boxstyle": "round,pad=0.3", "fc": "white", "ec": "#cccccc", "alpha": 0.9},
         )  # fmt: skip
+        self.clock = ax.text(
+            0.99, 0.985, "", transform=ax.transAxes, ha="right", va="top", fontsize=7.5,
+            family="monospace", zorder=8.1,
+        )  # fmt: skip
+        self.dynamic = [self.trails, self.edges, self.slots, self.discs, self.heading,
+                        *self.numbers, self.clock]  # fmt: skip
+        for artist in self.dynamic:
+            artist.set_animated(True)
+        self.canvas.draw()  # everything static, once
+        self.background = self.canvas.copy_from_bbox(self.fig.bbox)
         self.error = formation_error(result.log)
         stride = max(1, result.n_rows // _TRAIL_POINTS)
         self.trail_rows = np.arange(0, result.n_rows, stride)
@@ -142,7 +165,7 @@ class _Scene:
         self.y = result.log[:, :, _Y]
         self.theta = result.log[:, :, _TH]
 
-    def update(self, row: int, speedup: float) -> None:
+    def update(self, row: int) -> None:
         res = self.result
         x, y, th = self.x[row], self.y[row], self.theta[row]
         rows = self.trail_rows[self.trail_rows < row]
@@ -162,16 +185,20 @@ class _Scene:
         tips = np.column_stack([x + tick * np.cos(th), y + tick * np.sin(th)])
         self.heading.set_segments(np.stack([np.column_stack([x, y]), tips], axis=1))
         for i, label in enumerate(self.numbers):
-            label.xy = (x[i] + 0.7 * res.radius[i], y[i] + 0.7 * res.radius[i])
+            label.set_data([x[i] + 0.7 * res.radius[i]], [y[i] + 0.7 * res.radius[i]])
         t = res.t[row]
-        fired = sum(1 for s in res.switch_times if s is not None and s <= t + 1e-9)
-        text = f"t = {t:6.1f} s  ({speedup:.3g}× real time)\ne = {self.error[row]:.3g} m"
+        text = f"t = {t:6.1f} s  e = {self.error[row]:8.2e} m"
         if res.switch_times:
-            text += f"  ·  switches fired {fired}/{len(res.switch_times)}"
+            fired = sum(1 for s in res.switch_times if s is not None and s <= t + 1e-9)
+            text += f"  S {fired}/{len(res.switch_times)}"
+        else:
+            text += " " * 7
         self.clock.set_text(text)
 
     def render(self) -> np.ndarray:
-        self.canvas.draw()
+        self.canvas.restore_region(self.background)
+        for artist in self.dynamic:
+            self.ax.draw_artist(artist)
         return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()
 
 
@@ -225,23 +252,23 @@ def animate(
                 f"cannot write {path}: mp4 needs ffmpeg, and none was found on PATH nor in the "
                 "imageio-ffmpeg package (pip install imageio-ffmpeg), or write a .gif instead"
             )
-    scene = _Scene(result, dpi=dpi, size=size)
     playback = len(rows) / fps
     speedup = result.duration / playback if playback > 0 else 1.0
+    scene = _Scene(result, dpi=dpi, size=size, speedup=speedup)
     path.parent.mkdir(parents=True, exist_ok=True)
     if ffmpeg is not None:
-        _write_mp4(scene, rows, speedup, fps, path, ffmpeg)
+        _write_mp4(scene, rows, fps, path, ffmpeg)
     else:
-        _write_gif(scene, rows, speedup, fps, path)
+        _write_gif(scene, rows, fps, path)
     return path
 
 
-def _write_gif(scene: _Scene, rows: np.ndarray, speedup: float, fps: float, path: Path) -> None:
-    scene.update(int(rows[-1]), speedup)
+def _write_gif(scene: _Scene, rows: np.ndarray, fps: float, path: Path) -> None:
+    scene.update(int(rows[-1]))
     palette = Image.fromarray(scene.render()).quantize(colors=255, method=Image.Quantize.MEDIANCUT)
     frames = []
     for row in rows:
-        scene.update(int(row), speedup)
+        scene.update(int(row))
         image = Image.fromarray(scene.render())
         frames.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
     duration = max(20, round(1000.0 / fps / 10) * 10)  # GIF delays are in 1/100 s
@@ -253,10 +280,8 @@ def _write_gif(scene: _Scene, rows: np.ndarray, speedup: float, fps: float, path
     os.replace(tmp, path)
 
 
-def _write_mp4(
-    scene: _Scene, rows: np.ndarray, speedup: float, fps: float, path: Path, ffmpeg: str
-) -> None:
-    scene.update(int(rows[0]), speedup)
+def _write_mp4(scene: _Scene, rows: np.ndarray, fps: float, path: Path, ffmpeg: str) -> None:
+    scene.update(int(rows[0]))
     first = scene.render()
     h, w = first.shape[:2]
     tmp = path.with_name(f".{path.name}.tmp.mp4")
@@ -271,7 +296,7 @@ def _write_mp4(
     try:
         proc.stdin.write(first.tobytes())
         for row in rows[1:]:
-            scene.update(int(row), speedup)
+            scene.update(int(row))
             proc.stdin.write(scene.render().tobytes())
         proc.stdin.close()
     except BrokenPipeError:

@@ -41,6 +41,7 @@ from formationlab.metrics import (
 )
 from formationlab.result import SimulationResult
 from formationlab.viz._common import (
+    DIVERGED_COLOR,
     LEGEND_ROBOTS,
     MANY_ROBOTS,
     PALETTE,
@@ -99,8 +100,12 @@ def _new_axes(rows: int, figsize: tuple[float, float]) -> tuple[Figure, list[Axe
     return fig, list(axes)
 
 
-def _robot_legend(ax: Axes, n: int, **kw: Any) -> None:
-    """Legend with one entry per robot (or a single 'robots 1…N' entry for big teams)."""
+def _robot_legend(ax: Axes, n: int, outside: bool = False, **kw: Any) -> None:
+    """Legend with one entry per robot (or a single 'robots 1…N' entry for big teams).
+
+    ``outside=True`` puts it right of the axes as a figure legend (constrained layout makes
+    room for it).
+    """
     handles, labels = ax.get_legend_handles_labels()
     if n > LEGEND_ROBOTS:
         keep = [(h, lab) for h, lab in zip(handles, labels, strict=True)
@@ -108,7 +113,11 @@ def _robot_legend(ax: Axes, n: int, **kw: Any) -> None:
         proxy = Line2D([], [], color=PALETTE[0], lw=1.2)
         handles = [proxy] + [h for h, _ in keep]
         labels = [f"robots 1…{n} (tab10 colours)"] + [lab for _, lab in keep]
-    if handles:
+    if not handles:
+        return
+    if outside:
+        ax.figure.legend(handles, labels, fontsize=8, loc="outside right upper", **kw)
+    else:
         ax.legend(handles, labels, fontsize=8, **kw)
 
 
@@ -141,9 +150,10 @@ def plot_trajectories(
     matplotlib.figure.Figure
     """
     limits = view_limits([result])
+    own = ax is None
     if ax is None:
         size = figure_size(limits, 8.0, extra_w=2.4, extra_h=0.9)
-        fig = Figure(figsize=size, layout="constrained")
+        fig = Figure(figsize=size, layout="compressed")
         ax = fig.add_subplot()
     else:
         fig = ax.figure
@@ -177,14 +187,19 @@ def plot_trajectories(
         robot_numbers(ax, xs, ys, radius)
     if formations:
         for k, (row, text) in enumerate(formation_moments(result)):
-            draw_formation(ax, result, row, text=text,
-                           label="desired formation" if k == 0 else None)  # fmt: skip
+            draw_formation(ax, result, row, text=text, below=k % 2 == 1)
+        ax.add_line(Line2D([], [], ls="-", lw=0.9, color="#777777", marker="D", ms=5,
+                           mfc="white", mec="#333333", label="desired formation"))  # fmt: skip
     ax.set_xlim(limits[0], limits[1])
     ax.set_ylim(limits[2], limits[3])
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, lw=0.4, alpha=0.4)
+    if result.diverged:
+        at = "" if result.diverged_at is None else f" at t = {result.diverged_at:.4g} s"
+        ax.text(0.01, 0.01, f"diverged{at}: paths may leave the view", transform=ax.transAxes,
+                ha="left", va="bottom", fontsize=8.5, color=DIVERGED_COLOR)  # fmt: skip
     ax.set_title(_title(result), loc="left", fontsize=11)
     ax.set_title(_info(result), loc="right", fontsize=8.5, color="#444444")
     ax.add_line(Line2D([], [], color="#555555", lw=0.8, ls=(0, (4, 3)), label="hand point"))
@@ -193,7 +208,7 @@ def plot_trajectories(
     end = Line2D([], [], ls="", marker="o", ms=8, mfc="#444444", mec="#444444", label="end")
     ax.add_line(start)
     ax.add_line(end)
-    _robot_legend(ax, n, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    _robot_legend(ax, n, outside=own)
     return fig
 
 
@@ -266,12 +281,12 @@ def plot_errors(result: SimulationResult, band: float | None = None) -> Figure:
     _error_axis(ax, log, "error [m]")
     ax.set_title(f"Formation error — {_title(result)}", loc="left", fontsize=11)
     ax.set_title(_info(result), loc="right", fontsize=8.5, color="#444444")
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="best")
     per_robot_lines(ax2, t, _positive(per) if log else per, gid="robot-error", lw=1.0)
     _error_axis(ax2, log, r"robot error $\|\tilde h_i\|$ [m]")
     ax2.set_xlabel("t [s]")
     ax2.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
-    _robot_legend(ax2, result.n_robots, loc="upper right", ncols=min(result.n_robots, 5))
+    _robot_legend(ax2, result.n_robots, loc="best", ncols=min(result.n_robots, 5))
     if log:
         _clip_log_floor(ax, ax2)
     return fig
@@ -316,7 +331,7 @@ def plot_heading_speed(result: SimulationResult) -> Figure:
     mark_events(ax, result)
     ax.set_title(f"Heading and speed — {_title(result)}", loc="left", fontsize=11)
     ax.set_title(_info(result), loc="right", fontsize=8.5, color="#444444")
-    _robot_legend(ax, result.n_robots, loc="upper right", ncols=min(result.n_robots, 5))
+    _robot_legend(ax, result.n_robots, loc="best", ncols=min(result.n_robots, 5))
     per_robot_lines(ax2, t, result.column("v"), gid="speed", lw=1.0)
     ref = result.frame[:, 2] * np.cos(psi) + result.frame[:, 3] * np.sin(psi)
     ax2.plot(t, ref, color="black", lw=1.2, ls="--", label="formation frame speed along ψ",
@@ -327,7 +342,7 @@ def plot_heading_speed(result: SimulationResult) -> Figure:
     mark_events(ax2, result, label=False, text=False)
     handles, labels = ax2.get_legend_handles_labels()
     keep = [(h, lab) for h, lab in zip(handles, labels, strict=True) if not lab.startswith("robot")]
-    ax2.legend(*zip(*keep, strict=True), fontsize=8, loc="upper right")
+    ax2.legend(*zip(*keep, strict=True), fontsize=8, loc="best")
     ax2.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     return fig
 
@@ -424,7 +439,7 @@ def plot_compare(
                 j = int(finite[-1])
                 ax.plot([r.t[j]], [e[j]], ls="", marker="X", ms=9, color=c, mec="black",
                         gid="diverged-marker")  # fmt: skip
-    ax.axhline(band, color=SETTLE_COLOR, lw=0.9, ls=":", zorder=1,
+    ax.axhline(band, color="#555555", lw=0.9, ls=":", zorder=1,
                label=f"settling band {band:g} m")  # fmt: skip
     _error_axis(ax, log, "formation error $e(t)$ [m]" if metric == "error" else
                 "shape error [m]")  # fmt: skip
@@ -456,7 +471,7 @@ def plot_compare_trajectories(
     """
     labels = check_results(results, labels)
     limits = view_limits(results)
-    fig = Figure(figsize=figure_size(limits, 8.0, extra_w=2.4, extra_h=0.9), layout="constrained")
+    fig = Figure(figsize=figure_size(limits, 8.0, extra_w=2.4, extra_h=0.9), layout="compressed")
     ax = fig.add_subplot()
     world = next((r.world for r in results if r.world), None)
     draw_world(ax, world)
@@ -467,13 +482,17 @@ def plot_compare_trajectories(
         ax.plot(hxd[::stride, i], hyd[::stride, i], color="#999999", lw=0.8, zorder=2.5,
                 label="desired hand points" + ("" if len(results) == 1 else f" ({labels[0]})")
                 if i == 0 else "_nolegend_")  # fmt: skip
+    count = len(results)
     for k, (r, label) in enumerate(zip(results, labels, strict=True)):
         c = PALETTE[k % len(PALETTE)]
         x, y, th = r.column("x"), r.column("y"), r.column("theta")
-        stride = row_stride(r.n_rows, r.n_robots * len(results), budget=2_000_000)
+        stride = row_stride(r.n_rows, r.n_robots * count, budget=2_000_000)
+        # Earlier runs are drawn wider and below, so identical paths show as nested bands.
+        lw = 1.1 + (2.4 * (count - 1 - k) / (count - 1) if count > 1 else 0.0)
         for i in range(min(r.n_robots, MANY_ROBOTS)):
-            ax.plot(x[::stride, i], y[::stride, i], color=c, lw=1.2, alpha=0.85, zorder=3 + k,
-                    label=label if i == 0 else "_nolegend_", gid="compare-path")  # fmt: skip
+            ax.plot(x[::stride, i], y[::stride, i], color=c, lw=lw, alpha=0.9, zorder=3 + k,
+                    solid_capstyle="butt", label=label if i == 0 else "_nolegend_",
+                    gid="compare-path")  # fmt: skip
         rows = np.flatnonzero(np.all(np.isfinite(x) & np.isfinite(y), axis=1))
         if rows.size:
             j = int(rows[-1])
@@ -491,7 +510,7 @@ def plot_compare_trajectories(
                                              zorder=10 + k), autolim=False)  # fmt: skip
     ax.set_xlim(limits[0], limits[1])
     ax.set_ylim(limits[2], limits[3])
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, lw=0.4, alpha=0.4)
@@ -499,7 +518,7 @@ def plot_compare_trajectories(
     ax.set_title(f"Robot paths — {', '.join(names)}", loc="left", fontsize=11)
     ax.set_title(f"{len(results)} runs · ● end positions", loc="right", fontsize=8.5,
                  color="#444444")  # fmt: skip
-    ax.legend(fontsize=8.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    fig.legend(*ax.get_legend_handles_labels(), fontsize=8.5, loc="outside right upper")
     return fig
 
 

@@ -1,0 +1,5 @@
+"""``python -m formationlab`` runs the command line."""
+
+from formationlab.cli import main
+
+main()

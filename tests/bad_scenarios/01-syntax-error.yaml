@@ -1,0 +1,3 @@
+# expect: invalid YAML
+robots: {count: 5
+law: coupled

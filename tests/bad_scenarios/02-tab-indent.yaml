@@ -1,0 +1,3 @@
+# expect: invalid YAML
+law:
+	name: coupled

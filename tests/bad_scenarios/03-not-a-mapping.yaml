@@ -1,0 +1,3 @@
+# expect: a mapping of sections
+- just
+- a list

@@ -1,0 +1,2 @@
+# expect: did you mean 'robots'
+robot: {count: 5}

@@ -1,0 +1,2 @@
+# expect: law.kgg
+law: {name: coupled, kgg: 2}

@@ -1,0 +1,2 @@
+# expect: did you mean 'coupled'
+law: {name: coupld}

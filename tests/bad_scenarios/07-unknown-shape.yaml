@@ -1,0 +1,2 @@
+# expect: did you mean 'wedge'
+formation: {shape: wegde}

@@ -1,0 +1,4 @@
+# expect: robots[2].m
+robots:
+  - {m: 10}
+  - {m: -1}

@@ -1,0 +1,2 @@
+# expect: robots.J
+robots: {count: 3, J: 0}

@@ -1,0 +1,2 @@
+# expect: L ≠ 0
+robots: {count: 3, L: 0}

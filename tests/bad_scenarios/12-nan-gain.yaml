@@ -1,0 +1,2 @@
+# expect: law.dg
+law: {name: coupled, dg: .nan}

@@ -1,0 +1,2 @@
+# expect: integration.duration
+integration: {duration: .inf}

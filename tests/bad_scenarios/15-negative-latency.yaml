@@ -1,0 +1,2 @@
+# expect: comms.latency_neighbour
+comms: {latency_neighbour: -0.1}

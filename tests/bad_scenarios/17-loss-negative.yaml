@@ -1,0 +1,2 @@
+# expect: comms.loss
+comms: {loss: -0.1}

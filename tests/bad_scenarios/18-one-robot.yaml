@@ -1,0 +1,2 @@
+# expect: robots
+robots: {count: 1}

@@ -1,0 +1,2 @@
+# expect: law.kf
+law: {name: coupled, kf: "strong"}

@@ -1,0 +1,2 @@
+# expect: law.A
+law: {name: passivity, A: [[1, 0], [0, -1]]}

@@ -1,0 +1,2 @@
+# expect: law.Q
+law: {name: passivity, Q: [[1, 2], [2, 1]]}

@@ -1,0 +1,2 @@
+# expect: law.k
+law: {name: saturated, k: [[1, 0], [0, 1]]}

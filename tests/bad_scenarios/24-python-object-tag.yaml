@@ -1,0 +1,2 @@
+# expect: invalid YAML
+law: !!python/object/apply:os.system ["echo hacked"]

@@ -1,0 +1,2 @@
+# expect: invalid YAML
+seed: !!python/name:os.system

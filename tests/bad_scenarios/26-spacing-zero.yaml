@@ -1,0 +1,2 @@
+# expect: formation.spacing
+formation: {shape: line, spacing: 0}

@@ -1,0 +1,2 @@
+# expect: formation.half_angle_deg
+formation: {shape: wedge, half_angle_deg: 95}

@@ -1,0 +1,3 @@
+# expect: robots
+robots: {count: 3}
+formation: {shape: diamond}

@@ -1,0 +1,2 @@
+# expect: comms.order
+comms: {order: random}

@@ -1,0 +1,2 @@
+# expect: distance
+motion: {kind: path, path: [{kind: forward, distance: 0}]}

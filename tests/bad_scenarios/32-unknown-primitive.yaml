@@ -1,0 +1,2 @@
+# expect: did you mean 'forward'
+motion: {kind: path, path: [{kind: forwards, distance: 5}]}

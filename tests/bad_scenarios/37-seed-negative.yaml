@@ -1,0 +1,2 @@
+# expect: seed
+seed: -4

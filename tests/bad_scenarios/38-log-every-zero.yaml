@@ -1,0 +1,2 @@
+# expect: integration.log_every
+integration: {log_every: 0}

@@ -1,0 +1,2 @@
+# expect: law.kg
+law: {name: coupled, kg: true}

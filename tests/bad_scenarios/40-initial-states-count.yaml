@@ -1,0 +1,3 @@
+# expect: initial.states
+robots: {count: 3}
+initial: {states: [[0, 0, 0, 0, 0]]}

@@ -1,0 +1,112 @@
+"""The command line: exit codes, error lines, files written (and not written)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from formationlab.cli import app
+
+BAD = sorted((Path(__file__).parent / "bad_scenarios").glob("*.yaml"))
+SHORT = ["--set", "integration.duration=3"]
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(app, list(args), catch_exceptions=False)
+
+
+def test_corpus_is_large_enough():
+    assert len(BAD) >= 30
+
+
+@pytest.mark.parametrize("path", BAD, ids=[p.stem for p in BAD])
+def test_bad_scenario_exits_2_with_one_clear_line_and_no_files(path, tmp_path):
+    expected = path.read_text(encoding="utf-8").splitlines()[0].removeprefix("# expect: ")
+    out = tmp_path / "out"
+    res = invoke("run", str(path), "--out", str(out))
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith("error: ")
+    assert expected in lines[0]
+    assert "Traceback" not in res.stderr + res.stdout
+    assert not out.exists()
+
+
+def test_bad_scenario_from_a_real_process_has_no_traceback(tmp_path):
+    """The installed entry point, not just the typer app, keeps errors to one line."""
+    bad = BAD[0]
+    proc = subprocess.run(
+        [sys.executable, "-m", "formationlab", "run", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_run_writes_the_files_and_reruns_byte_identically(tmp_path):
+    first = tmp_path / "a"
+    res = invoke("run", "line-forward", "--out", str(first), "-q", *SHORT)
+    assert res.exit_code == 0, res.stdout
+    for name in ("trajectory.parquet", "metrics.json", "scenario.yaml"):
+        assert (first / name).is_file()
+    second = tmp_path / "b"
+    res = invoke("run", str(first / "scenario.yaml"), "--out", str(second), "-q")
+    assert res.exit_code == 0
+    assert (first / "trajectory.parquet").read_bytes() == (
+        second / "trajectory.parquet"
+    ).read_bytes()
+    assert (first / "scenario.yaml").read_text() == (second / "scenario.yaml").read_text()
+
+
+def test_set_overrides_reach_the_engine(tmp_path):
+    invoke("run", "line-forward", "--out", str(tmp_path / "a"), "-q", *SHORT)
+    invoke("run", "line-forward", "--out", str(tmp_path / "b"), "-q", *SHORT, "--set", "law.kg=3")
+    a = json.loads((tmp_path / "a" / "metrics.json").read_text())["team"]
+    b = json.loads((tmp_path / "b" / "metrics.json").read_text())["team"]
+    assert a["rms_error_m"] != b["rms_error_m"]
+    resolved = yaml.safe_load((tmp_path / "b" / "scenario.yaml").read_text())
+    assert resolved["law"]["kg"] == 3.0
+
+
+def test_set_unknown_key_path_suggests(tmp_path):
+    res = invoke("run", "line-forward", "--out", str(tmp_path / "x"), "--set", "comms.lattency=1")
+    assert res.exit_code == 2
+    assert "comms.lattency" in res.stderr and "did you mean 'latency_own'" in res.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_diverged_run_exits_1_and_still_writes(tmp_path):
+    out = tmp_path / "d"
+    res = invoke(
+        "run", "line-forward", "--out", str(out), "-q", "--set", "integration.control_period=0.8",
+        "--set", "integration.duration=40",
+    )  # fmt: skip
+    assert res.exit_code == 1
+    assert json.loads((out / "metrics.json").read_text())["team"]["diverged"] is True
+
+
+def test_validate_and_schema():
+    assert invoke("validate", "line-forward").exit_code == 0
+    res = invoke("validate", str(BAD[5]))
+    assert res.exit_code == 2
+    schema = json.loads(invoke("schema").stdout)
+    assert "robots" in schema["properties"] and "law" in schema["properties"]
+
+
+def test_scenarios_lists_the_catalogue():
+    from formationlab.catalogue import scenario_names
+
+    res = invoke("scenarios")
+    assert res.exit_code == 0
+    for name in scenario_names():
+        assert name in res.stdout
