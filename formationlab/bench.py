@@ -9,12 +9,13 @@ run is ``n_steps · N · batch`` robot-steps. With ``wall`` the kernel's wall ti
     robot_steps_per_s = n_steps · N · batch / wall
     ns_per_robot_step = 1e9 · wall / (n_steps · N · batch)
 
-Inputs are built the way the simulator builds them (scenario data →
-:func:`formationlab.simulate._prepare` → :class:`~formationlab.engine.EngineInputs`, stacked as
-``simulate._run_group`` does); only :func:`~formationlab.engine.run_engine` is timed (it
-includes the allocation of the log, which is part of any run). Every case is warmed up once
-(a 10-tick run of the same inputs, so dispatch and the on-disk kernel cache are loaded), then
-run until a time budget is spent (at most five times) and the best run is reported.
+Inputs are built by the simulator's own code (scenario data → ``simulate._prepare`` →
+``simulate._run_group``'s builder, its ``run_engine`` swapped for a recorder; a big batch
+repeats a few prepared teams); only :func:`~formationlab.engine.run_engine` is timed (it includes
+the allocation of the log, part of any run). Every case is warmed up once (a 10-tick run of the
+same inputs), then run until a time budget is spent (at most five times) and the best run is
+reported, with its CPU time ``cpu_s`` (all threads) and ``preempted``, the involuntary context
+switches during it: many of them mean other processes took the cores and the figure is low.
 
 The cases, each with every law (see ``docs/benchmarks.md``):
 
@@ -55,7 +56,16 @@ import numpy as np
 from rich import box
 from rich.table import Table
 
-__all__ = ["CASES", "LAWS", "Case", "case_specs", "format_table", "run_benchmarks"]
+__all__ = [
+    "CASES",
+    "LAWS",
+    "Case",
+    "case_specs",
+    "engine_inputs",
+    "format_table",
+    "machine",
+    "run_benchmarks",
+]
 
 #: The laws every case is run with.
 LAWS = ("coupled", "passivity", "saturated")

@@ -52,9 +52,22 @@ def _metrics_table(team: dict[str, Any], title: str) -> Table:
     table.add_column("metric")
     table.add_column("value", justify="right")
     for key, value in team.items():
-        text = "—" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
-        table.add_row(key, text)
+        table.add_row(key, _cell(value))
     return table
+
+
+def _stages(enabled: bool):
+    """A transient rich progress display on stderr (nothing when disabled)."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    return Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=_err,
+        transient=True,
+        disable=not enabled,
+    )
 
 
 @app.command()
@@ -64,29 +77,118 @@ def run(
     set_: Annotated[
         list[str] | None, typer.Option("--set", help="override, e.g. --set law.kg=2")
     ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no table")] = False,
+    animate: Annotated[
+        str | None, typer.Option("--animate", help="also write animation.gif or .mp4: gif|mp4")
+    ] = None,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="PNG plots + report")] = True,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no table, no progress")] = False,
 ) -> None:
-    """Run a scenario and write trajectory.parquet, metrics.json, scenario.yaml."""
+    """Run a scenario; write trajectory.parquet, metrics.json, scenario.yaml, plots, report.html."""
     from formationlab.simulate import simulate, to_scenario
+
+    try:
+        if animate not in (None, "gif", "mp4"):
+            raise ConfigError("--animate", animate, "gif or mp4")
+        sc = to_scenario(scenario)
+        overrides = parse_sets(set_ or [])
+        if overrides:
+            sc = sc.with_overrides(overrides)
+        with _stages(not quiet) as progress:
+            task = progress.add_task(f"simulating {sc.name}", total=None)
+            result = simulate(sc)
+            directory = out or Path("runs") / sc.name
+            m = sc.metrics
+            progress.update(task, description="writing results")
+            result.save(directory, band=m.settle_band, threshold=m.stable_threshold)
+            report = None
+            if plots:
+                from formationlab.viz.report import save_figures, write_report
+
+                progress.update(task, description="drawing plots")
+                images = save_figures(result, directory)
+                if animate:
+                    from formationlab.viz.animation import animate as make_animation
+
+                    progress.update(task, description=f"rendering animation.{animate}")
+                    images["animation"] = make_animation(result, directory / f"animation.{animate}")
+                progress.update(task, description="writing report.html")
+                report = write_report(result, directory, images)
+    except FormationLabError as exc:
+        _fail(exc)
+        return
+    team = result.metrics(band=m.settle_band, threshold=m.stable_threshold)["team"]
+    if not quiet:
+        _out.print(_metrics_table(team, f"{sc.name} — {sc.law.name} law"))
+    _out.print(f"wrote {directory}", highlight=False)
+    if report is not None:
+        _out.print(f"report: {report}", highlight=False)
+    bad = team["diverged"] or team["collisions"] > 0 or team.get("world_collisions", 0) > 0
+    raise typer.Exit(1 if bad else 0)
+
+
+@app.command()
+def compare(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
+    vary: Annotated[list[str], typer.Option("--vary", help="key=v1,v2,… (repeat for a grid)")],
+    out: Annotated[Path | None, typer.Option("--out", help="output directory")] = None,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="base override")] = None,
+) -> None:
+    """Run a grid of settings as one batch; write compare.csv, overlaid plots, report.html."""
+    from formationlab.compare import compare as run_compare
+    from formationlab.compare import parse_vary
+    from formationlab.simulate import to_scenario
 
     try:
         sc = to_scenario(scenario)
         overrides = parse_sets(set_ or [])
         if overrides:
             sc = sc.with_overrides(overrides)
-        result = simulate(sc)
+        grid = parse_vary(vary)
+        with _stages(True) as progress:
+            progress.add_task(f"running {sc.name} × {len(vary)} varied keys", total=None)
+            comparison = run_compare(sc, grid)
+            directory = comparison.save(out or Path("runs") / f"{sc.name}-compare")
     except FormationLabError as exc:
         _fail(exc)
         return
-    directory = out or Path("runs") / sc.name
-    m = sc.metrics
-    result.save(directory, band=m.settle_band, threshold=m.stable_threshold)
-    team = result.metrics(band=m.settle_band, threshold=m.stable_threshold)["team"]
-    if not quiet:
-        _out.print(_metrics_table(team, f"{sc.name} — {sc.law.name} law"))
-    _out.print(f"wrote {directory}", highlight=False)
-    bad = team["diverged"] or team["collisions"] > 0 or team.get("world_collisions", 0) > 0
-    raise typer.Exit(1 if bad else 0)
+    table = Table(title=f"{sc.name}: {len(comparison.overrides)} runs", header_style="bold")
+    for col in ("setting", "final_error_m", "settling_time_s", "max_error_m", "diverged"):
+        table.add_column(col)
+    for label, row in zip(comparison.labels, comparison.rows(), strict=True):
+        table.add_row(label, *(_cell(row[k]) for k in ("final_error_m", "settling_time_s",
+                                                       "max_error_m", "diverged")))  # fmt: skip
+    _out.print(table)
+    _out.print(f"report: {directory / 'report.html'}", highlight=False)
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("runs/reproduce"),
+    quick: Annotated[bool, typer.Option("--quick", help="shorter runs (a rough pass)")] = False,
+) -> None:
+    """Reproduce the paper's Results section: each claim next to what we measure."""
+    from formationlab.reproduce import reproduce as run_reproduce
+
+    with _stages(True) as progress:
+        task = progress.add_task("reproducing the paper", total=None)
+        rep = run_reproduce(
+            duration_scale=0.5 if quick else 1.0,
+            progress=lambda text: progress.update(task, description=text),
+        )
+        rep.save(out)
+    table = Table(title="the paper's claims", header_style="bold", show_lines=True)
+    for col in ("id", "claim", "verdict", "measured"):
+        table.add_column(col, overflow="fold")
+    for claim, finding in rep.findings:
+        table.add_row(claim.id, claim.text, finding.verdict, finding.measured)
+    _out.print(table)
+    _out.print(f"report: {out / 'report.html'}", highlight=False)
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return "—"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 @app.command()

@@ -898,7 +898,7 @@ def primitive_kinds() -> Registry[type[Primitive]]:
     return kinds
 
 
-def make_primitive(spec: Primitive | Mapping[str, Any], field: str = "motion[0]") -> Primitive:
+def make_primitive(spec: Primitive | Mapping[str, Any], field: str = "motion[1]") -> Primitive:
     """Build a primitive from a mapping such as ``{"kind": "forward", "distance": 24}``.
 
     Parameters
@@ -906,7 +906,7 @@ def make_primitive(spec: Primitive | Mapping[str, Any], field: str = "motion[0]"
     spec : Primitive or mapping
         A primitive (returned as is) or a mapping with a ``kind`` key (see
         :func:`primitive_kinds`) and the primitive's parameters.
-    field : str, default "motion[0]"
+    field : str, default "motion[1]"
         Path of ``spec`` used in error messages.
 
     Returns

@@ -145,7 +145,7 @@ class WorldGeometry:
     """The world reduced to arrays for fast queries."""
 
     segments: np.ndarray  # (G, 4) solid wall pieces and obstacle edges
-    polygons: tuple[np.ndarray, ...]  # obstacle vertex rings
+    polygons: tuple[np.ndarray, ...]  # rings of the union of the obstacles (holes included)
     features: dict[str, Feature] = field(default_factory=dict)
 
     @property
@@ -194,16 +194,33 @@ def compile_world(world: World) -> WorldGeometry:
         for d, (door, gap) in enumerate(gaps):
             dname = door.name or f"{name}.door{d + 1}"
             features[dname] = Feature(dname, "door", gap[None], gap.reshape(2, 2), door.width)
-    polygons = []
+    rings = []
     for o, obstacle in enumerate(world.obstacles):
         ring = obstacle.vertices()
-        polygons.append(ring)
+        rings.append(ring)
         edges = np.concatenate([ring, np.roll(ring, -1, axis=0)], axis=1)
-        segments.extend(edges)
         name = obstacle.name or f"obstacle{o + 1}"
         features[name] = Feature(name, "obstacle", edges, ring)
+    # Overlapping obstacles act as one solid: measure against the boundary of their union, and
+    # keep its rings (holes included) for the even-odd inside test.
+    polygons = _union_rings(rings)
+    for ring in polygons:
+        segments.extend(np.concatenate([ring, np.roll(ring, -1, axis=0)], axis=1))
     seg = np.array(segments, dtype=float).reshape(-1, 4)
     return WorldGeometry(seg, tuple(polygons), features)
+
+
+def _union_rings(rings: list[np.ndarray]) -> list[np.ndarray]:
+    """Exterior and interior rings (open, (k, 2)) of the union of the obstacle polygons."""
+    if not rings:
+        return []
+    union = shapely.union_all([shapely.Polygon(r) for r in rings])
+    parts = getattr(union, "geoms", [union])
+    out = []
+    for poly in parts:
+        for ring in [poly.exterior, *poly.interiors]:
+            out.append(np.asarray(ring.coords, dtype=float)[:-1])
+    return out
 
 
 def point_segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
@@ -245,8 +262,10 @@ def clearance(geometry: WorldGeometry, points: np.ndarray, radius: Any, chunk: i
     for start in range(0, len(flat), chunk):
         block = flat[start : start + chunk]
         dist = point_segment_distance(np.where(np.isfinite(block), block, 0.0), geometry.segments)
+        inside = np.zeros(len(block), dtype=bool)
         for ring in geometry.polygons:
-            dist = np.where(_inside(block, ring), -dist, dist)
+            inside ^= _inside(block, ring)  # even-odd over the union's rings: holes are outside
+        dist = np.where(inside, -dist, dist)
         out[start : start + chunk] = dist
     out[~finite] = np.nan
     return out.reshape(shape) - np.broadcast_to(np.asarray(radius, dtype=float), shape)
@@ -270,12 +289,11 @@ def to_geojson(world: World, geometry: WorldGeometry, radius: np.ndarray) -> dic
             "properties": {"kind": "door", "name": f.name, "width_m": f.width},
             "geometry": {"type": "LineString", "coordinates": f.vertices.tolist()},
         })  # fmt: skip
-    for o, ring in enumerate(geometry.polygons):
-        name = world.obstacles[o].name or f"obstacle{o + 1}"
-        closed = np.vstack([ring, ring[:1]]).tolist()
+    for f in (f for f in geometry.features.values() if f.kind == "obstacle"):
+        closed = np.vstack([f.vertices, f.vertices[:1]]).tolist()
         feats.append({
             "type": "Feature",
-            "properties": {"kind": "obstacle", "name": name},
+            "properties": {"kind": "obstacle", "name": f.name},
             "geometry": {"type": "Polygon", "coordinates": [closed]},
         })  # fmt: skip
     return {

@@ -517,33 +517,33 @@ ERROR_CASES = [
     (lambda: PathMotion([Forward(1.0)], start=(0.0, 0.0)), "start: got (0.0, 0.0)", "pose"),
     (
         lambda: PathMotion([Forward(1.0), Waypoints([(1.0, 0.0)])]),
-        "motion[1].points[0]: got (1.0, 0.0)",
+        "motion[2].points[0]: got (1.0, 0.0)",
         "current position",
     ),
     (
         lambda: PathMotion([Waypoints([(2.0, 0.0), (2.0, 1.0)], corner_length=2.0)]),
-        "motion[0].corner_length: got 2.0",
+        "motion[1].corner_length: got 2.0",
         "fit on the segment",
     ),
     (
         lambda: PathMotion([Wait(1.0), Waypoints([(5.0, 0.0), (1.0, 0.0)])]),
-        "motion[1].points[1]: got (1.0, 0.0)",
+        "motion[2].points[1]: got (1.0, 0.0)",
         "180°",
     ),
     (
         lambda: PathMotion(
             [{"kind": "forward", "distance": 1}, {"kind": "forward", "distance": 0}]
         ),
-        "motion[1].distance: got 0",
+        "motion[2].distance: got 0",
         "zero-length",
     ),
-    (lambda: PathMotion([{"kind": "fowrard", "distance": 1}]), "motion[0].kind", "'forward'"),
-    (lambda: PathMotion([{"kind": "forward", "distnce": 1}]), "motion[0].distnce", "distance"),
-    (lambda: PathMotion([{"kind": "forward"}]), "motion[0].distance", "required"),
-    (lambda: PathMotion([3.0]), "motion[0]: got 3.0", "motion primitive"),
+    (lambda: PathMotion([{"kind": "fowrard", "distance": 1}]), "motion[1].kind", "'forward'"),
+    (lambda: PathMotion([{"kind": "forward", "distnce": 1}]), "motion[1].distnce", "distance"),
+    (lambda: PathMotion([{"kind": "forward"}]), "motion[1].distance", "required"),
+    (lambda: PathMotion([3.0]), "motion[1]: got 3.0", "motion primitive"),
     (
         lambda: PathMotion([{"kind": "turn_left", "radius": -1}], field="reference.motion"),
-        "reference.motion[0].radius: got -1",
+        "reference.motion[1].radius: got -1",
         "radius",
     ),
     (

@@ -5,7 +5,7 @@ Compute → result → draw: every function takes a :class:`~formationlab.result
 runs inside the simulation.
 """
 
-from formationlab.viz.animation import animate, find_ffmpeg
+from formationlab.viz.animation import AnimationError, animate, find_ffmpeg
 from formationlab.viz.plots import (
     plot,
     plot_compare,
@@ -26,6 +26,7 @@ from formationlab.viz.report import (
 
 __all__ = [
     "FIGURE_FILES",
+    "AnimationError",
     "animate",
     "find_ffmpeg",
     "format_value",

@@ -17,7 +17,7 @@ from matplotlib.colors import to_rgba
 from matplotlib.patches import Polygon
 
 from formationlab.errors import ConfigError
-from formationlab.metrics import LOG_COLUMNS, wrap_angle
+from formationlab.metrics import LOG_COLUMNS, separation, wrap_angle
 from formationlab.result import SimulationResult
 
 #: Colours of robots (and of compared runs): matplotlib's tab10, cycling.
@@ -409,6 +409,24 @@ def break_wraps(angle: np.ndarray) -> np.ndarray:
     return out
 
 
+def relative_heading(result: SimulationResult, wrap: bool = False) -> np.ndarray:
+    """``θ_i − ψ`` per row and robot ``(rows, N)``, for display.
+
+    ``wrap=False``: the continuous angle (θ and ψ are never wrapped in the integrator) shifted
+    by whole turns so that each robot starts in (−π, π]. ``wrap=True``: wrapped to (−π, π]
+    with NaN at the wraps (see :func:`break_wraps`).
+    """
+    theta = result.log[:, :, _TH]
+    psi = result.frame[:, 6]
+    with np.errstate(invalid="ignore", over="ignore"):
+        rel = theta - psi[:, None]
+        if wrap:
+            return break_wraps(rel)
+        start = rel[0]
+        turns = np.where(np.isfinite(start), start - wrap_angle(start), 0.0)
+        return rel - turns
+
+
 def use_log_scale(*series: np.ndarray, decades: float = 2.0) -> bool:
     """Whether the positive finite values of the series span more than ``decades``."""
     vals = np.concatenate([np.asarray(s, dtype=float).ravel() for s in series])
@@ -440,3 +458,59 @@ def mark_events(ax: Axes, result: SimulationResult, label: bool = True, text: bo
             result.diverged_at, color=DIVERGED_COLOR, lw=1.2, ls="--", zorder=1,
             label=f"diverged at {result.diverged_at:.4g} s" if label else "_nolegend_",
         )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- contacts
+
+
+def _spread(idx: np.ndarray, limit: int) -> np.ndarray:
+    return idx if len(idx) <= limit else idx[np.linspace(0, len(idx) - 1, limit).astype(int)]
+
+
+def contact_points(result: SimulationResult, limit: int = 400) -> dict[str, np.ndarray]:
+    """Where discs touched: ``{"robot": (K, 2) pair midpoints, "world": (K, 2) centres}``.
+
+    A robot–robot contact is a pair whose gap ``‖p_i − p_j‖ − r_i − r_j`` is negative; a
+    robot–world contact a robot whose ``result.clearance`` is negative (only when the result
+    carries clearances, i.e. not after ``load``). At most ``limit`` points of each kind,
+    spread evenly over the contact rows.
+    """
+    out = {"robot": np.zeros((0, 2)), "world": np.zeros((0, 2))}
+    xy = result.log[:, :, [_X, _Y]]
+    if result.clearance is not None:
+        with np.errstate(invalid="ignore"):
+            rows, robots = np.nonzero(result.clearance < 0)
+        keep = _spread(np.arange(len(rows)), limit)
+        out["world"] = xy[rows[keep], robots[keep]]
+    n = result.n_robots
+    if 2 <= n <= MANY_ROBOTS:
+        with np.errstate(invalid="ignore"):
+            touching = np.flatnonzero(separation(result.log, result.radius) < 0)
+        points = []
+        iu, ju = np.triu_indices(n, 1)
+        reach = result.radius[iu] + result.radius[ju]
+        for row in _spread(touching, limit):
+            p = xy[row]
+            gap = np.hypot(*(p[iu] - p[ju]).T) - reach
+            hit = gap < 0
+            points.append(0.5 * (p[iu[hit]] + p[ju[hit]]))
+        if points:
+            out["robot"] = _spread_rows(np.concatenate(points), limit)
+    return out
+
+
+def _spread_rows(points: np.ndarray, limit: int) -> np.ndarray:
+    return points[_spread(np.arange(len(points)), limit)]
+
+
+def draw_contacts(ax: Axes, result: SimulationResult) -> None:
+    """Red markers where robots touched each other (x) or the world (+)."""
+    pts = contact_points(result)
+    if len(pts["robot"]):
+        ax.plot(pts["robot"][:, 0], pts["robot"][:, 1], ls="", marker="x", ms=5, mew=1.2,
+                color=DIVERGED_COLOR, zorder=8, gid="robot-contact",
+                label="robot–robot contact")  # fmt: skip
+    if len(pts["world"]):
+        ax.plot(pts["world"][:, 0], pts["world"][:, 1], ls="", marker="+", ms=6, mew=1.2,
+                color=DIVERGED_COLOR, zorder=8, gid="world-contact",
+                label="robot–world contact")  # fmt: skip

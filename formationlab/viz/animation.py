@@ -41,7 +41,7 @@ from formationlab.viz._common import (
     view_limits,
 )
 
-__all__ = ["animate", "find_ffmpeg", "frame_rows"]
+__all__ = ["AnimationError", "animate", "find_ffmpeg", "frame_rows"]
 
 _X, _Y, _TH = (LOG_COLUMNS.index(c) for c in ("x", "y", "theta"))
 _HXD, _HYD = LOG_COLUMNS.index("hx_d"), LOG_COLUMNS.index("hy_d")

@@ -30,6 +30,7 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter, MultipleLocator
 
 from formationlab.errors import ConfigError
 from formationlab.metrics import (
@@ -46,8 +47,8 @@ from formationlab.viz._common import (
     MANY_ROBOTS,
     PALETTE,
     SETTLE_COLOR,
-    break_wraps,
     check_results,
+    draw_contacts,
     draw_formation,
     draw_world,
     figure_size,
@@ -55,6 +56,7 @@ from formationlab.viz._common import (
     law_name,
     mark_events,
     per_robot_lines,
+    relative_heading,
     robot_color,
     robot_discs,
     robot_numbers,
@@ -115,6 +117,8 @@ def _robot_legend(ax: Axes, n: int, outside: bool = False, **kw: Any) -> None:
         labels = [f"robots 1…{n} (tab10 colours)"] + [lab for _, lab in keep]
     if not handles:
         return
+    if kw.pop("wide", False):
+        kw["ncols"] = min(len(handles), 6)
     if outside:
         ax.figure.legend(handles, labels, fontsize=8, loc="outside right upper", **kw)
     else:
@@ -185,6 +189,7 @@ def plot_trajectories(
         xs, ys, th = (result.log[row, :, k] for k in (_X, _Y, _TH))
         robot_discs(ax, xs, ys, th, radius, filled=filled, gid=f"robots-{gid}")
         robot_numbers(ax, xs, ys, radius)
+    draw_contacts(ax, result)
     if formations:
         for k, (row, text) in enumerate(formation_moments(result)):
             draw_formation(ax, result, row, text=text, below=k % 2 == 1)
@@ -261,7 +266,7 @@ def plot_errors(result: SimulationResult, band: float | None = None) -> Figure:
     stride = row_stride(len(t), 3)
     ax.plot(t[::stride], (_positive(e) if log else e)[::stride], color="black", lw=1.7,
             label="formation error $e(t)$", gid="formation-error")  # fmt: skip
-    if np.any(np.isfinite(s)):
+    if np.any(np.isfinite(s) & (s > 0) if log else np.isfinite(s)):
         ax.plot(t[::stride], (_positive(s) if log else s)[::stride], color="#2b8cbe", lw=1.2,
                 ls="--", label="shape error (over edges)", gid="shape-error")  # fmt: skip
     for a in (ax, ax2):
@@ -286,7 +291,7 @@ def plot_errors(result: SimulationResult, band: float | None = None) -> Figure:
     _error_axis(ax2, log, r"robot error $\|\tilde h_i\|$ [m]")
     ax2.set_xlabel("t [s]")
     ax2.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
-    _robot_legend(ax2, result.n_robots, loc="best", ncols=min(result.n_robots, 5))
+    _robot_legend(ax2, result.n_robots, loc="best", wide=True)
     if log:
         _clip_log_floor(ax, ax2)
     return fig
@@ -303,8 +308,14 @@ def _clip_log_floor(*axes: Axes, decades: float = 12.0) -> None:
 # --------------------------------------------------------------------------- heading, speed
 
 
-def plot_heading_speed(result: SimulationResult) -> Figure:
-    """Heading relative to the formation, wrap(θ_i − ψ), and forward speed v_i vs time.
+def plot_heading_speed(result: SimulationResult, wrap: bool = False) -> Figure:
+    """Heading relative to the formation, θ_i − ψ, and forward speed v_i vs time.
+
+    By default each robot's θ_i − ψ is drawn as the continuous angle it is in the integrator,
+    shifted by a whole number of turns so that it starts in (−π, π]: a robot that turns
+    around (the backward behaviour) settles at +π or −π, depending on its sense of turning,
+    instead of flickering between the two as a wrapped angle would. ``wrap=True`` draws
+    wrap(θ_i − ψ) in (−π, π] instead (the line is broken at each wrap).
 
     The speed panel also shows the formation frame's speed along its heading ψ (dashed
     black); a negative value is the frame moving backwards (the robots then turn around,
@@ -317,21 +328,25 @@ def plot_heading_speed(result: SimulationResult) -> Figure:
     """
     t = result.t
     psi = result.frame[:, _PSI]
-    rel = break_wraps(result.column("theta") - psi[:, None])
+    rel = relative_heading(result, wrap=wrap)
     fig, (ax, ax2) = _new_axes(2, (9.0, 6.2))
     per_robot_lines(ax, t, rel, gid="heading", lw=1.0)
     finite = rel[np.isfinite(rel)]
     if finite.size and np.ptp(finite) > 2.0:
-        ticks = np.pi * np.array([-1, -0.5, 0, 0.5, 1])
-        ax.set_yticks(ticks, ["−π", "−π/2", "0", "π/2", "π"])
-        ax.set_ylim(-np.pi * 1.08, np.pi * 1.08)
+        lo, hi = float(finite.min()), float(finite.max())
+        step = np.pi / 2 if hi - lo <= 4.5 * np.pi else np.pi * max(1, round((hi - lo) / 8 / np.pi))
+        ax.yaxis.set_major_locator(MultipleLocator(step))
+        ax.yaxis.set_major_formatter(FuncFormatter(_pi_label))
+        pad = 0.06 * (hi - lo)
+        ax.set_ylim(min(lo, -np.pi) - pad if wrap else lo - pad, max(hi, np.pi) + pad if wrap
+                    else hi + pad)  # fmt: skip
     ax.axhline(0.0, color="#888888", lw=0.6, zorder=0)
-    ax.set_ylabel(r"$\theta_i - \psi$ (wrapped) [rad]")
+    ax.set_ylabel(r"$\theta_i - \psi$" + (" (wrapped)" if wrap else "") + " [rad]")
     ax.grid(True, lw=0.4, alpha=0.5)
     mark_events(ax, result)
     ax.set_title(f"Heading and speed — {_title(result)}", loc="left", fontsize=11)
     ax.set_title(_info(result), loc="right", fontsize=8.5, color="#444444")
-    _robot_legend(ax, result.n_robots, loc="best", ncols=min(result.n_robots, 5))
+    _robot_legend(ax, result.n_robots, loc="best", wide=True)
     per_robot_lines(ax2, t, result.column("v"), gid="speed", lw=1.0)
     ref = result.frame[:, 2] * np.cos(psi) + result.frame[:, 3] * np.sin(psi)
     ax2.plot(t, ref, color="black", lw=1.2, ls="--", label="formation frame speed along ψ",
@@ -345,6 +360,21 @@ def plot_heading_speed(result: SimulationResult) -> Figure:
     ax2.legend(*zip(*keep, strict=True), fontsize=8, loc="best")
     ax2.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     return fig
+
+
+def _pi_label(value: float, _pos: int) -> str:
+    """Tick label of an angle in multiples of π/2: ``0``, ``π/2``, ``−π``, ``3π/2``, …"""
+    k = round(value / (np.pi / 2))
+    if abs(value - k * np.pi / 2) > 1e-6:
+        return f"{value:.3g}"
+    if k == 0:
+        return "0"
+    sign = "−" if k < 0 else ""
+    k = abs(k)
+    if k % 2 == 0:
+        whole = k // 2
+        return f"{sign}{'' if whole == 1 else whole}π"
+    return f"{sign}{'' if k == 1 else k}π/2"
 
 
 # --------------------------------------------------------------------------- inputs
@@ -378,7 +408,7 @@ def plot_inputs(result: SimulationResult) -> Figure:
     ax.set_title(f"Inputs (held between control ticks) — {_title(result)}", loc="left",
                  fontsize=11)  # fmt: skip
     ax.set_title(_info(result), loc="right", fontsize=8.5, color="#444444")
-    _robot_legend(ax, result.n_robots, loc="upper right", ncols=min(result.n_robots, 5))
+    _robot_legend(ax, result.n_robots, loc="best", wide=True)
     ax2.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     return fig
 

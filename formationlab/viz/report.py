@@ -149,6 +149,7 @@ table { border-collapse: collapse; font-size: 13.5px; margin: 8px 0; }
 th, td { padding: 4px 10px; border-bottom: 1px solid var(--line); text-align: left;
          vertical-align: top; }
 th { background: var(--bg-alt); font-weight: 600; }
+th.num { text-align: right; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 td.key { font-family: ui-monospace, "SF Mono", Menlo, Consolas, monospace; font-size: 12.5px; }
 td.muted { color: var(--muted); }
@@ -189,9 +190,17 @@ def _e(text: Any) -> str:
     return html.escape(str(text), quote=True)
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _th_class(numeric: bool) -> str:
+    return ' class="num"' if numeric else ""
+
+
 def _num(value: Any) -> str:
-    numeric = isinstance(value, int | float) and not isinstance(value, bool)
-    return f'<td class="{"num" if numeric else ""}">{_e(format_value(value))}</td>'
+    cls = ' class="num"' if _is_number(value) else ""
+    return f"<td{cls}>{_e(format_value(value))}</td>"
 
 
 def _gains(law: Mapping[str, Any]) -> str:
@@ -307,6 +316,13 @@ def _status(team: Mapping[str, Any]) -> tuple[bool, str]:
     return True, f"{settled}; no collisions"
 
 
+def _duration(result: SimulationResult, integ: Mapping[str, Any]) -> str:
+    planned = integ.get("duration")
+    if planned is not None and abs(float(planned) - result.duration) > 1e-9:
+        return f"{result.duration:g} s logged of {float(planned):g} s planned"
+    return f"{result.duration:g} s"
+
+
 def _header(result: SimulationResult, team: Mapping[str, Any]) -> str:
     sc = result.scenario
     law = sc.get("law") or {}
@@ -323,7 +339,7 @@ def _header(result: SimulationResult, team: Mapping[str, Any]) -> str:
                              f"spacing {formation['spacing']:g} m" if "spacing" in formation
                              else None) if p)),
         ("topology", topology if isinstance(topology, str) else "explicit"),
-        ("duration", f"{result.duration:g} s"),
+        ("duration", _duration(result, integ)),
     ]  # fmt: skip
     if integ:
         facts.append(
@@ -359,8 +375,9 @@ def _team_table(team: Mapping[str, Any]) -> str:
             f'<td>{_e(unit)}</td><td class="muted">{_e(meaning)}</td></tr>'
         )
     return (
-        '<table class="metrics" id="team-metrics">\n<thead><tr><th>metric</th><th>value</th>'
-        "<th>unit</th><th>meaning</th></tr></thead>\n<tbody>\n" + "\n".join(rows)
+        '<table class="metrics" id="team-metrics">\n<thead><tr><th>metric</th>'
+        '<th class="num">value</th><th>unit</th><th>meaning</th></tr></thead>\n<tbody>\n'
+        + "\n".join(rows)
         + "\n</tbody>\n</table>"
     )  # fmt: skip
 
@@ -368,7 +385,10 @@ def _team_table(team: Mapping[str, Any]) -> str:
 def _robot_table(robots: Sequence[Mapping[str, Any]]) -> str:
     keys = [k for k in _ROBOT_COLUMNS if robots and k in robots[0]]
     keys += [k for k in (robots[0] if robots else {}) if k not in keys]
-    head = "".join(f"<th>{_e(_ROBOT_COLUMNS.get(k, k))}</th>" for k in keys)
+    numeric = {k for k in keys if robots and _is_number(robots[0].get(k))} | {"robot"}
+    head = "".join(
+        f"<th{_th_class(k in numeric)}>{_e(_ROBOT_COLUMNS.get(k, k))}</th>" for k in keys
+    )
     body = []
     for row in robots[:_MAX_ROBOT_ROWS]:
         body.append("<tr>" + "".join(_num(row.get(k)) for k in keys) + "</tr>")
@@ -520,7 +540,10 @@ def _differences(results: Sequence[SimulationResult]) -> dict[str, list[Any]]:
 
 
 def _table(columns: Sequence[str], rows: Sequence[Sequence[Any]], element_id: str) -> str:
-    head = "".join(f"<th>{_e(c)}</th>" for c in columns)
+    numeric = [any(_is_number(r[k]) for r in rows) for k in range(len(columns))]
+    head = "".join(
+        f"<th{_th_class(num)}>{_e(c)}</th>" for c, num in zip(columns, numeric, strict=True)
+    )
     body = "\n".join("<tr>" + "".join(_num(v) for v in row) + "</tr>" for row in rows)
     return (
         f'<div class="scroll"><table class="metrics" id="{element_id}">\n<thead><tr>{head}'
