@@ -192,6 +192,35 @@ def _cell(value: Any) -> str:
 
 
 @app.command()
+def explain(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
+    set_: Annotated[list[str] | None, typer.Option("--set", help="override")] = None,
+) -> None:
+    """Predict (linear model) whether a setting converges, oscillates or diverges, and why."""
+    from formationlab.analysis import predict, stability_report
+    from formationlab.simulate import to_scenario
+
+    try:
+        sc = to_scenario(scenario)
+        overrides = parse_sets(set_ or [])
+        if overrides:
+            sc = sc.with_overrides(overrides)
+        prediction = predict(sc)
+    except FormationLabError as exc:
+        _fail(exc)
+        return
+    typer.echo(prediction.explain())
+    law = sc.law.resolved()
+    scalar = all(isinstance(law.get(k), float) for k in ("kg", "dg", "kf", "df"))
+    if sc.law.name == "coupled" and scalar and sc.topology == "ring":
+        bounds = stability_report(law["kg"], law["dg"], law["kf"], law["df"], sc.n_robots)
+        latency = max(sc.comms.latency_own, sc.comms.latency_neighbour)
+        typer.echo(
+            "closed form (ring modes): " + bounds.explain(sc.integration.control_period, latency)
+        )
+
+
+@app.command()
 def scenarios() -> None:
     """List the built-in scenarios."""
     from formationlab.catalogue import get_scenario, scenario_names

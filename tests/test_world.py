@@ -22,19 +22,15 @@ from formationlab.world import (
 )
 
 coord = st.floats(-30.0, 30.0, allow_nan=False, allow_infinity=False, allow_subnormal=False)
-CELL = 12.0  # obstacles live in separate cells of a 4 × 4 grid, so they never overlap
 
 
 @st.composite
-def convex_polygons(draw, cell: tuple[int, int]):
-    """A random convex polygon (hull of 3–9 random points) inside grid cell ``cell``."""
-    x0, y0 = -2 * CELL + cell[0] * CELL, -2 * CELL + cell[1] * CELL
+def convex_polygons(draw):
+    """A random convex polygon: the hull of 3–9 random points in a random box ≤ 14 m."""
+    x0, y0 = draw(st.floats(-25.0, 15.0)), draw(st.floats(-25.0, 15.0))
+    size = draw(st.floats(1.0, 14.0))
     pts = draw(
-        st.lists(
-            st.tuples(st.floats(0.5, CELL - 0.5), st.floats(0.5, CELL - 0.5)),
-            min_size=3,
-            max_size=9,
-        )
+        st.lists(st.tuples(st.floats(0.0, size), st.floats(0.0, size)), min_size=3, max_size=9)
     )
     hull = shapely.MultiPoint([(x0 + x, y0 + y) for x, y in pts]).convex_hull
     assume(isinstance(hull, shapely.Polygon) and hull.area > 0.5)
@@ -66,52 +62,56 @@ def walls(draw):
 
 @st.composite
 def worlds(draw):
-    cells = draw(
-        st.lists(
-            st.tuples(st.integers(0, 3), st.integers(0, 3)), max_size=4, unique=True
-        )
-    )
-    obstacles = [{"polygon": draw(convex_polygons(c))} for c in cells]
-    if draw(st.booleans()) and obstacles:
-        obstacles[0] = {"center": [draw(coord), draw(coord)],
-                        "size": [draw(st.floats(0.5, 5.0)), draw(st.floats(0.5, 5.0))]}  # fmt: skip
-        # keep the box inside the cell-free corner region only if it overlaps nothing
-        box = shapely.box(
-            obstacles[0]["center"][0] - obstacles[0]["size"][0] / 2,
-            obstacles[0]["center"][1] - obstacles[0]["size"][1] / 2,
-            obstacles[0]["center"][0] + obstacles[0]["size"][0] / 2,
-            obstacles[0]["center"][1] + obstacles[0]["size"][1] / 2,
-        )
-        assume(not any(box.intersects(shapely.Polygon(o["polygon"])) for o in obstacles[1:]))
+    """0–3 walls with doors and 0–4 convex obstacles (which may overlap), at least one thing."""
+    obstacles = [{"polygon": poly} for poly in draw(st.lists(convex_polygons(), max_size=4))]
+    if draw(st.booleans()):
+        obstacles.append(
+            {"center": [draw(coord), draw(coord)],
+             "size": [draw(st.floats(0.5, 5.0)), draw(st.floats(0.5, 5.0))]}
+        )  # fmt: skip
     wall_list = draw(st.lists(walls(), max_size=3))
     assume(obstacles or wall_list)
     return {"walls": wall_list, "obstacles": obstacles}
 
 
-def _shapely_segment(s: np.ndarray) -> shapely.Geometry:
+def _shapely_segment(a, b) -> shapely.Geometry:
     # shapely mishandles near-degenerate line strings (wrong or infinite distances): they are
     # points anyway
-    if np.hypot(*(s[2:] - s[:2])) < 1e-9:
-        return shapely.Point(s[:2])
-    return shapely.LineString([s[:2], s[2:]])
+    if math.dist(a, b) < 1e-9:
+        return shapely.Point(a)
+    return shapely.LineString([a, b])
 
 
-def _reference(world: World, points: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """Signed clearance from shapely: distance to the union of walls and obstacles minus the
-    radius, outside; minus the distance to the nearest wall piece or obstacle edge, inside."""
-    geometry = compile_world(world)
-    pieces = [_shapely_segment(s) for s in geometry.segments]
-    polygons = [shapely.Polygon(o.vertices()) for o in world.obstacles]
-    solid = shapely.union_all(pieces + polygons)
-    edges = shapely.union_all(pieces)
-    if not pieces:  # every wall is one big door
+def _wall_pieces(wall: dict) -> list[shapely.Geometry]:
+    """The solid parts of a wall, computed here from its door spans (not by world.py)."""
+    a, b = np.asarray(wall["start"], float), np.asarray(wall["end"], float)
+    length = float(np.linalg.norm(b - a))
+    unit = (b - a) / length
+    pieces, cursor = [], 0.0
+    for door in sorted(wall["doors"], key=lambda d: d["at"]):
+        lo, hi = door["at"] - door["width"] / 2, door["at"] + door["width"] / 2
+        if lo > cursor:
+            pieces.append(_shapely_segment(a + cursor * unit, a + lo * unit))
+        cursor = hi
+    if cursor < length:
+        pieces.append(_shapely_segment(a + cursor * unit, b))
+    return pieces
+
+
+def _reference(data: dict, points: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Signed clearance by shapely: outside, the distance to the union of walls and obstacles;
+    inside the obstacles' union, minus the distance to its boundary or to a wall piece; minus
+    the radius."""
+    world = World.model_validate(data)
+    pieces = [piece for wall in data["walls"] for piece in _wall_pieces(wall)]
+    solid = shapely.union_all([shapely.Polygon(o.vertices()) for o in world.obstacles])
+    edges = shapely.union_all([*pieces, solid.boundary])
+    everything = shapely.union_all([*pieces, solid])
+    if everything.is_empty:  # every wall is one big door
         return np.full(len(points), np.inf)
-    out = np.empty(len(points))
-    for k, p in enumerate(shapely.points(points)):
-        if any(poly.contains(p) or poly.boundary.contains(p) for poly in polygons):
-            out[k] = -shapely.distance(p, edges)
-        else:
-            out[k] = shapely.distance(p, solid)
+    pts = shapely.points(points)
+    inside = shapely.contains(solid, pts) if not solid.is_empty else np.zeros(len(pts), bool)
+    out = np.where(inside, -shapely.distance(pts, edges), shapely.distance(pts, everything))
     return out - radius
 
 
@@ -129,7 +129,7 @@ def test_clearance_agrees_with_shapely(data, points, radius):
         ring = ob.vertices()
         pts = np.vstack([pts, ring[:1], ring.mean(axis=0, keepdims=True)])
     got = clearance(compile_world(world), pts, radius)
-    want = _reference(world, pts, np.full(len(pts), radius))
+    want = _reference(data, pts, np.full(len(pts), radius))
     np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-9)
 
 
@@ -142,7 +142,7 @@ def test_clearance_keeps_the_leading_shape_and_per_robot_radii(data, n, rows):
     radius = rng.uniform(0.1, 1.0, size=(rows, n))
     got = clearance(compile_world(world), pts, radius)
     assert got.shape == (rows, n)
-    want = _reference(world, pts.reshape(-1, 2), radius.ravel()).reshape(rows, n)
+    want = _reference(data, pts.reshape(-1, 2), radius.ravel()).reshape(rows, n)
     np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-9)
 
 
@@ -154,18 +154,14 @@ def test_clearance_of_an_empty_world_is_infinite_and_nan_stays_nan():
     assert math.isnan(out[0]) and out[1] == pytest.approx(1.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="world.py clearance(): the sign is flipped once per polygon containing the point, "
-    "so a point inside two overlapping obstacles gets a positive clearance",
-)
 def test_a_point_inside_two_overlapping_obstacles_has_a_negative_clearance():
     world = World.model_validate(
         {"obstacles": [{"center": [0.0, 0.0], "size": [4.0, 4.0]},
                        {"center": [1.0, 0.0], "size": [4.0, 4.0]}]}  # fmt: skip
     )
-    got = clearance(compile_world(world), np.array([[0.5, 0.0]]), 0.3)
-    assert got[0] < 0.0
+    got = clearance(compile_world(world), np.array([[0.5, 0.0], [-1.5, 0.0], [5.0, 0.0]]), 0.3)
+    # inside both: 2 m from the union's boundary (x = −2 or y = ±2), not 1.5 m from an inner edge
+    np.testing.assert_allclose(got, [-2.3, -0.8, 1.7], atol=1e-12)
 
 
 # ------------------------------------------------------------------------------- segments
@@ -197,7 +193,7 @@ def test_point_segment_distance_matches_brute_force(points, segments, degenerate
     got = point_segment_distance(pts, segs)
     want = np.array([_brute_distance(p, segs) for p in pts])
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
-    lines = shapely.union_all([_shapely_segment(s) for s in segs])
+    lines = shapely.union_all([_shapely_segment(s[:2], s[2:]) for s in segs])
     by_shapely = shapely.distance(shapely.points(pts), lines)
     np.testing.assert_allclose(got, by_shapely, rtol=0.0, atol=1e-9)
 

@@ -24,6 +24,7 @@ __all__ = [
     "LAW_SIGNATURE",
     "GainSpec",
     "Law",
+    "LinearLaw",
     "get_law",
     "law_names",
     "register_law",
@@ -85,6 +86,22 @@ class GainSpec:
 
 
 @dataclass(frozen=True)
+class LinearLaw:
+    """A law's small-error linearization, used by :mod:`formationlab.analysis.predict`.
+
+    ``ν_i = −own_p e_i − own_d ė_i − Σ_j [nbr_p (e_i − e_j) + nbr_d (ė_i − ė_j)] − filter_out x̂_i``
+    with an optional filter ``x̂̇_i = filter_A x̂_i + e_i`` (all 2×2).
+    """
+
+    own_p: np.ndarray
+    own_d: np.ndarray
+    nbr_p: np.ndarray
+    nbr_d: np.ndarray
+    filter_A: np.ndarray | None = None
+    filter_out: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
 class Law:
     """A registered control law.
 
@@ -93,7 +110,8 @@ class Law:
     from the initial position errors ``(N, 2)``; ``resolve(gains)`` returns the gains as plain
     data for ``scenario.yaml`` (with anything derived, e.g. the passivity ``P``);
     ``nu_bound(gains, max_degree)`` is a per-axis bound on the law's output without
-    feed-forward, or None when the law is unbounded.
+    feed-forward, or None when the law is unbounded; ``linear(gains)`` its small-error
+    :class:`LinearLaw` (None: the law cannot be analysed in closed form).
     """
 
     name: str
@@ -107,6 +125,7 @@ class Law:
     check: Callable[[dict, str], None] | None = None
     resolve: Callable[[dict], dict] | None = None
     nu_bound: Callable[[dict, int], float] | None = None
+    linear: Callable[[dict], LinearLaw] | None = None
     derived: tuple[str, ...] = field(default=())
 
     def gain_names(self) -> list[str]:

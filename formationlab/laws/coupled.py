@@ -13,7 +13,14 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from formationlab.laws.base import LAW_SIGNATURE, GainSpec, Law, as_matrix, register_law
+from formationlab.laws.base import (
+    LAW_SIGNATURE,
+    GainSpec,
+    Law,
+    LinearLaw,
+    as_matrix,
+    register_law,
+)
 
 GAINS = (
     GainSpec("kg", 1.0, True, "pd", "K_G, stiffness towards the own slot [1/s²]"),
@@ -56,6 +63,10 @@ def _pack(gains: dict, control_period: float) -> np.ndarray:
     return np.concatenate([as_matrix(gains[k]).ravel() for k in ("kg", "dg", "kf", "df")])
 
 
+def _linear(gains: dict) -> LinearLaw:
+    return LinearLaw(*(as_matrix(gains[k]) for k in ("kg", "dg", "kf", "df")))
+
+
 COUPLED = register_law(
     Law(
         name="coupled",
@@ -65,5 +76,6 @@ COUPLED = register_law(
         kernel=coupled_kernel,
         state_size=0,
         pack=_pack,
+        linear=_linear,
     )
 )

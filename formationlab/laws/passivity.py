@@ -22,7 +22,14 @@ import numba as nb
 import numpy as np
 
 from formationlab.errors import ConfigError
-from formationlab.laws.base import LAW_SIGNATURE, GainSpec, Law, as_matrix, register_law
+from formationlab.laws.base import (
+    LAW_SIGNATURE,
+    GainSpec,
+    Law,
+    LinearLaw,
+    as_matrix,
+    register_law,
+)
 
 GAINS = (
     GainSpec("kg", 1.0, True, "pd", "K_G, stiffness towards the own slot [1/s²]"),
@@ -117,6 +124,13 @@ def _resolve(gains: dict) -> dict:
     return {"P": solve_p(gains["A"], gains["Q"])}
 
 
+def _linear(gains: dict) -> LinearLaw:
+    A = as_matrix(gains["A"])
+    P = solve_p(A, gains["Q"])
+    kg, d, kf = (as_matrix(gains[k]) for k in ("kg", "d", "kf"))
+    return LinearLaw(kg + P, d, kf, np.zeros((2, 2)), filter_A=A, filter_out=P @ A)
+
+
 PASSIVITY = register_law(
     Law(
         name="passivity",
@@ -130,5 +144,6 @@ PASSIVITY = register_law(
         check=_check,
         resolve=_resolve,
         derived=("P",),
+        linear=_linear,
     )
 )

@@ -14,7 +14,7 @@ import math
 import numba as nb
 import numpy as np
 
-from formationlab.laws.base import LAW_SIGNATURE, GainSpec, Law, register_law
+from formationlab.laws.base import LAW_SIGNATURE, GainSpec, Law, LinearLaw, register_law
 
 GAINS = (
     GainSpec("kg", 1.0, False, "positive", "k_g, saturated pull to the own slot [m/s²]"),
@@ -46,6 +46,12 @@ def _bound(gains: dict, max_degree: int) -> float:
     return gains["kg"] + gains["d"] + max_degree * gains["kf"]
 
 
+def _linear(gains: dict) -> LinearLaw:
+    # tanh(k x) ≈ k x near zero
+    eye = np.eye(2) * gains["k"]
+    return LinearLaw(gains["kg"] * eye, gains["d"] * eye, gains["kf"] * eye, 0.0 * eye)
+
+
 SATURATED = register_law(
     Law(
         name="saturated",
@@ -56,5 +62,6 @@ SATURATED = register_law(
         state_size=0,
         pack=_pack,
         nu_bound=_bound,
+        linear=_linear,
     )
 )

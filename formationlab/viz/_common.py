@@ -60,8 +60,15 @@ def scenario_name(result: SimulationResult) -> str:
 
 
 def law_name(result: SimulationResult) -> str:
+    """The law's name, ``""`` when the scenario does not say."""
     law = result.scenario.get("law") or {}
-    return str(law.get("name", "?")) if isinstance(law, dict) else str(law)
+    return str(law.get("name", "")) if isinstance(law, dict) else str(law)
+
+
+def run_title(result: SimulationResult) -> str:
+    """``"name — law law"`` (just the name when the law is unknown)."""
+    law = law_name(result)
+    return f"{scenario_name(result)} — {law} law" if law else scenario_name(result)
 
 
 def settle_band(result: SimulationResult) -> float:
@@ -298,13 +305,22 @@ def figure_size(
     min_ratio: float = 0.4,
     max_ratio: float = 1.25,
 ) -> tuple[float, float]:
-    """Width and height (inches) whose plotting area has about the aspect of ``limits``."""
+    """Width and height (inches) whose plotting area has about the aspect of ``limits``.
+
+    Examples
+    --------
+    >>> figure_size((0.0, 40.0, -5.0, 5.0), 8.0, extra_w=2.4)   # clipped to ratio 0.4
+    (10.4, 3.2)
+    """
     w = limits[1] - limits[0]
     h = limits[3] - limits[2]
     ratio = float(np.clip(h / w if w > 0 else 1.0, min_ratio, max_ratio))
     if ratio <= 1.0:
-        return (long_side + extra_w, long_side * ratio + extra_h)
-    return (long_side / ratio + extra_w, long_side + extra_h)
+        size = (long_side + extra_w, long_side * ratio + extra_h)
+    else:
+        size = (long_side / ratio + extra_w, long_side + extra_h)
+    # Whole hundredths of an inch: whole pixels at the reports' 100 dpi.
+    return (round(size[0] * 100) / 100, round(size[1] * 100) / 100)
 
 
 # --------------------------------------------------------------------------- robots

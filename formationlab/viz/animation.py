@@ -35,9 +35,8 @@ from formationlab.viz._common import (
     LABEL_ROBOTS,
     draw_world,
     figure_size,
-    law_name,
     robot_color,
-    scenario_name,
+    run_title,
     view_limits,
 )
 
@@ -108,7 +107,7 @@ class _Scene:
         ax.set_xlabel("x [m]", fontsize=8, labelpad=1)
         ax.set_ylabel("y [m]", fontsize=8, labelpad=1)
         ax.grid(True, lw=0.4, alpha=0.35)
-        ax.set_title(f"{scenario_name(result)} — {law_name(result)} law", fontsize=9, loc="left")
+        ax.set_title(run_title(result), fontsize=9, loc="left")
         ax.set_title(f"{speedup:.3g}× real time", fontsize=8, loc="right", color="#555555")
         n = result.n_robots
         colors = np.array([to_rgba(robot_color(i)) for i in range(n)])

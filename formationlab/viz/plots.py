@@ -53,7 +53,6 @@ from formationlab.viz._common import (
     draw_world,
     figure_size,
     formation_moments,
-    law_name,
     mark_events,
     per_robot_lines,
     relative_heading,
@@ -61,6 +60,7 @@ from formationlab.viz._common import (
     robot_discs,
     robot_numbers,
     row_stride,
+    run_title,
     scenario_name,
     settle_band,
     use_log_scale,
@@ -82,7 +82,7 @@ _PSI = 6  # FRAME_COLUMNS.index("psi")
 
 
 def _title(result: SimulationResult) -> str:
-    return f"{scenario_name(result)} — {law_name(result)} law"
+    return run_title(result)
 
 
 def _info(result: SimulationResult) -> str:
@@ -94,6 +94,10 @@ def _info(result: SimulationResult) -> str:
     if result.diverged:
         parts.append("DIVERGED")
     return " · ".join(parts)
+
+
+# Legends of the time plots sit right of their axes: they never hide a curve.
+_SIDE: dict[str, Any] = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
 
 
 def _new_axes(rows: int, figsize: tuple[float, float]) -> tuple[Figure, list[Axes]]:
@@ -117,8 +121,6 @@ def _robot_legend(ax: Axes, n: int, outside: bool = False, **kw: Any) -> None:
         labels = [f"robots 1…{n} (tab10 colours)"] + [lab for _, lab in keep]
     if not handles:
         return
-    if kw.pop("wide", False):
-        kw["ncols"] = min(len(handles), 6)
     if outside:
         ax.figure.legend(handles, labels, fontsize=8, loc="outside right upper", **kw)
     else:
@@ -261,7 +263,7 @@ def plot_errors(result: SimulationResult, band: float | None = None) -> Figure:
     e = formation_error(result.log)
     s = shape_error(result.log, result.edges)
     per = robot_errors(result.log)
-    fig, (ax, ax2) = _new_axes(2, (9.0, 6.6))
+    fig, (ax, ax2) = _new_axes(2, (10.5, 6.6))
     log = use_log_scale(e, s, per, [band])
     stride = row_stride(len(t), 3)
     ax.plot(t[::stride], (_positive(e) if log else e)[::stride], color="black", lw=1.7,
@@ -286,12 +288,12 @@ def plot_errors(result: SimulationResult, band: float | None = None) -> Figure:
     _error_axis(ax, log, "error [m]")
     ax.set_title(f"Formation error — {_title(result)}", loc="left", fontsize=11)
     ax.set_title(_info(result), loc="right", fontsize=8.5, color="#444444")
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(fontsize=8, **_SIDE)
     per_robot_lines(ax2, t, _positive(per) if log else per, gid="robot-error", lw=1.0)
     _error_axis(ax2, log, r"robot error $\|\tilde h_i\|$ [m]")
     ax2.set_xlabel("t [s]")
     ax2.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
-    _robot_legend(ax2, result.n_robots, loc="best", wide=True)
+    _robot_legend(ax2, result.n_robots, **_SIDE)
     if log:
         _clip_log_floor(ax, ax2)
     return fig
@@ -329,7 +331,7 @@ def plot_heading_speed(result: SimulationResult, wrap: bool = False) -> Figure:
     t = result.t
     psi = result.frame[:, _PSI]
     rel = relative_heading(result, wrap=wrap)
-    fig, (ax, ax2) = _new_axes(2, (9.0, 6.2))
+    fig, (ax, ax2) = _new_axes(2, (10.5, 6.2))
     per_robot_lines(ax, t, rel, gid="heading", lw=1.0)
     finite = rel[np.isfinite(rel)]
     if finite.size and np.ptp(finite) > 2.0:
@@ -346,7 +348,7 @@ def plot_heading_speed(result: SimulationResult, wrap: bool = False) -> Figure:
     mark_events(ax, result)
     ax.set_title(f"Heading and speed — {_title(result)}", loc="left", fontsize=11)
     ax.set_title(_info(result), loc="right", fontsize=8.5, color="#444444")
-    _robot_legend(ax, result.n_robots, loc="best", wide=True)
+    _robot_legend(ax, result.n_robots, **_SIDE)
     per_robot_lines(ax2, t, result.column("v"), gid="speed", lw=1.0)
     ref = result.frame[:, 2] * np.cos(psi) + result.frame[:, 3] * np.sin(psi)
     ax2.plot(t, ref, color="black", lw=1.2, ls="--", label="formation frame speed along ψ",
@@ -357,7 +359,7 @@ def plot_heading_speed(result: SimulationResult, wrap: bool = False) -> Figure:
     mark_events(ax2, result, label=False, text=False)
     handles, labels = ax2.get_legend_handles_labels()
     keep = [(h, lab) for h, lab in zip(handles, labels, strict=True) if not lab.startswith("robot")]
-    ax2.legend(*zip(*keep, strict=True), fontsize=8, loc="best")
+    ax2.legend(*zip(*keep, strict=True), fontsize=8, **_SIDE)
     ax2.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     return fig
 
@@ -389,7 +391,7 @@ def plot_inputs(result: SimulationResult) -> Figure:
         Two axes, one step line per robot each (``gid="force"``, ``gid="torque"``).
     """
     t = result.t
-    fig, (ax, ax2) = _new_axes(2, (9.0, 6.2))
+    fig, (ax, ax2) = _new_axes(2, (10.5, 6.2))
     per_robot_lines(ax, t, result.column("F"), gid="force", step=True, lw=0.9)
     per_robot_lines(ax2, t, result.column("tau"), gid="torque", step=True, lw=0.9)
     ax.set_ylabel("force $F_i$ [N]")
@@ -408,7 +410,7 @@ def plot_inputs(result: SimulationResult) -> Figure:
     ax.set_title(f"Inputs (held between control ticks) — {_title(result)}", loc="left",
                  fontsize=11)  # fmt: skip
     ax.set_title(_info(result), loc="right", fontsize=8.5, color="#444444")
-    _robot_legend(ax, result.n_robots, loc="best", wide=True)
+    _robot_legend(ax, result.n_robots, **_SIDE)
     ax2.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     return fig
 

@@ -325,20 +325,20 @@ def _duration(result: SimulationResult, integ: Mapping[str, Any]) -> str:
 
 def _header(result: SimulationResult, team: Mapping[str, Any]) -> str:
     sc = result.scenario
-    law = sc.get("law") or {}
-    formation = sc.get("formation") or {}
+    law = sc.get("law") if isinstance(sc.get("law"), dict) else {}
+    formation = sc.get("formation") if isinstance(sc.get("formation"), dict) else {}
     integ = sc.get("integration") or {}
     comms = sc.get("comms") or {}
-    topology = sc.get("topology", "ring")
+    topology = sc.get("topology")
     facts = [
-        ("law", f"{law_name(result)} ({_gains(law)})" if isinstance(law, dict) else str(law)),
-        ("feed-forward", "on" if law.get("feedforward", True) else "off"),
+        ("law", f"{law_name(result)} ({_gains(law)})" if law else ""),
+        ("feed-forward", ("on" if law.get("feedforward", True) else "off") if law else ""),
         ("robots", str(result.n_robots)),
         ("formation", " ".join(
             str(p) for p in (formation.get("shape"),
                              f"spacing {formation['spacing']:g} m" if "spacing" in formation
                              else None) if p)),
-        ("topology", topology if isinstance(topology, str) else "explicit"),
+        ("topology", topology if isinstance(topology, str) else "explicit" if topology else ""),
         ("duration", _duration(result, integ)),
     ]  # fmt: skip
     if integ:

@@ -1,0 +1,281 @@
+"""Predict — and explain — whether a setting converges, oscillates or diverges, before running it.
+
+The engine's controller is linear near the formation (every law has a small-error
+:class:`~formationlab.laws.base.LinearLaw`), and the hand point obeys ḧ = ν exactly at the
+control ticks. So the whole team, with its real control period (zero-order hold), its own and
+neighbour latency (rounded to dt like the engine), its update order (synchronous or sequential)
+and its topology, is a linear discrete-time system at the tick rate:
+
+    X_{k+1} = M X_k,   X = [z_k, z_{k−1}, …, z_{k−Q}, ν_{k−1}, …, ν_{k−Q}, x̂_k]
+
+with ``z = (e, ė)`` each robot's error and velocity error. Its spectral radius ρ(M) decides:
+ρ < 1 converges (at the rate −ln ρ / T), ρ > 1 diverges; the dominant eigenvalue's angle gives
+the oscillation frequency. :meth:`Prediction.explain` re-solves without each suspect (latency,
+slow sampling, sequential order, K_F) to say which one is responsible.
+
+Not modelled: packet loss, actuator limits, sensor noise, saturation beyond the small-error
+slope, the heading drift within a control period, and feed-forward off on a moving reference.
+
+Examples
+--------
+>>> from formationlab.scenario import parse_scenario
+>>> p = predict(parse_scenario({"comms": {"latency_own": 0.5, "latency_neighbour": 0.5}}))
+>>> p.verdict
+'diverges'
+>>> predict(parse_scenario({})).verdict
+'converges'
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from formationlab.comms import build_topology
+from formationlab.errors import ConfigError
+from formationlab.laws import get_law
+from formationlab.scenario import Scenario
+
+__all__ = ["Prediction", "predict", "transition_matrix"]
+
+_DENSE_LIMIT = 1500
+
+
+@dataclass(frozen=True)
+class _Setting:
+    """The parts of a scenario the linear model depends on."""
+
+    n: int
+    ptr: np.ndarray
+    idx: np.ndarray
+    own_p: np.ndarray
+    own_d: np.ndarray
+    nbr_p: np.ndarray
+    nbr_d: np.ndarray
+    filter_A: np.ndarray | None
+    filter_out: np.ndarray | None
+    dt: float
+    steps: int  # physics steps per control tick
+    lat_own: int  # steps
+    lat_nbr: int
+    sequential: bool
+
+
+def _setting(scenario: Scenario) -> _Setting:
+    law = get_law(scenario.law.name)
+    if law.linear is None:
+        raise ConfigError("law.name", law.name, "a law with a linear model (LinearLaw)")
+    lin = law.linear(scenario.law.gains())
+    topo = build_topology(scenario.topology, scenario.n_robots)
+    g = scenario.integration
+    return _Setting(
+        n=scenario.n_robots,
+        ptr=topo.ptr,
+        idx=topo.idx,
+        own_p=lin.own_p,
+        own_d=lin.own_d,
+        nbr_p=lin.nbr_p,
+        nbr_d=lin.nbr_d,
+        filter_A=lin.filter_A,
+        filter_out=lin.filter_out,
+        dt=g.dt,
+        steps=g.steps_per_tick,
+        lat_own=round(scenario.comms.latency_own / g.dt),
+        lat_nbr=round(scenario.comms.latency_neighbour / g.dt),
+        sequential=scenario.comms.order == "sequential",
+    )
+
+
+def _decoupled(s: _Setting) -> bool:
+    """All gains are multiples of I: the x and y axes can be analysed separately (and alike)."""
+    mats = [s.own_p, s.own_d, s.nbr_p, s.nbr_d]
+    if s.filter_A is not None:
+        mats += [s.filter_A, s.filter_out]
+    return all(np.allclose(m, m[0, 0] * np.eye(2)) for m in mats)
+
+
+def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
+    """The tick-to-tick matrix M of the lifted linear model, and the tick period T."""
+    d = 1 if _decoupled(s) else 2
+    gains = [m[:d, :d] for m in (s.own_p, s.own_d, s.nbr_p, s.nbr_d)]
+    kp, kd, fp, fd = gains
+    n, P, dt = s.n, s.steps, s.dt
+    T = P * dt
+    zdim = 2 * d
+    q_max = max(math.ceil(max(s.lat_own, s.lat_nbr) / P), 0)
+    n_z = n * zdim * (q_max + 1)
+    n_u = n * d * q_max
+    n_x = n * d if s.filter_A is not None else 0
+    dim = n_z + n_u + n_x
+    eye = np.eye(d)
+
+    def a_of(steps: int) -> np.ndarray:
+        tau = steps * dt
+        return np.block([[eye, tau * eye], [np.zeros((d, d)), eye]])
+
+    def b_of(steps: int) -> np.ndarray:
+        tau = steps * dt
+        return np.vstack([0.5 * tau * tau * eye, tau * eye])
+
+    def z_col(robot: int, q: int) -> int:
+        return q * n * zdim + robot * zdim
+
+    def u_col(robot: int, q: int) -> int:  # q ≥ 1
+        return n_z + (q - 1) * n * d + robot * d
+
+    def sample(robot: int, back: int) -> tuple[np.ndarray, np.ndarray]:
+        """Coefficients (on X, on this tick's ν) of robot's z measured ``back`` steps before
+        tick k (negative: after it, for a robot that already moved this period)."""
+        cx = np.zeros((zdim, dim))
+        cu = np.zeros((zdim, n * d))
+        if back <= 0:
+            s_ = -back
+            cx[:, z_col(robot, 0) : z_col(robot, 0) + zdim] = a_of(s_)
+            cu[:, robot * d : robot * d + d] = b_of(s_)
+            return cx, cu
+        q = math.ceil(back / P)
+        s_ = q * P - back
+        cx[:, z_col(robot, q) : z_col(robot, q) + zdim] = a_of(s_)
+        if s_ > 0:
+            cx[:, u_col(robot, q) : u_col(robot, q) + d] += b_of(s_)
+        return cx, cu
+
+    G = np.zeros((n * d, dim))
+    H = np.zeros((n * d, n * d))
+    E_own = np.zeros((n * d, dim))
+    for i in range(n):
+        rows = slice(i * d, i * d + d)
+        ox, _ = sample(i, s.lat_own)
+        E_own[rows] = ox[:d]
+        deg = s.ptr[i + 1] - s.ptr[i]
+        G[rows] -= (kp + deg * fp) @ ox[:d] + (kd + deg * fd) @ ox[d:]
+        for e in range(s.ptr[i], s.ptr[i + 1]):
+            j = int(s.idx[e])
+            moved = s.sequential and j < i
+            jx, ju = sample(j, s.lat_nbr - (P if moved else 0))
+            G[rows] += fp @ jx[:d] + fd @ jx[d:]
+            H[rows] += fp @ ju[:d] + fd @ ju[d:]
+        if n_x:
+            G[rows, n_z + n_u + i * d : n_z + n_u + i * d + d] -= s.filter_out[:d, :d]
+    U = np.linalg.solve(np.eye(n * d) - H, G)  # ν_k = U X_k
+
+    M = np.zeros((dim, dim))
+    A_T, B_T = a_of(P), b_of(P)
+    for i in range(n):
+        zi = slice(z_col(i, 0), z_col(i, 0) + zdim)
+        M[zi, zi] += A_T
+        M[zi] += B_T @ U[i * d : i * d + d]
+    for q in range(1, q_max + 1):
+        M[q * n * zdim : (q + 1) * n * zdim, (q - 1) * n * zdim : q * n * zdim] = np.eye(n * zdim)
+    if q_max:
+        M[n_z : n_z + n * d] = U
+        for q in range(2, q_max + 1):
+            dst = slice(n_z + (q - 1) * n * d, n_z + q * n * d)
+            src = slice(n_z + (q - 2) * n * d, n_z + (q - 1) * n * d)
+            M[dst, src] = np.eye(n * d)
+    if n_x:
+        import scipy.linalg
+
+        A = s.filter_A[:d, :d]
+        phi = scipy.linalg.expm(A * T)
+        gamma = np.linalg.solve(A, phi - eye)
+        xs = n_z + n_u
+        for i in range(n):
+            r = slice(xs + i * d, xs + i * d + d)
+            M[r, r] = phi
+            M[r] += gamma @ E_own[i * d : i * d + d]
+    return M, T
+
+
+def _spectrum(M: np.ndarray) -> np.ndarray:
+    if len(M) <= _DENSE_LIMIT:
+        return np.linalg.eigvals(M)
+    import scipy.sparse
+    import scipy.sparse.linalg
+
+    return scipy.sparse.linalg.eigs(scipy.sparse.csr_matrix(M), k=6, which="LM", tol=1e-10)[0]
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The linear model's verdict for one scenario."""
+
+    scenario: Scenario
+    spectral_radius: float
+    dominant: complex
+    period: float  # the tick period T [s]
+
+    @property
+    def verdict(self) -> str:
+        """``converges``, ``oscillates`` (converges but poorly damped), ``marginal`` or
+        ``diverges``."""
+        rho = self.spectral_radius
+        if rho > 1.0 + 1e-9:
+            return "diverges"
+        if rho > 1.0 - 1e-9:
+            return "marginal"
+        if self.oscillation_hz > 0 and self.damping_ratio < 0.2:
+            return "oscillates"
+        return "converges"
+
+    @property
+    def rate(self) -> float:
+        """Growth (> 0) or decay (< 0) rate of the dominant mode [1/s]."""
+        return math.log(max(self.spectral_radius, 1e-300)) / self.period
+
+    @property
+    def oscillation_hz(self) -> float:
+        return abs(np.angle(self.dominant)) / (2 * math.pi * self.period)
+
+    @property
+    def damping_ratio(self) -> float:
+        """Of the equivalent continuous pole ``s = ln(λ)/T``."""
+        s = np.log(self.dominant + 0j) / self.period
+        return float(-s.real / abs(s)) if abs(s) > 0 else 1.0
+
+    def summary(self) -> str:
+        osc = f", oscillating at {self.oscillation_hz:.3g} Hz" if self.oscillation_hz > 1e-6 else ""
+        if self.rate > 0:
+            speed = f"grows ×e every {1 / self.rate:.3g} s"
+        else:
+            speed = f"decays ×1/e every {-1 / self.rate:.3g} s" if self.rate < 0 else "stalls"
+        rho = f"ρ = {self.spectral_radius:.6g} per {self.period:g} s tick"
+        return f"{self.verdict}: {rho}, {speed}{osc}"
+
+    def explain(self) -> str:
+        """The verdict, then what changes when each suspect is removed."""
+        lines = [self.summary()]
+        sc = self.scenario
+        suspects = []
+        if sc.comms.latency_own or sc.comms.latency_neighbour:
+            suspects.append(
+                ("without the latency", {"comms.latency_own": 0.0, "comms.latency_neighbour": 0.0})
+            )
+        if sc.integration.steps_per_tick > 1:
+            dt = sc.integration.dt
+            suspects.append(
+                (f"with control_period = dt = {dt:g} s", {"integration.control_period": dt})
+            )
+        if sc.comms.order == "sequential":
+            suspects.append(("in synchronous order", {"comms.order": "synchronous"}))
+        law = sc.law.resolved()
+        if "kf" in law:
+            suspects.append(("with K_F = 0", {"law.kf": 0.0}))
+        for what, override in suspects:
+            other = predict(sc.with_overrides(override))
+            lines.append(f"{what}: {other.summary()}")
+        if sc.comms.loss or sc.limits.force or sc.limits.torque:
+            lines.append(
+                "not modelled here: packet loss and actuator limits (simulate to see them)"
+            )
+        return "\n".join(lines)
+
+
+def predict(scenario: Scenario) -> Prediction:
+    """Linear prediction of a scenario's stability (see the module docstring)."""
+    M, T = transition_matrix(_setting(scenario))
+    eig = _spectrum(M)
+    k = int(np.argmax(np.abs(eig)))
+    return Prediction(scenario, float(abs(eig[k])), complex(eig[k]), T)

@@ -1,0 +1,133 @@
+"""The linear predictor: closed-form bounds, agreement with simulation, explanations."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from formationlab.analysis import delay_margin, predict, sampling_bound
+from formationlab.scenario import parse_scenario
+from formationlab.simulate import simulate_batch
+
+GAINS = {"name": "coupled", "kg": 1.0, "dg": 2.0, "kf": 0.5, "df": 2.0}
+
+
+def scenario(**sections):
+    base = {"robots": {"count": 4}, "law": dict(GAINS)}
+    base.update(sections)
+    return parse_scenario(base)
+
+
+@pytest.mark.parametrize("factor", [0.98, 1.02])
+def test_sampling_verdict_flips_at_the_closed_form_bound(factor):
+    t_star = sampling_bound(1.0, 2.0, 0.5, 2.0, 4)
+    period = round(t_star * factor, 3)
+    p = predict(scenario(integration={"dt": 0.001, "control_period": period}))
+    assert (p.spectral_radius < 1.0) == (factor < 1.0)
+
+
+@pytest.mark.parametrize("factor", [0.97, 1.03])
+def test_delay_verdict_flips_at_the_closed_form_bound(factor):
+    tau_star = delay_margin(1.0, 2.0, 0.5, 2.0, 4)
+    lat = round(tau_star * factor, 3)
+    p = predict(
+        scenario(
+            integration={"dt": 0.001, "control_period": 0.001},
+            comms={"latency_own": lat, "latency_neighbour": lat},
+        )
+    )
+    assert (p.spectral_radius < 1.0) == (factor < 1.0)
+
+
+def test_decay_rate_matches_the_slowest_mode():
+    # continuous-time slowest root of s² + 3s + 1 (λ = 0 mode) is −0.381966
+    p = predict(
+        scenario(
+            law={"name": "coupled", "kg": 1.0, "dg": 3.0, "kf": 0.5, "df": 0.2},
+            integration={"dt": 0.001, "control_period": 0.001},
+        )
+    )
+    assert p.rate == pytest.approx(-(3 - math.sqrt(5)) / 2, rel=2e-3)
+
+
+CASES = [
+    {"comms": {"order": "sequential"}},
+    {"comms": {"latency_own": 0.2, "latency_neighbour": 0.2}},
+    {"comms": {"latency_own": 0.35, "latency_neighbour": 0.35}, "law": {"kf": 2.0}},
+    {"integration": {"control_period": 0.3}},
+    {"integration": {"control_period": 0.6}},
+    {"comms": {"latency_neighbour": 0.4}, "law": {"kf": 3.0, "df": 0.0}},
+]
+
+
+@pytest.mark.parametrize("law", ["coupled", "passivity", "saturated"])
+def test_prediction_agrees_with_simulation(law):
+    scenarios, predictions = [], []
+    for case in CASES:
+        data = {
+            "robots": {"count": 5},
+            "law": {"name": law, **case.get("law", {})},
+            "initial": {"position_noise": 0.02},
+            "integration": {"duration": 60.0, **case.get("integration", {})},
+            "comms": case.get("comms", {}),
+            "metrics": {"divergence_threshold": 2.0},
+            "seed": 3,
+        }
+        if law == "coupled" and "df" not in data["law"]:
+            data["law"]["df"] = 0.5
+        if law != "coupled":
+            data["law"].pop("df", None)
+        sc = parse_scenario(data)
+        p = predict(sc)
+        if abs(p.rate) * 60.0 < 3.0:  # too close to marginal to decide in a 60 s run
+            continue
+        scenarios.append(sc)
+        predictions.append(p)
+    assert len(scenarios) >= 4
+    for p, res in zip(predictions, simulate_batch(scenarios), strict=True):
+        diverged = res.metrics()["team"]["diverged"]
+        assert diverged == (p.verdict == "diverges"), p.summary()
+
+
+def test_explain_points_at_the_latency():
+    p = predict(
+        scenario(
+            comms={"latency_own": 0.3, "latency_neighbour": 0.3},
+            integration={"control_period": 0.01},
+        )
+    )
+    assert p.verdict == "diverges"
+    text = p.explain()
+    line = next(x for x in text.splitlines() if x.startswith("without the latency"))
+    assert "converges" in line or "oscillates" in line
+
+
+def test_a_law_without_a_linear_model_is_a_clear_error():
+    import numba as nb
+    import numpy as np
+
+    from formationlab.errors import ConfigError
+    from formationlab.laws import LAW_SIGNATURE, LAWS, GainSpec, Law, register_law
+
+    @nb.njit(LAW_SIGNATURE)
+    def zero(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
+        for i in range(i0, i1):
+            nu[i, 0] = 0.0
+            nu[i, 1] = 0.0
+
+    name = "test-nonlinear"
+    if name not in LAWS:
+        register_law(
+            Law(
+                name,
+                "no model",
+                "—",
+                (GainSpec("g", 1.0, False, "positive", "-"),),
+                zero,
+                0,
+                pack=lambda g, period: np.array([g["g"]]),
+            )
+        )
+    with pytest.raises(ConfigError, match="linear model"):
+        predict(parse_scenario({"law": {"name": name}}))
