@@ -47,6 +47,15 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def _load(scenario: str, sets: list[str] | None):
+    """A built-in name or file, with ``--set`` overrides applied."""
+    from formationlab.simulate import to_scenario
+
+    sc = to_scenario(scenario)
+    overrides = parse_sets(sets or [])
+    return sc.with_overrides(overrides) if overrides else sc
+
+
 def _metrics_table(team: dict[str, Any], title: str) -> Table:
     table = Table(title=title, show_header=True, header_style="bold")
     table.add_column("metric")
@@ -84,15 +93,12 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no table, no progress")] = False,
 ) -> None:
     """Run a scenario; write trajectory.parquet, metrics.json, scenario.yaml, plots, report.html."""
-    from formationlab.simulate import simulate, to_scenario
+    from formationlab.simulate import simulate
 
     try:
         if animate not in (None, "gif", "mp4"):
             raise ConfigError("--animate", animate, "gif or mp4")
-        sc = to_scenario(scenario)
-        overrides = parse_sets(set_ or [])
-        if overrides:
-            sc = sc.with_overrides(overrides)
+        sc = _load(scenario, set_)
         with _stages(not quiet) as progress:
             task = progress.add_task(f"simulating {sc.name}", total=None)
             result = simulate(sc)
@@ -136,13 +142,9 @@ def compare(
     """Run a grid of settings as one batch; write compare.csv, overlaid plots, report.html."""
     from formationlab.compare import compare as run_compare
     from formationlab.compare import parse_vary
-    from formationlab.simulate import to_scenario
 
     try:
-        sc = to_scenario(scenario)
-        overrides = parse_sets(set_ or [])
-        if overrides:
-            sc = sc.with_overrides(overrides)
+        sc = _load(scenario, set_)
         grid = parse_vary(vary)
         with _stages(True) as progress:
             progress.add_task(f"running {sc.name} × {len(vary)} varied keys", total=None)
@@ -198,13 +200,9 @@ def explain(
 ) -> None:
     """Predict (linear model) whether a setting converges, oscillates or diverges, and why."""
     from formationlab.analysis import predict, stability_report
-    from formationlab.simulate import to_scenario
 
     try:
-        sc = to_scenario(scenario)
-        overrides = parse_sets(set_ or [])
-        if overrides:
-            sc = sc.with_overrides(overrides)
+        sc = _load(scenario, set_)
         prediction = predict(sc)
     except FormationLabError as exc:
         _fail(exc)

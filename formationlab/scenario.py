@@ -12,7 +12,6 @@ Units are SI everywhere (m, s, rad, kg, N, N·m). Robots are numbered from 1.
 from __future__ import annotations
 
 import math
-import types
 import typing
 from pathlib import Path
 from typing import Any, Literal
@@ -446,19 +445,18 @@ def _model_at(model: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
         field = current.model_fields.get(part)
         if field is None:
             return None
-        current = _inner_model(field.annotation)
+        current = inner_model(field.annotation)
     return current if isinstance(current, type) and issubclass(current, BaseModel) else None
 
 
-def _inner_model(annotation: Any) -> Any:
+def inner_model(annotation: Any) -> type[BaseModel] | None:
+    """The pydantic model inside an annotation (``list[Robot]`` → Robot, ``X | None`` → X)."""
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return annotation
     for arg in typing.get_args(annotation):
-        found = _inner_model(arg)
+        found = inner_model(arg)
         if found is not None:
             return found
-    if isinstance(annotation, types.UnionType):
-        return None
     return None
 
 

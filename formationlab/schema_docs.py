@@ -10,6 +10,7 @@ from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
 from formationlab.laws import LAWS
+from formationlab.scenario import inner_model
 
 __all__ = ["scenario_reference"]
 
@@ -37,16 +38,6 @@ def _type_name(annotation: Any) -> str:
     return getattr(annotation, "__name__", str(annotation))
 
 
-def _submodel(annotation: Any) -> type[BaseModel] | None:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    for arg in typing.get_args(annotation):
-        found = _submodel(arg)
-        if found is not None:
-            return found
-    return None
-
-
 def _default(field: Any) -> str:
     if field.default is not PydanticUndefined:
         value = field.default
@@ -65,7 +56,7 @@ def _rows(model: type[BaseModel], prefix: str, out: list[str], seen: set[str]) -
     nested = []
     for name, field in model.model_fields.items():
         path = f"{prefix}{name}"
-        sub = _submodel(field.annotation)
+        sub = inner_model(field.annotation)
         kind = sub.__name__ if sub else _type_name(field.annotation)
         if sub and typing.get_origin(field.annotation) is list:
             kind = f"list of {sub.__name__}"

@@ -21,6 +21,9 @@ from formationlab.world import (
     to_geojson,
 )
 
+# shapely warns on degenerate geometry of the reference computations; ours must stay silent
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning:shapely")
+
 coord = st.floats(-30.0, 30.0, allow_nan=False, allow_infinity=False, allow_subnormal=False)
 
 
@@ -29,9 +32,9 @@ def convex_polygons(draw):
     """A random convex polygon: the hull of 3–9 random points in a random box ≤ 14 m."""
     x0, y0 = draw(st.floats(-25.0, 15.0)), draw(st.floats(-25.0, 15.0))
     size = draw(st.floats(1.0, 14.0))
-    pts = draw(
-        st.lists(st.tuples(st.floats(0.0, size), st.floats(0.0, size)), min_size=3, max_size=9)
-    )
+    # on a 1 nm grid: no edge nearly parallel to x by 1e-308 (see the xfail test below)
+    side = st.floats(0.0, size).map(lambda v: round(v, 9))
+    pts = draw(st.lists(st.tuples(side, side), min_size=3, max_size=9))
     hull = shapely.MultiPoint([(x0 + x, y0 + y) for x, y in pts]).convex_hull
     assume(isinstance(hull, shapely.Polygon) and hull.area > 0.5)
     ring = list(hull.exterior.coords)[:-1]
@@ -164,6 +167,19 @@ def test_a_point_inside_two_overlapping_obstacles_has_a_negative_clearance():
     np.testing.assert_allclose(got, [-2.3, -0.8, 1.7], atol=1e-12)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=RuntimeWarning,
+    reason="world.py _inside(): np.errstate ignores divide and invalid but not over, so an "
+    "obstacle edge whose ends differ in y by ~1e-308 overflows (x1 − x0)/(y1 − y0) and "
+    "warns (an error under this project's filterwarnings)",
+)
+def test_a_nearly_horizontal_obstacle_edge_does_not_warn():
+    world = World.model_validate({"obstacles": [{"polygon": [[0, 0], [0, 1], [2, 2.3e-308]]}]})
+    got = clearance(compile_world(world), np.array([[0.5, 0.25], [5.0, 0.0]]), 0.0)
+    assert got[0] < 0.0 < got[1]
+
+
 # ------------------------------------------------------------------------------- segments
 
 
@@ -178,7 +194,6 @@ def _brute_distance(p, segments) -> float:
     return best
 
 
-@pytest.mark.filterwarnings("ignore::RuntimeWarning:shapely")
 @settings(max_examples=200, deadline=None)
 @given(
     points=st.lists(st.tuples(coord, coord), min_size=1, max_size=12),

@@ -32,7 +32,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, MultipleLocator
 
-from formationlab.errors import ConfigError
+from formationlab.errors import ConfigError, UnknownNameError
 from formationlab.metrics import (
     LOG_COLUMNS,
     formation_error,
@@ -453,7 +453,7 @@ def plot_compare(
         for r in results
     ]
     log = use_log_scale(*curves, [band])
-    fig = Figure(figsize=(9.0, 5.0), layout="constrained")
+    fig = Figure(figsize=(10.5, 5.0), layout="constrained")
     ax = fig.add_subplot()
     for k, (r, e, label) in enumerate(zip(results, curves, labels, strict=True)):
         c = PALETTE[k % len(PALETTE)]
@@ -483,7 +483,7 @@ def plot_compare(
     ax.set_title(f"{what} — {', '.join(names)}", loc="left", fontsize=11)
     if metric == "error":
         ax.set_title("● settling time   ✕ diverged", loc="right", fontsize=8.5, color="#444444")
-    ax.legend(fontsize=8.5, loc="upper right")
+    ax.legend(fontsize=8.5, **_SIDE)
     return fig
 
 
@@ -572,7 +572,5 @@ def plot(result: SimulationResult, kind: str = "trajectories", **kwargs: Any) ->
     try:
         func = _KINDS[kind]
     except KeyError:
-        from formationlab.errors import UnknownNameError
-
         raise UnknownNameError("kind", kind, _KINDS) from None
     return func(result, **kwargs)
