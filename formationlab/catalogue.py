@@ -35,11 +35,12 @@ __all__ = ["get_scenario", "scenario_data", "scenario_descriptions", "scenario_n
 
 def _files() -> dict[str, resources.abc.Traversable]:
     folder = resources.files("formationlab") / "scenarios"
-    return {
+    found = {
         entry.name.removesuffix(".yaml"): entry
-        for entry in sorted(folder.iterdir(), key=lambda e: e.name)
+        for entry in folder.iterdir()
         if entry.name.endswith(".yaml")
     }
+    return dict(sorted(found.items()))  # by name: "door-crossing" before "door-crossing-…"
 
 
 def scenario_names() -> list[str]:

@@ -296,6 +296,13 @@ class SimulationResult:
             raise UnknownNameError("column", name, LOG_COLUMNS) from None
         return self.log[:, :, index]
 
+    def plot(self, kind: str = "trajectories", **kwargs: Any):
+        """A matplotlib Figure of this run: ``trajectories``, ``errors``, ``heading_speed`` or
+        ``inputs`` (see :mod:`formationlab.viz.plots`)."""
+        from formationlab.viz.plots import plot
+
+        return plot(self, kind, **kwargs)
+
     def metrics(self, band: float = 0.05, threshold: float = 1.0) -> dict[str, Any]:
         """Team and per-robot metrics (:mod:`formationlab.metrics`).
 

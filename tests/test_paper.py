@@ -47,7 +47,7 @@ def _cases():
 
 @pytest.mark.parametrize("name", list(_cases()))
 def test_planned_behaviour_is_safe_and_restores_the_formation(planned, name):
-    sc, res = planned[name]
+    _, res = planned[name]
     team = res.metrics()["team"]
     assert not team["diverged"]
     assert team["min_clearance_m"] > 0.1  # a real clearance to the door posts / obstacle

@@ -33,11 +33,17 @@ def _turning_plan() -> dict:
             "path": [{"kind": "turn_left", "radius": 10.0, "angle_deg": 180.0}],
         },
         "plan": [
-            {"trigger": {"kind": "time", "at": 8.0}, "formation": {"shape": "column"},
-             "transition": 6.0},
-            {"trigger": {"kind": "time", "at": 20.0}, "formation": {"shape": "wedge"},
-             "transition": 6.0},
-        ],  # fmt: skip
+            {
+                "trigger": {"kind": "time", "at": 8.0},
+                "formation": {"shape": "column"},
+                "transition": 6.0,
+            },
+            {
+                "trigger": {"kind": "time", "at": 20.0},
+                "formation": {"shape": "wedge"},
+                "transition": 6.0,
+            },
+        ],
         "integration": {"duration": 40.0},
     }
 
@@ -112,10 +118,13 @@ def _timed(times: list[float], transitions: list[float], control_period: float =
         "robots": {"count": 5},
         "formation": {"shape": "line"},
         "plan": [
-            {"trigger": {"kind": "time", "at": at}, "formation": {"shape": shapes[k % 4]},
-             "transition": tr}
+            {
+                "trigger": {"kind": "time", "at": at},
+                "formation": {"shape": shapes[k % 4]},
+                "transition": tr,
+            }
             for k, (at, tr) in enumerate(zip(times, transitions, strict=True))
-        ],  # fmt: skip
+        ],
         "integration": {"duration": 12.0, "control_period": control_period},
     }
 

@@ -32,7 +32,7 @@ def convex_polygons(draw):
     """A random convex polygon: the hull of 3–9 random points in a random box ≤ 14 m."""
     x0, y0 = draw(st.floats(-25.0, 15.0)), draw(st.floats(-25.0, 15.0))
     size = draw(st.floats(1.0, 14.0))
-    # on a 1 nm grid: no edge nearly parallel to x by 1e-308 (see the xfail test below)
+    # on a 1 nm grid: no edge off horizontal by 1e-307 (see the xfail test below)
     side = st.floats(0.0, size).map(lambda v: round(v, 9))
     pts = draw(st.lists(st.tuples(side, side), min_size=3, max_size=9))
     hull = shapely.MultiPoint([(x0 + x, y0 + y) for x, y in pts]).convex_hull
@@ -51,9 +51,7 @@ def walls(draw):
     length = draw(st.floats(1.0, 40.0))
     end = (start[0] + length * math.cos(angle), start[1] + length * math.sin(angle))
     n_doors = draw(st.integers(0, 3))
-    cuts = sorted(
-        draw(st.lists(st.floats(0.0, 0.999), min_size=2 * n_doors, max_size=2 * n_doors))
-    )
+    cuts = sorted(draw(st.lists(st.floats(0.0, 0.999), min_size=2 * n_doors, max_size=2 * n_doors)))
     doors = []
     for k in range(n_doors):
         # a sliver of wall between doors: centre ± half width must not overlap by rounding
@@ -69,9 +67,11 @@ def worlds(draw):
     obstacles = [{"polygon": poly} for poly in draw(st.lists(convex_polygons(), max_size=4))]
     if draw(st.booleans()):
         obstacles.append(
-            {"center": [draw(coord), draw(coord)],
-             "size": [draw(st.floats(0.5, 5.0)), draw(st.floats(0.5, 5.0))]}
-        )  # fmt: skip
+            {
+                "center": [draw(coord), draw(coord)],
+                "size": [draw(st.floats(0.5, 5.0)), draw(st.floats(0.5, 5.0))],
+            }
+        )
     wall_list = draw(st.lists(walls(), max_size=3))
     assume(obstacles or wall_list)
     return {"walls": wall_list, "obstacles": obstacles}
@@ -159,8 +159,12 @@ def test_clearance_of_an_empty_world_is_infinite_and_nan_stays_nan():
 
 def test_a_point_inside_two_overlapping_obstacles_has_a_negative_clearance():
     world = World.model_validate(
-        {"obstacles": [{"center": [0.0, 0.0], "size": [4.0, 4.0]},
-                       {"center": [1.0, 0.0], "size": [4.0, 4.0]}]}  # fmt: skip
+        {
+            "obstacles": [
+                {"center": [0.0, 0.0], "size": [4.0, 4.0]},
+                {"center": [1.0, 0.0], "size": [4.0, 4.0]},
+            ]
+        }
     )
     got = clearance(compile_world(world), np.array([[0.5, 0.0], [-1.5, 0.0], [5.0, 0.0]]), 0.3)
     # inside both: 2 m from the union's boundary (x = −2 or y = ±2), not 1.5 m from an inner edge
@@ -171,12 +175,12 @@ def test_a_point_inside_two_overlapping_obstacles_has_a_negative_clearance():
     strict=True,
     raises=RuntimeWarning,
     reason="world.py _inside(): np.errstate ignores divide and invalid but not over, so an "
-    "obstacle edge whose ends differ in y by ~1e-308 overflows (x1 − x0)/(y1 − y0) and "
+    "obstacle edge whose ends differ in y by 1e-307 overflows (x1 − x0)/(y1 − y0) and "
     "warns (an error under this project's filterwarnings)",
 )
 def test_a_nearly_horizontal_obstacle_edge_does_not_warn():
-    world = World.model_validate({"obstacles": [{"polygon": [[0, 0], [0, 1], [2, 2.3e-308]]}]})
-    got = clearance(compile_world(world), np.array([[0.5, 0.25], [5.0, 0.0]]), 0.0)
+    world = World.model_validate({"obstacles": [{"polygon": [[0, 0], [0, 10], [10, 1e-307]]}]})
+    got = clearance(compile_world(world), np.array([[1.0, 5.0], [20.0, 5.0]]), 0.0)
     assert got[0] < 0.0 < got[1]
 
 
@@ -222,9 +226,16 @@ def test_point_segment_distance_without_segments_is_infinite():
 
 def test_walls_are_split_at_their_doors_and_features_are_named():
     world = World.model_validate(
-        {"walls": [{"start": [0, 0], "end": [10, 0],
-                    "doors": [{"at": 2, "width": 1}, {"name": "main", "at": 7, "width": 2}]}],
-         "obstacles": [{"polygon": [[0, 5], [2, 5], [1, 7]]}]}  # fmt: skip
+        {
+            "walls": [
+                {
+                    "start": [0, 0],
+                    "end": [10, 0],
+                    "doors": [{"at": 2, "width": 1}, {"name": "main", "at": 7, "width": 2}],
+                }
+            ],
+            "obstacles": [{"polygon": [[0, 5], [2, 5], [1, 7]]}],
+        }
     )
     geo = compile_world(world)
     assert set(geo.features) == {"wall1", "wall1.door1", "main", "obstacle1"}
@@ -238,8 +249,12 @@ def test_walls_are_split_at_their_doors_and_features_are_named():
         geo.feature("mian", "plan[1].trigger.feature")
     gj = to_geojson(world, geo, np.full(3, 0.25))
     kinds = [(f["properties"]["kind"], f["geometry"]["type"]) for f in gj["features"]]
-    assert kinds == [("wall", "MultiLineString"), ("door", "LineString"), ("door", "LineString"),
-                     ("obstacle", "Polygon")]  # fmt: skip
+    assert kinds == [
+        ("wall", "MultiLineString"),
+        ("door", "LineString"),
+        ("door", "LineString"),
+        ("obstacle", "Polygon"),
+    ]
     assert gj["robot_radius_m"] == [0.25] * 3
 
 
@@ -247,16 +262,35 @@ def test_walls_are_split_at_their_doors_and_features_are_named():
     ("data", "needle"),
     [
         ({"walls": [{"start": [0, 0], "end": [0, 0]}]}, "expected a point ≠ start"),
-        ({"walls": [{"start": [0, 0], "end": [4, 0], "doors": [{"at": 3.8, "width": 1}]}]},
-         "within the wall's 0…4 m"),
-        ({"walls": [{"start": [0, 0], "end": [9, 0],
-                     "doors": [{"at": 3, "width": 2}, {"at": 4, "width": 2}]}]}, "overlapping"),
+        (
+            {"walls": [{"start": [0, 0], "end": [4, 0], "doors": [{"at": 3.8, "width": 1}]}]},
+            "within the wall's 0…4 m",
+        ),
+        (
+            {
+                "walls": [
+                    {
+                        "start": [0, 0],
+                        "end": [9, 0],
+                        "doors": [{"at": 3, "width": 2}, {"at": 4, "width": 2}],
+                    }
+                ]
+            },
+            "overlapping",
+        ),
         ({"obstacles": [{"polygon": [[0, 0], [1, 1], [1, 0], [0, 1]]}]}, "self-crossing"),
         ({"obstacles": [{"center": [0, 0]}]}, "either polygon or center and size"),
-        ({"obstacles": [{"name": "a", "center": [0, 0], "size": [1, 1]},
-                        {"name": "a", "center": [5, 0], "size": [1, 1]}]}, "duplicate"),
+        (
+            {
+                "obstacles": [
+                    {"name": "a", "center": [0, 0], "size": [1, 1]},
+                    {"name": "a", "center": [5, 0], "size": [1, 1]},
+                ]
+            },
+            "duplicate",
+        ),
     ],
-)  # fmt: skip
+)
 def test_bad_worlds_are_clear_errors(data, needle):
     with pytest.raises(fl.ScenarioError, match=needle):
         fl.parse_scenario({"world": data})

@@ -360,12 +360,22 @@ def robot_discs(
     )  # fmt: skip
 
 
-def robot_numbers(ax: Axes, x: np.ndarray, y: np.ndarray, radius: np.ndarray, size=7.0) -> None:
-    """1-based robot numbers just up-right of each disc (only for small teams)."""
+def robot_numbers(
+    ax: Axes,
+    x: np.ndarray,
+    y: np.ndarray,
+    radius: np.ndarray,
+    size: float = 7.0,
+    skip: np.ndarray | None = None,
+) -> None:
+    """1-based robot numbers just up-right of each disc (only for small teams).
+
+    ``skip`` is an optional boolean mask of robots not to number (e.g. already numbered).
+    """
     if len(x) > LABEL_ROBOTS:
         return
     for i in range(len(x)):
-        if not (math.isfinite(x[i]) and math.isfinite(y[i])):
+        if not (math.isfinite(x[i]) and math.isfinite(y[i])) or (skip is not None and skip[i]):
             continue
         ax.annotate(
             str(i + 1), (x[i] + 0.7 * radius[i], y[i] + 0.7 * radius[i]), xytext=(1.5, 1.5),

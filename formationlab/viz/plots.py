@@ -187,10 +187,14 @@ def plot_trajectories(
         )
         ax.add_collection(paths, autolim=False)  # fmt: skip
     radius = result.radius
+    first, last = result.log[0][:, [_X, _Y]], result.log[-1][:, [_X, _Y]]
+    with np.errstate(invalid="ignore"):
+        # A robot that ends where it started is numbered once (at the end).
+        stayed = np.hypot(*(last - first).T) < 3.0 * radius
     for row, filled, gid in ((0, False, "start"), (-1, True, "end")):
         xs, ys, th = (result.log[row, :, k] for k in (_X, _Y, _TH))
         robot_discs(ax, xs, ys, th, radius, filled=filled, gid=f"robots-{gid}")
-        robot_numbers(ax, xs, ys, radius)
+        robot_numbers(ax, xs, ys, radius, skip=stayed if row == 0 else None)
     draw_contacts(ax, result)
     if formations:
         for k, (row, text) in enumerate(formation_moments(result)):

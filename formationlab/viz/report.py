@@ -69,7 +69,7 @@ COMPARE_FIGURE_FILES: dict[str, str] = {
 _DPI = 100
 _MAX_ROBOT_ROWS = 100
 _MIME = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg", ".jpeg": "image/jpeg",
-         ".svg": "image/svg+xml"}  # fmt: skip
+         ".svg": "image/svg+xml", ".mp4": "video/mp4", ".webm": "video/webm"}  # fmt: skip
 
 _CAPTIONS = {
     "trajectories": "Plan view. Solid lines: robot centres; dashed: hand points. Hollow discs "
@@ -85,6 +85,8 @@ _CAPTIONS = {
     "compare_errors": "Formation error of each run (dots: settling times).",
     "compare_trajectories": "Robot paths of each run, one colour per run; grey: desired "
     "hand-point paths of the first run.",
+    "animation": "Animation: robots to scale with heading ticks, trails, desired slots joined "
+    "by the topology's edges.",
 }
 
 # Units and meanings of the metrics of formationlab.metrics (keys not listed show bare).
@@ -143,7 +145,7 @@ p { margin: 6px 0; }
 .status.ok { background: #e6f4ea; color: var(--ok); }
 .status.bad { background: #fce8e6; color: var(--bad); }
 figure { margin: 18px 0; }
-figure img { max-width: 100%; height: auto; border: 1px solid var(--line); }
+figure img, figure video { max-width: 100%; height: auto; border: 1px solid var(--line); }
 figcaption { color: var(--muted); font-size: 13px; margin-top: 4px; }
 table { border-collapse: collapse; font-size: 13.5px; margin: 8px 0; }
 th, td { padding: 4px 10px; border-bottom: 1px solid var(--line); text-align: left;
@@ -226,11 +228,15 @@ def _data_uri(path: Path) -> str:
 
 
 def _figure_html(name: str, path: Path) -> str:
+    """A ``<figure>`` embedding ``path``: ``<img>`` for images, ``<video>`` for .mp4/.webm."""
     caption = _CAPTIONS.get(name, "")
     cap = f"<figcaption>{_e(caption)}</figcaption>" if caption else ""
-    return (
-        f'<figure id="fig-{_e(name)}"><img src="{_data_uri(path)}" alt="{_e(name)}">{cap}</figure>'
-    )
+    uri = _data_uri(path)
+    if _MIME.get(path.suffix.lower(), "").startswith("video/"):
+        media = f'<video controls loop muted playsinline src="{uri}" title="{_e(name)}"></video>'
+    else:
+        media = f'<img src="{uri}" alt="{_e(name)}">'
+    return f'<figure id="fig-{_e(name)}">{media}{cap}</figure>'
 
 
 def _page(title: str, body: str) -> str:
@@ -347,9 +353,20 @@ def _header(result: SimulationResult, team: Mapping[str, Any]) -> str:
                          f"{integ.get('control_period', 0) * 1e3:g} ms")
         )  # fmt: skip
     if comms:
-        facts.append(("comms", f"{comms.get('order', 'synchronous')}, latency "
-                               f"{comms.get('latency_neighbour', 0):g} s, loss "
-                               f"{comms.get('loss', 0):g}"))  # fmt: skip
+        own = comms.get("latency_own", 0) or 0
+        facts.append(("comms", f"{comms.get('order', 'synchronous')}, neighbour latency "
+                               f"{comms.get('latency_neighbour', 0):g} s"
+                               + (f", own latency {own:g} s" if own else "")
+                               + f", loss {comms.get('loss', 0):g}"))  # fmt: skip
+    limits = sc.get("limits") if isinstance(sc.get("limits"), dict) else {}
+    bounds = [
+        f"|F| ≤ {limits['force']:g} N" if limits.get("force") is not None else "",
+        f"|τ| ≤ {limits['torque']:g} N·m" if limits.get("torque") is not None else "",
+    ]
+    facts.append(("actuator limits", ", ".join(b for b in bounds if b)))
+    noise = sc.get("noise") if isinstance(sc.get("noise"), dict) else {}
+    facts.append(("sensor noise", ", ".join(f"{k} {v:g}" for k, v in noise.items()
+                                            if isinstance(v, int | float) and v)))  # fmt: skip
     if "seed" in sc:
         facts.append(("seed", str(sc["seed"])))
     ok, status = _status(team)
@@ -395,7 +412,7 @@ def _robot_table(robots: Sequence[Mapping[str, Any]]) -> str:
     note = ""
     if len(robots) > _MAX_ROBOT_ROWS:
         note = (f"<p class=\"desc\">First {_MAX_ROBOT_ROWS} of {len(robots)} robots "
-                "(all are in metrics.json).</p>")  # fmt: skip
+                "(all of them are in metrics.json).</p>")  # fmt: skip
     return (
         f'<div class="scroll"><table class="metrics" id="robot-metrics">\n<thead><tr>{head}'
         "</tr></thead>\n<tbody>\n" + "\n".join(body) + f"\n</tbody>\n</table></div>{note}"
