@@ -350,15 +350,18 @@ def obstacle_avoidance(
       1.7 m from the obstacle, whereas the wedge there would put robots 3 and 5 at y = 4.6 and
       3.2 m — robot 5 inside the obstacle. Passing as a wedge would need a sidestep of more than
       7.1 m; the column needs 4.3 m (6 m keeps a 1.7 m margin).
-    - **When**: the sidestep starts before the switch, so robot 1 meets the 6√2 m distance on
-      the diagonal; the 20 s morph (10 m of travel) is complete before the rear robots reach
-      the obstacle's front face. With the centroid as reference the column stretches the team
-      both ways (robot 1 moves 2.3 m ahead of the frame, robot 5 2.9 m back) instead of pushing
-      robot 5 5.2 m back, so robot 5 falls back at most 0.27 m/s in the frame: no robot has to
-      reverse. The restore (12 s) moves the rear robots forward, away from the obstacle, and is
-      over before the route turns back down (x = 54 m).
-    - On a straight the rigid column lies on the path behind robot 1; at the lane's corners it
-      swings about the formation reference away from the obstacle, never towards it.
+    - **When**: the sidestep starts before the switch, so robot 1 meets the 6√2 m distance near
+      the top of the diagonal. The 20 s morph (10 m of travel) ends as robot 3 reaches the
+      obstacle's front face (x = 26 m): robots 3 and 5, the wedge's arm on the obstacle's side,
+      are in their column slots before they are beside it. With the centroid as reference the
+      column stretches the team both ways (robot 1 moves 2.3 m ahead of the frame, robot 5
+      2.9 m back) instead of pushing robot 5 5.2 m back, so robot 5 falls back at most
+      0.27 m/s in the frame: no robot has to reverse. The restore (12 s) moves the rear robots
+      forward, away from the obstacle, and is over before the route turns back down (x = 54 m).
+    - **Corners**: on a straight the rigid column lies on the path; at a corner it rotates
+      about its centroid. Its robots stay above the line of the sidestep diagonal, which passes
+      5.5 m from the obstacle's corner, so the lane sets the clearance (measured: 1.69 m for
+      every law, the closest pair of discs 0.82 m apart).
 
     Parameters
     ----------
@@ -711,10 +714,11 @@ def latency_oscillation(
     factor 0.65 every 10 s (2 cm at 10 s, 4 mm at 50 s). A lightly damped, not a diverging,
     team; above the bound the oscillation grows.
 
-    The formation holds station (``static`` motion) on purpose: the engine linearizes each
-    robot with its own *delayed* measurement (θ, v, ω), which while cruising no longer cancels
-    the v·ω term exactly; measured, a team cruising at 0.5 m/s diverges already at 80 % of the
-    bound, while a team at rest follows the linear analysis.
+    The formation holds station (``static`` motion) on purpose. The bound assumes ḧ = ν
+    exactly, but the engine linearizes each robot with its own *delayed* measurement
+    (θ, v, ω): at rest that changes nothing, while cruising it does — measured, a team
+    cruising at 0.5 m/s diverges already at 80 % of the bound, while the team at rest follows
+    the linear analysis (period and decay as predicted, see ``tests/test_catalogue.py``).
 
     Parameters
     ----------

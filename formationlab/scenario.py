@@ -300,11 +300,9 @@ class Scenario(_Strict):
             try:
                 out.append(Formation.model_validate({**base, **switch.formation}))
             except ValidationError as exc:
-                err = exc.errors(include_url=False)[0]
-                loc = ".".join(str(p) for p in err["loc"])
-                raise ConfigError(
-                    f"plan[{k + 1}].formation.{loc}", err.get("input"), err["msg"]
-                ) from None
+                where = ("plan", k, "formation")
+                errors = [_convert(e, Formation, prefix=where) for e in exc.errors()]
+                raise ScenarioError(errors) from None
         return out
 
     def shapes(self) -> list[np.ndarray]:

@@ -243,7 +243,7 @@ def _inside(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
     x0, y0 = ring[:, 0], ring[:, 1]
     x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
     crosses = (y0 > y) != (y1 > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         x_at = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
     return np.count_nonzero(crosses & (x < x_at), axis=1) % 2 == 1
 

@@ -273,3 +273,15 @@ def test_bad_input_does_not_mutate_the_builders_output():
     fl.parse_scenario(sc)
     assert sc == before
     assert scenario_data("door-crossing") == paper.door_crossing()
+
+
+def test_an_unknown_key_in_a_plan_formation_says_did_you_mean():
+    message = _error_of(_door(**{"plan.0.formation": {"shap": "column"}}))
+    assert "plan[1].formation.shap" in message
+    assert "did you mean 'shape'" in message
+
+
+def test_a_plan_formation_spacing_error_reads_like_the_top_level_one():
+    top = _error_of(_door(**{"formation.spacing": 0.0}))
+    planned = _error_of(_door(**{"plan.1.formation": {"spacing": 0.0}}))
+    assert top.split("expected ", 1)[1] == planned.split("expected ", 1)[1]

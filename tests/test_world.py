@@ -32,7 +32,7 @@ def convex_polygons(draw):
     """A random convex polygon: the hull of 3–9 random points in a random box ≤ 14 m."""
     x0, y0 = draw(st.floats(-25.0, 15.0)), draw(st.floats(-25.0, 15.0))
     size = draw(st.floats(1.0, 14.0))
-    # on a 1 nm grid: no edge off horizontal by 1e-307 (see the xfail test below)
+    # on a 1 nm grid: no edge off horizontal by 1e-307 (see the overflow regression test below)
     side = st.floats(0.0, size).map(lambda v: round(v, 9))
     pts = draw(st.lists(st.tuples(side, side), min_size=3, max_size=9))
     hull = shapely.MultiPoint([(x0 + x, y0 + y) for x, y in pts]).convex_hull
@@ -171,13 +171,6 @@ def test_a_point_inside_two_overlapping_obstacles_has_a_negative_clearance():
     np.testing.assert_allclose(got, [-2.3, -0.8, 1.7], atol=1e-12)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=RuntimeWarning,
-    reason="world.py _inside(): np.errstate ignores divide and invalid but not over, so an "
-    "obstacle edge whose ends differ in y by 1e-307 overflows (x1 − x0)/(y1 − y0) and "
-    "warns (an error under this project's filterwarnings)",
-)
 def test_a_nearly_horizontal_obstacle_edge_does_not_warn():
     world = World.model_validate({"obstacles": [{"polygon": [[0, 0], [0, 10], [10, 1e-307]]}]})
     got = clearance(compile_world(world), np.array([[1.0, 5.0], [20.0, 5.0]]), 0.0)
