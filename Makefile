@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/formationlab run line-forward --out runs/demo
+	$(BIN)/formationlab run door-crossing --out runs/demo --animate gif
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -40,6 +40,7 @@ CONDITIONS: dict[str, dict[str, Any]] = {
     "slow_sampling": {"integration.control_period": 0.25},
     "latency": {"comms.latency_own": 0.2, "comms.latency_neighbour": 0.2},
     "sequential": {"comms.order": "sequential"},
+    "sequential+slow_sampling": {"comms.order": "sequential", "integration.control_period": 0.25},
     "high_kf": {"law.kf": 2.0},
     "latency+high_kf": {"comms.latency_own": 0.2, "comms.latency_neighbour": 0.2, "law.kf": 2.0},
     "large_error": {"initial.offset": [-4.0, 3.0]},
@@ -56,6 +57,7 @@ class Run:
     condition: str
     team: dict[str, Any]
     robots: list[dict[str, Any]]
+    late: dict[str, Any] = field(default_factory=dict)
 
     def row(self) -> dict[str, Any]:
         return {
@@ -64,6 +66,7 @@ class Run:
             "behaviour": self.behaviour,
             "condition": self.condition,
             **self.team,
+            **{k: v for k, v in self.late.items() if not isinstance(v, list)},
         }
 
 
@@ -97,11 +100,47 @@ class Runs:
         return self._by[(law, shape, behaviour, condition)]
 
     def team(self, law, shape, behaviour, condition="ideal", key="max_error_m") -> float:
-        value = self.get(law, shape, behaviour, condition).team[key]
+        run = self.get(law, shape, behaviour, condition)
+        value = run.late[key] if key in run.late else run.team[key]
         return math.nan if value is None else float(value)
 
     def conditions(self) -> list[str]:
         return list(dict.fromkeys(r.condition for r in self.runs))
+
+
+#: Measures that ignore the start-up transient (the seeded initial perturbation): from this time.
+LATE_FROM_S = 10.0
+
+
+def late_measures(res) -> dict[str, Any]:
+    """Errors and swing after the start-up transient, where the behaviour itself shows.
+
+    ``swing_rad`` is the largest angle between a robot's heading and the direction its slot
+    moves (while the slot moves faster than 5 cm/s): a robot that weaves around its path.
+    """
+    import numpy as np
+
+    from formationlab.metrics import formation_error, shape_error, wrap_angle
+
+    late = res.t >= LATE_FROM_S
+    if not late.any():
+        return {"late_max_error_m": None, "late_max_shape_error_m": None, "swing_rad": None,
+                "robot_late_error_m": []}  # fmt: skip
+    log = res.log[late]
+    from formationlab.columns import LOG_COLUMNS
+
+    c = {name: k for k, name in enumerate(LOG_COLUMNS)}
+    err = np.hypot(log[..., c["hx"]] - log[..., c["hx_d"]], log[..., c["hy"]] - log[..., c["hy_d"]])
+    speed = np.hypot(log[..., c["hvx_d"]], log[..., c["hvy_d"]])
+    course = np.arctan2(log[..., c["hvy_d"]], log[..., c["hvx_d"]])
+    swing = np.abs(wrap_angle(log[..., c["theta"]] - course))
+    moving = speed > 0.05
+    return {
+        "late_max_error_m": float(np.nanmax(formation_error(log))),
+        "late_max_shape_error_m": float(np.nanmax(shape_error(log, res.edges))),
+        "swing_rad": float(np.nanmax(np.where(moving, swing, 0.0))),
+        "robot_late_error_m": [float(x) for x in np.nanmax(err, axis=0)],
+    }
 
 
 def _fmt(x: float, unit: str = "") -> str:
@@ -159,13 +198,13 @@ def _c3(r: Runs) -> Finding:
     rows = []
     worse = []
     for c in r.conditions():
-        d = r.team("coupled", "diamond", "turn_right", c, "heading_swing_rad")
-        line = r.team("coupled", "line", "turn_right", c, "heading_swing_rad")
+        d = r.team("coupled", "diamond", "turn_right", c, "swing_rad")
+        line = r.team("coupled", "line", "turn_right", c, "swing_rad")
         rows.append(f"{c}: diamond {_fmt(d, ' rad')} vs line {_fmt(line, ' rad')}")
         if d > 1.2 * line:
             worse.append(c)
     verdict = "agrees" if "ideal" in worse else ("partly" if worse else "disagrees")
-    return Finding(verdict, "heading swing turning right — " + "; ".join(rows),
+    return Finding(verdict, "swing (heading vs slot course) turning right — " + "; ".join(rows),
                    ("under " + ", ".join(worse)) if worse else "")  # fmt: skip
 
 
@@ -214,46 +253,58 @@ def _c6(r: Runs) -> Finding:
 
 def _c7(r: Runs) -> Finding:
     rows = []
-    for c in ("ideal", "sequential"):
-        run = r.get("passivity", "column", "forward", c)
-        errs = [rb["max_error_m"] for rb in run.robots]
-        rows.append(f"{c}: robot errors " + ", ".join(_fmt(e) for e in errs))
-    seq = r.get("passivity", "column", "forward", "sequential").robots
-    syn = r.get("passivity", "column", "forward", "ideal").robots
-    last_worse = (seq[-1]["max_error_m"] or 0) > 1.2 * (syn[-1]["max_error_m"] or 0)
-    last_is_max = max(range(len(seq)), key=lambda i: seq[i]["max_error_m"] or 0) == len(seq) - 1
-    verdict = "agrees" if last_worse and last_is_max else ("partly" if last_worse else "disagrees")
-    return Finding(verdict, "passivity, column forward, max error per robot — " + "; ".join(rows))
+    increase = {}
+    for c in ("slow_sampling", "sequential+slow_sampling", "ideal", "sequential"):
+        errs = r.get("passivity", "column", "forward", c).late["robot_late_error_m"]
+        rows.append(f"{c}: " + ", ".join(_fmt(e, " m") for e in errs))
+    for base, seq in (("ideal", "sequential"), ("slow_sampling", "sequential+slow_sampling")):
+        a = r.get("passivity", "column", "forward", base).late["robot_late_error_m"]
+        b = r.get("passivity", "column", "forward", seq).late["robot_late_error_m"]
+        increase[seq] = [y - x for x, y in zip(a, b, strict=True)]
+    last_worst = {k: max(range(len(v)), key=v.__getitem__) == len(v) - 1 and v[-1] > 0
+                  for k, v in increase.items()}  # fmt: skip
+    verdict = ("agrees" if last_worst["sequential"] else
+               "partly" if last_worst["sequential+slow_sampling"] else "disagrees")  # fmt: skip
+    when = "with a 0.25 s control period" if verdict == "partly" else ""
+    return Finding(
+        verdict,
+        "passivity, column forward, each robot's max error after 10 s — " + "; ".join(rows),
+        when,
+    )
 
 
 def _c8(r: Runs) -> Finding:
     rows = []
     for law in LAWS:
-        base = r.team(law, "line", "turn_right", "latency", "max_shape_error_m")
-        high = r.team(law, "line", "turn_right", "latency+high_kf", "max_shape_error_m")
+        base = r.team(law, "line", "turn_right", "latency", "late_max_shape_error_m")
+        high = r.team(law, "line", "turn_right", "latency+high_kf", "late_max_shape_error_m")
         d_base = _diverged(r.get(law, "line", "turn_right", "latency"))
         d_high = _diverged(r.get(law, "line", "turn_right", "latency+high_kf"))
         rows.append(f"{law}: kf default {_fmt(base, ' m')}{' (diverged)' * d_base}, "
                     f"kf = 2 {_fmt(high, ' m')}{' (diverged)' * d_high}")  # fmt: skip
-    worse = [law for law in LAWS
-             if _diverged(r.get(law, "line", "turn_right", "latency+high_kf"))
-             or r.team(law, "line", "turn_right", "latency+high_kf", "max_shape_error_m")
-             > 1.2 * r.team(law, "line", "turn_right", "latency", "max_shape_error_m")]  # fmt: skip
+    key = "late_max_shape_error_m"
+    worse = [
+        law
+        for law in LAWS
+        if _diverged(r.get(law, "line", "turn_right", "latency+high_kf"))
+        or r.team(law, "line", "turn_right", "latency+high_kf", key)
+        > 1.2 * r.team(law, "line", "turn_right", "latency", key)
+    ]
     verdict = "agrees" if len(worse) == len(LAWS) else ("partly" if worse else "disagrees")
-    return Finding(verdict, "with 0.2 s latency, line turning right, max shape error — "
+    return Finding(verdict, "with 0.2 s latency, line turning right, max shape error after 10 s — "
                    + "; ".join(rows), "with latency" if worse else "")  # fmt: skip
 
 
 def _c9(r: Runs) -> Finding:
     means = {
-        law: max(r.team(law, s, b, "ideal", "heading_swing_rad")
+        law: max(r.team(law, s, b, "ideal", "swing_rad")
                  for s in SHAPES for b in BEHAVIOURS if b != "backward")
         for law in LAWS
     }  # fmt: skip
     text = ", ".join(f"{law} {_fmt(v, ' rad')}" for law, v in means.items())
     best = min(means, key=means.get)
     verdict = "agrees" if best == "saturated" else "partly"
-    return Finding(verdict, f"largest heading swing outside backward: {text}")
+    return Finding(verdict, f"largest swing (heading vs slot course) outside backward: {text}")
 
 
 def _c10(r: Runs) -> Finding:
@@ -433,7 +484,7 @@ def reproduce(
     runs = []
     for key, res in zip(keys, batch, strict=True):
         m = res.metrics()
-        runs.append(Run(*key, team=m["team"], robots=m["robots"]))
+        runs.append(Run(*key, team=m["team"], robots=m["robots"], late=late_measures(res)))
     index = Runs(runs)
     findings = [(claim, claim.check(index)) for claim in CLAIMS]
     return Reproduction(index, findings)

@@ -110,3 +110,59 @@ def test_scenarios_lists_the_catalogue():
     assert res.exit_code == 0
     for name in scenario_names():
         assert name in res.stdout
+
+
+def test_compare_grid_writes_rows_and_plots(tmp_path):
+    out = tmp_path / "cmp"
+    res = invoke(
+        "compare", "line-forward", "--out", str(out), "--set", "integration.duration=8",
+        "--vary", "law.kg=0.5,1,2", "--vary", "law.kf=0,0.5,1",
+    )  # fmt: skip
+    assert res.exit_code == 0, res.stdout + res.stderr
+    lines = (out / "compare.csv").read_text().strip().splitlines()
+    assert len(lines) == 1 + 9
+    header = lines[0].split(",")
+    assert header[:2] == ["law.kg", "law.kf"] and "final_error_m" in header
+    for name in ("compare_errors.png", "compare_trajectories.png", "report.html"):
+        assert (out / name).is_file()
+    assert (out / "compare_errors.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_compare_bad_vary_is_exit_2(tmp_path):
+    res = invoke("compare", "line-forward", "--out", str(tmp_path / "c"), "--vary", "law.kgg=1,2")
+    assert res.exit_code == 2
+    assert "did you mean 'kg'" in res.stderr
+    assert not (tmp_path / "c").exists()
+
+
+def test_run_with_animation_writes_report_images_and_frames(tmp_path):
+    from PIL import Image, ImageSequence
+
+    out = tmp_path / "r"
+    res = invoke("run", "line-forward", "--out", str(out), "-q", *SHORT, "--animate", "gif")
+    assert res.exit_code == 0, res.stdout + res.stderr
+    for name in ("trajectories.png", "errors.png", "heading_speed.png", "inputs.png"):
+        with Image.open(out / name) as img:
+            assert img.format == "PNG" and img.size[0] > 100
+    with Image.open(out / "animation.gif") as gif:
+        frames = sum(1 for _ in ImageSequence.Iterator(gif))
+    assert frames > 1
+    html = (out / "report.html").read_text()
+    assert "data:image/png;base64," in html and 'src="http' not in html
+
+
+def test_reproduce_has_a_row_for_every_claim(tmp_path):
+    import csv
+
+    from formationlab.reproduce import CLAIMS, reproduce
+
+    rep = reproduce(duration_scale=0.4)
+    rep.save(tmp_path)
+    rows = list(csv.DictReader((tmp_path / "claims.csv").open()))
+    assert [r["id"] for r in rows] == [c.id for c in CLAIMS]
+    assert all(r["verdict"] in ("agrees", "partly", "disagrees") for r in rows)
+    results = list(csv.DictReader((tmp_path / "results.csv").open()))
+    assert len(results) == len(rep.runs.runs) > 300
+    html = (tmp_path / "report.html").read_text()
+    for claim in CLAIMS:
+        assert f"<td>{claim.id}</td>" in html
