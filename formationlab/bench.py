@@ -439,34 +439,49 @@ def _cpu_model() -> str:
 # --- the table -----------------------------------------------------------------------------------
 
 
-def _fmt(value: Any, spec: str) -> str:
+def _si(value: Any) -> str:
+    """3 significant digits with an SI suffix: 4.46M, 22.3M, 15.0k, 884; "—" for None."""
+    if value is None or not math.isfinite(value):
+        return "—"
+    for factor, suffix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if abs(value) >= factor:
+            return f"{value / factor:.3g}{suffix}"
+    return f"{value:.3g}"
+
+
+def _num(value: Any, spec: str) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "—"
     return format(value, spec)
 
 
-_COLUMNS: tuple[tuple[str, str, Callable[[dict[str, Any]], Any]], ...] = (
-    ("case", "", lambda r: r["case"]),
-    ("law", "", lambda r: r["law"]),
-    ("N", "d", lambda r: r["n_robots"]),
-    ("batch", "d", lambda r: r["batch"]),
-    ("sim\ns", "g", lambda r: r.get("sim_time_s")),
-    ("log\nevery", "d", lambda r: r.get("log_every")),
-    ("wall\ns", ".3f", lambda r: r.get("wall_s")),
-    ("steps\n/s", ".3g", lambda r: r["steps_per_s"]),
-    ("robot-\nsteps/s", ".3g", lambda r: r["robot_steps_per_s"]),
-    ("ns /\nrobot-step", ".1f", lambda r: r.get("ns_per_robot_step")),
+_COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
+    ("case", lambda r: str(r["case"])),
+    ("law", lambda r: str(r["law"])),
+    ("N×batch", lambda r: f"{r['n_robots']}×{r['batch']}"),
+    ("sim\ns", lambda r: _num(r.get("sim_time_s"), "g")),
+    ("wall\ns", lambda r: _num(r.get("wall_s"), ".3f")),
+    ("steps\n/s", lambda r: _si(r["steps_per_s"])),
+    ("robot-\nsteps/s", lambda r: _si(r["robot_steps_per_s"])),
+    ("ns per\nrobot-\nstep", lambda r: _num(r.get("ns_per_robot_step"), ".1f")),
 )
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> Table:
-    """The rows as a rich Table (one line per row, "—" where a figure does not apply)."""
+    """The rows as a rich Table, one line per row ("—" where a figure does not apply).
+
+    Throughputs are given with SI suffixes (22.3M = 2.23 × 10⁷); the JSON has the exact
+    numbers and the other fields (``log_every``, ``cpu_s``, ``preempted`` …).
+    """
     table = Table(
-        title="formationlab bench", box=box.SIMPLE_HEAD, header_style="bold", pad_edge=False
+        title="formationlab bench",
+        box=box.SIMPLE_HEAD,
+        header_style="bold",
+        pad_edge=False,
+        collapse_padding=True,
     )
-    for title, spec, _ in _COLUMNS:
-        table.add_column(title, justify="left" if spec == "" else "right", no_wrap=True)
+    for k, (title, _) in enumerate(_COLUMNS):
+        table.add_column(title, justify="left" if k < 2 else "right", no_wrap=True)
     for row in rows:
-        table.add_row(*(str(get(row)) if spec == "" else _fmt(get(row), spec)
-                        for _, spec, get in _COLUMNS))  # fmt: skip
+        table.add_row(*(get(row) for _, get in _COLUMNS))
     return table
