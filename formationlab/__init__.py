@@ -14,7 +14,7 @@ from formationlab.errors import ConfigError, FormationLabError, UnknownNameError
 from formationlab.laws import LAWS, get_law, law_names, register_law
 from formationlab.result import BatchResult, SimulationResult
 from formationlab.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-from formationlab.simulate import simulate, simulate_batch
+from formationlab.simulation import simulate, simulate_batch
 
 __all__ = [
     "LAWS",

@@ -9,10 +9,10 @@ run is ``n_steps · N · batch`` robot-steps. With ``wall`` the kernel's wall ti
     robot_steps_per_s = n_steps · N · batch / wall
     ns_per_robot_step = 1e9 · wall / (n_steps · N · batch)
 
-Inputs are built by the simulator's own code (scenario data → ``simulate._prepare`` →
-``simulate._run_group``'s builder, its ``run_engine`` swapped for a recorder; a big batch
-repeats a few prepared teams); only :func:`~formationlab.engine.run_engine` is timed (it includes
-the allocation of the log, part of any run). Every case is warmed up once (a 10-tick run of the
+Inputs are built by the simulator's own code (scenario data → ``simulation.prepare`` →
+``simulation.engine_inputs``; a big batch repeats a few prepared teams); only
+:func:`~formationlab.engine.run_engine` is timed (it includes the allocation of the log, part
+of any run). Every case is warmed up once (a 10-tick run of the
 same inputs), then run until a time budget is spent (at most five times) and the best run is
 reported, with its CPU time ``cpu_s`` (all threads) and ``preempted``, the involuntary context
 switches during it: many of them mean other processes took the cores and the figure is low.
@@ -32,7 +32,7 @@ The cases, each with every law (see ``docs/benchmarks.md``):
     one team of 1 000 (2 s simulated) and one of 100 000 (0.2 s), logging every 10 ticks; their
     ``ns_per_robot_step`` show how the cost per robot-step scales with the team size.
 ``startup``
-    a fresh ``python -c "from formationlab.simulate import simulate; simulate(tiny)"``
+    a fresh ``python -c "from formationlab.simulation import simulate; simulate(tiny)"``
     process (kernel cache on disk): ``wall_s`` is the time from spawning it to the first
     result; the step fields are ``None``.
 """
@@ -40,7 +40,6 @@ The cases, each with every law (see ``docs/benchmarks.md``):
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
 import math
 import os
@@ -88,7 +87,7 @@ KEYS = ("case", "law", "n_robots", "batch", "steps_per_s", "robot_steps_per_s")
 _STARTUP_CODE = """\
 import json, sys, time
 t0 = time.time()
-from formationlab.simulate import simulate
+from formationlab.simulation import simulate
 t1 = time.time()
 simulate({"robots": {"count": 3}, "integration": {"duration": 0.1}})
 t2 = time.time()
@@ -170,34 +169,6 @@ def _scenario_data(case: Case, law: str, seed: int) -> dict[str, Any]:
     return data
 
 
-class _Captured(Exception):
-    def __init__(self, inputs: Any):
-        super().__init__("captured")
-        self.inputs = inputs
-
-
-def _group_inputs(teams: list) -> Any:
-    """The ``EngineInputs`` that ``simulate._run_group`` builds for ``teams`` (not run).
-
-    The simulator's own builder is used, with its ``run_engine`` swapped for one that only
-    records its argument, so the benchmark runs exactly what a simulation would.
-    """
-    sim = importlib.import_module("formationlab.simulate")  # the package re-exports simulate()
-
-    def capture(inputs: Any, log: Any = None) -> Any:
-        raise _Captured(inputs)
-
-    real = sim.run_engine
-    sim.run_engine = capture
-    try:
-        sim._run_group(teams)
-    except _Captured as got:
-        return got.inputs
-    finally:
-        sim.run_engine = real
-    raise RuntimeError("formationlab.simulate._run_group did not call run_engine")
-
-
 _SHARED = ("nbr_ptr", "nbr_idx", "frames")  # the other arrays of EngineInputs are per team
 
 
@@ -205,16 +176,17 @@ def engine_inputs(case: Case, law: str, distinct: int = 16) -> Any:
     """``EngineInputs`` for ``case`` with ``law``, built by the simulator's own code.
 
     ``min(batch, distinct)`` scenarios (different seeds, so the teams start differently) go
-    through ``simulate._prepare`` and ``simulate._run_group``'s builder; a larger batch repeats
+    through ``simulation.prepare`` and ``simulation.engine_inputs``; a larger batch repeats
     them cyclically along the team axis, each copy with its own random seed. (Preparing 1 000
     scenarios one by one takes half a minute and changes nothing in the kernel's work.)
     """
     from formationlab.engine import TI_SEED
-    from formationlab.simulate import _prepare, to_scenario
+    from formationlab.simulation import engine_inputs as build
+    from formationlab.simulation import prepare, to_scenario
 
     m = min(case.batch, distinct)
-    teams = [_prepare(to_scenario(_scenario_data(case, law, seed))) for seed in range(m)]
-    inp = _group_inputs(teams)
+    teams = [prepare(to_scenario(_scenario_data(case, law, seed))) for seed in range(m)]
+    inp = build(teams)
     if case.batch == m:
         return inp
     pick = np.arange(case.batch) % m

@@ -49,7 +49,7 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
 
 def _load(scenario: str, sets: list[str] | None):
     """A built-in name or file, with ``--set`` overrides applied."""
-    from formationlab.simulate import to_scenario
+    from formationlab.simulation import to_scenario
 
     sc = to_scenario(scenario)
     overrides = parse_sets(sets or [])
@@ -93,7 +93,7 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no table, no progress")] = False,
 ) -> None:
     """Run a scenario; write trajectory.parquet, metrics.json, scenario.yaml, plots, report.html."""
-    from formationlab.simulate import simulate
+    from formationlab.simulation import simulate
 
     try:
         if animate not in (None, "gif", "mp4"):
@@ -234,7 +234,7 @@ def scenarios() -> None:
 @app.command()
 def validate(files: Annotated[list[str], typer.Argument(help="scenario files or names")]) -> None:
     """Check scenario files; exit 2 at the first invalid one."""
-    from formationlab.simulate import to_scenario
+    from formationlab.simulation import to_scenario
 
     for name in files:
         try:

@@ -102,7 +102,7 @@ class Comparison:
 
 def compare(base: Scenario, grid: Sequence[tuple[str, list[Any]]]) -> Comparison:
     """Run ``base`` once per combination of ``grid`` (one batch where the runs allow it)."""
-    from formationlab.simulate import simulate_batch
+    from formationlab.simulation import simulate_batch
 
     overrides = expand_grid(grid)
     scenarios = [base.with_overrides(o) for o in overrides]

@@ -16,7 +16,7 @@ Per control tick ``k`` (physics step ``n = k·P``, ``P = control_period/dt``):
 4. integrate with (F, τ) held: all robots after all laws (``synchronous``), or each robot right
    after its own law so that later robots see it moved (``sequential``).
 
-The engine knows arrays only; :mod:`formationlab.simulate` builds them from a scenario.
+The engine knows arrays only; :mod:`formationlab.simulation` builds them from a scenario.
 """
 
 from __future__ import annotations
@@ -558,30 +558,37 @@ def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutput
         log = np.full((n_teams, inp.n_rows, n, N_LOG), np.nan)
     status = np.zeros((n_teams, N_STATUS))
     fire = np.full((n_teams, inp.sw_int.shape[1]), np.nan)
-    _run_teams(
-        state,
-        _c(inp.robot_par, np.float64),
-        inp.law,
-        _c(inp.law_params, np.float64),
-        law_state,
-        _c(inp.nbr_ptr, np.int64),
-        _c(inp.nbr_idx, np.int64),
-        _c(inp.frames, np.float64),
-        _c(inp.shapes, np.float64),
-        _c(inp.sw_int, np.int64),
-        _c(inp.sw_float, np.float64),
-        _c(inp.sw_geom, np.float64),
-        _c(inp.sw_robots, np.uint8),
-        _c(inp.team_int, np.int64),
-        _c(inp.team_float, np.float64),
-        float(inp.dt),
-        int(inp.steps_per_tick),
-        int(inp.n_ticks),
-        int(inp.log_every),
-        log,
-        status,
-        fire,
-    )
+    # A team runs on one thread: more threads than teams only spin (and cost ~8 ms per call
+    # when another process holds the other core).
+    threads = nb.get_num_threads()
+    nb.set_num_threads(max(1, min(threads, n_teams)))
+    try:
+        _run_teams(
+            state,
+            _c(inp.robot_par, np.float64),
+            inp.law,
+            _c(inp.law_params, np.float64),
+            law_state,
+            _c(inp.nbr_ptr, np.int64),
+            _c(inp.nbr_idx, np.int64),
+            _c(inp.frames, np.float64),
+            _c(inp.shapes, np.float64),
+            _c(inp.sw_int, np.int64),
+            _c(inp.sw_float, np.float64),
+            _c(inp.sw_geom, np.float64),
+            _c(inp.sw_robots, np.uint8),
+            _c(inp.team_int, np.int64),
+            _c(inp.team_float, np.float64),
+            float(inp.dt),
+            int(inp.steps_per_tick),
+            int(inp.n_ticks),
+            int(inp.log_every),
+            log,
+            status,
+            fire,
+        )
+    finally:
+        nb.set_num_threads(threads)
     return EngineOutputs(
         state=state,
         law_state=law_state,

@@ -5,7 +5,7 @@ formations (line, column, diamond, reverse V = ``wedge``) through four behaviour
 backward, turn left, turn right), and plan two complicated behaviours with formation switches
 ("time slots"): crossing a door (Fig. 5) and avoiding an 8 m × 8 m obstacle (Fig. 6). Every
 builder here returns a scenario **dict** (plain YAML-able data, nothing validated yet) that
-:func:`formationlab.parse_scenario` / :func:`formationlab.simulate` accept; the built-in
+:func:`formationlab.parse_scenario` / :func:`formationlab.simulation` accept; the built-in
 catalogue (``formationlab/scenarios/*.yaml``) is generated from them by
 ``scripts/make_catalogue.py`` (see :func:`catalogue_entries`).
 

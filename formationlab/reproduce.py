@@ -449,7 +449,7 @@ measured. <i>agrees</i>: the effect appears with the default, ideal settings;
 
 def _cases(conditions: dict[str, dict[str, Any]], duration_scale: float):
     from formationlab import paper
-    from formationlab.simulate import to_scenario
+    from formationlab.simulation import to_scenario
 
     for condition, overrides in conditions.items():
         for law in LAWS:
@@ -472,7 +472,7 @@ def reproduce(
     progress: Callable[[str], None] | None = None,
 ) -> Reproduction:
     """Run the matrix and check every claim in :data:`CLAIMS`."""
-    from formationlab.simulate import simulate_batch
+    from formationlab.simulation import simulate_batch
 
     conditions = CONDITIONS if conditions is None else conditions
     if "ideal" not in conditions:

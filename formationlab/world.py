@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import shapely
 from pydantic import Field, model_validator
 
 from formationlab._schema import Finite, Point, PosFloat, Strict
@@ -86,6 +85,8 @@ class Obstacle(Strict):
                 "obstacle: got an incomplete shape, expected either polygon or center and size"
             )
         if self.polygon is not None:
+            import shapely  # lazy: shapely adds to every start-up otherwise
+
             poly = shapely.Polygon(self.polygon)
             if len(self.polygon) < 3 or not poly.is_valid or poly.area <= 0:
                 raise ValueError(
@@ -214,6 +215,8 @@ def _union_rings(rings: list[np.ndarray]) -> list[np.ndarray]:
     """Exterior and interior rings (open, (k, 2)) of the union of the obstacle polygons."""
     if not rings:
         return []
+    import shapely
+
     union = shapely.union_all([shapely.Polygon(r) for r in rings])
     parts = getattr(union, "geoms", [union])
     out = []

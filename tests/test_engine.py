@@ -2,7 +2,7 @@
 and stability bounds of DESIGN §3.7, determinism, invariances, update order, comms effects,
 limits, noise and divergence as a result.
 
-Every case runs a real scenario through :func:`formationlab.simulate.simulate` /
+Every case runs a real scenario through :func:`formationlab.simulation.simulate` /
 :func:`simulate_batch`; teams are small and runs short so the whole file stays fast.
 """
 
@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from formationlab.comms import ring_eigenvalues
 from formationlab.formations import shape_offsets
 from formationlab.metrics import LOG_COLUMNS, formation_error
-from formationlab.simulate import simulate, simulate_batch
+from formationlab.simulation import simulate, simulate_batch
 
 LAWS = ("coupled", "passivity", "saturated")
 COL = {name: k for k, name in enumerate(LOG_COLUMNS)}

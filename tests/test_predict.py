@@ -8,7 +8,7 @@ import pytest
 
 from formationlab.analysis import delay_margin, predict, sampling_bound
 from formationlab.scenario import parse_scenario
-from formationlab.simulate import simulate_batch
+from formationlab.simulation import simulate_batch
 
 GAINS = {"name": "coupled", "kg": 1.0, "dg": 2.0, "kf": 0.5, "df": 2.0}
 

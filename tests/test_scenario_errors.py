@@ -12,7 +12,7 @@ import yaml
 from formationlab.errors import ConfigError, UnknownNameError
 from formationlab.laws.passivity import solve_p
 from formationlab.scenario import ScenarioError, load_scenario, parse_scenario
-from formationlab.simulate import simulate
+from formationlab.simulation import simulate
 
 
 def scenario_error(data) -> ScenarioError:

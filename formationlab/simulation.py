@@ -46,7 +46,16 @@ from formationlab.world import (
     to_geojson,
 )
 
-__all__ = ["desired_hand", "initial_states", "simulate", "simulate_batch", "to_scenario"]
+__all__ = [
+    "PreparedTeam",
+    "desired_hand",
+    "engine_inputs",
+    "initial_states",
+    "prepare",
+    "simulate",
+    "simulate_batch",
+    "to_scenario",
+]
 
 
 def to_scenario(spec: Scenario | dict | str | Path) -> Scenario:
@@ -131,7 +140,7 @@ def initial_states(
 
 
 @dataclass
-class _Team:
+class PreparedTeam:
     """One scenario turned into per-team arrays (before stacking into a batch)."""
 
     scenario: Scenario
@@ -161,7 +170,8 @@ class _Team:
         )
 
 
-def _prepare(scenario: Scenario) -> _Team:
+def prepare(scenario: Scenario) -> PreparedTeam:
+    """One scenario turned into the per-team arrays the engine needs (nothing run yet)."""
     n = scenario.n_robots
     g = scenario.integration
     rng = np.random.default_rng(scenario.seed)
@@ -208,13 +218,14 @@ def _prepare(scenario: Scenario) -> _Team:
     team_float[TF_LOSS] = comms.loss
     team_float[TF_DIVERGENCE] = scenario.metrics.divergence_threshold
     team_float[TF_NOISE : TF_NOISE + 5] = scenario.noise.vector()
-    return _Team(
+    return PreparedTeam(
         scenario, topology, state, robot_par, law_params, law_state, frame, plan, geometry,
         team_int, team_float,
     )  # fmt: skip
 
 
-def _run_group(teams: list[_Team]) -> list[SimulationResult]:
+def engine_inputs(teams: list[PreparedTeam]) -> EngineInputs:
+    """Stack prepared teams (same law, team size, topology and time grid) into one batch."""
     first = teams[0]
     sc = first.scenario
     g = sc.integration
@@ -259,7 +270,15 @@ def _run_group(teams: list[_Team]) -> list[SimulationResult]:
         n_ticks=g.n_ticks,
         log_every=g.log_every,
     )
+    return inputs
+
+
+def _run_group(teams: list[PreparedTeam]) -> list[SimulationResult]:
+    inputs = engine_inputs(teams)
     out = run_engine(inputs)
+    g = teams[0].scenario.integration
+    frames = inputs.frames
+    frame_ids = inputs.team_int[:, TI_FRAME]
     row_steps = np.arange(inputs.n_rows) * g.log_every * g.steps_per_tick
     results = []
     for k, team in enumerate(teams):
@@ -334,7 +353,7 @@ def simulate(scenario: Scenario | dict | str | Path, **overrides: Any) -> Simula
 
 def simulate_batch(scenarios: Sequence[Scenario | dict | str | Path]) -> BatchResult:
     """Run many scenarios, batching those that can share a kernel call; input order kept."""
-    teams = [_prepare(to_scenario(s)) for s in scenarios]
+    teams = [prepare(to_scenario(s)) for s in scenarios]
     groups: dict[tuple, list[int]] = {}
     for k, team in enumerate(teams):
         groups.setdefault(team.batch_key(), []).append(k)
