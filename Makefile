@@ -12,6 +12,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	@# compile and cache the kernels once, before anything runs in parallel
+	$(BIN)/python -m compileall -q formationlab
 	$(BIN)/python -c "import formationlab.simulation"
 	touch $(STAMP)
 

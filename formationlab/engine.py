@@ -310,6 +310,45 @@ def _sample(
         err[j, 3] = hvy
 
 
+#: Robots per block in the synchronous law/actuate/integrate pass (fits the L1/L2 caches).
+_BLOCK = 256
+
+
+@nb.njit(cache=True, inline="always")
+def _receive(edge, j, k, loss, nb_err, recv_h, recv_v):
+    """Robot j's message over ``edge`` arrives, unless lost (then the last one is kept)."""
+    if k == 0 or loss <= 0.0 or np.random.random() >= loss:  # noqa: NPY002
+        recv_h[edge, 0] = nb_err[j, 0]
+        recv_h[edge, 1] = nb_err[j, 1]
+        recv_v[edge, 0] = nb_err[j, 2]
+        recv_v[edge, 1] = nb_err[j, 3]
+
+
+@nb.njit(cache=True, inline="always")
+def _own_errors(i, own_err, eh, ev):
+    eh[i, 0] = own_err[i, 0]
+    eh[i, 1] = own_err[i, 1]
+    ev[i, 0] = own_err[i, 2]
+    ev[i, 1] = own_err[i, 3]
+
+
+@nb.njit(cache=True, inline="always")
+def _actuate(q, nu, ref_now, own_meas, rp, inputs, feedforward):
+    """Feed-forward, linearization at the robot's measured state (Eq. 2), actuator limits."""
+    if feedforward:
+        nu[q, 0] += ref_now[q, 4]
+        nu[q, 1] += ref_now[q, 5]
+    v = own_meas[q, 1]
+    w = own_meas[q, 2]
+    c = own_meas[q, 3]
+    s = own_meas[q, 4]
+    L = rp[q, RP_L]
+    force = rp[q, RP_M] * (nu[q, 0] * c + nu[q, 1] * s + L * w * w)
+    torque = (rp[q, RP_J] / L) * (-nu[q, 0] * s + nu[q, 1] * c - v * w)
+    inputs[q, 0] = min(rp[q, RP_FMAX], max(-rp[q, RP_FMAX], force))
+    inputs[q, 1] = min(rp[q, RP_TMAX], max(-rp[q, RP_TMAX], torque))
+
+
 @nb.njit(KERNEL_SIGNATURE, cache=True, parallel=True)
 def _run_teams(
     state, robot_par, law, law_params, law_state, nbr_ptr, nbr_idx, frames, shapes,
@@ -424,6 +463,23 @@ def _run_teams(
                         log[b, r, i, 9 + q] = hand_now[i, q]
                     for q in range(6):
                         log[b, r, i, 13 + q] = ref[q]
+                if not sequential:
+                    # Synchronous: what robot i measures of itself and what it sends its
+                    # neighbours depend on robot i alone, so read them while its data is hot.
+                    _sample(
+                        i, max(step - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
+                        hand_now, cs_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                        shapes_b, swi, swf, fire_b, n_fired, off, ref, own_err, own_meas,
+                    )  # fmt: skip
+                    if lat_nbr == lat_own:
+                        for q in range(4):
+                            nb_err[i, q] = own_err[i, q]
+                    else:
+                        _sample(
+                            i, max(step - lat_nbr, 0), step, noisy, feedforward, hist, depth,
+                            rp, hand_now, cs_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                            shapes_b, swi, swf, fire_b, n_fired, off, ref, nb_err, nb_meas,
+                        )  # fmt: skip
             if logging:
                 status[b, ST_ROWS] = r + 1
             e = math.sqrt(err2 / n)
@@ -432,57 +488,50 @@ def _run_teams(
                 status[b, ST_DIVERGED_AT] = t
                 break
 
-            # 3./4. measurements, messages, laws, linearization, integration
-            nb_step[:] = -1
-            i0 = 0
-            for i in range(n):
-                _sample(
-                    i, max(cur[i] - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
-                    hand_now, cs_now, ref_now, frames, frame_id, n_frame_steps, dt, shapes_b,
-                    swi, swf, fire_b, n_fired, off, ref, own_err, own_meas,
-                )  # fmt: skip
-                eh[i, 0] = own_err[i, 0]
-                eh[i, 1] = own_err[i, 1]
-                ev[i, 0] = own_err[i, 2]
-                ev[i, 1] = own_err[i, 3]
-                for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
-                    j = nbr_idx[edge]
-                    at = max(cur[j] - lat_nbr, 0)
-                    if nb_step[j] != at:
-                        _sample(
-                            j, at, step, noisy, feedforward, hist, depth, rp, hand_now,
-                            cs_now, ref_now, frames, frame_id, n_frame_steps, dt, shapes_b,
-                            swi, swf, fire_b, n_fired, off, ref, nb_err, nb_meas,
-                        )  # fmt: skip
-                        nb_step[j] = at
-                    if k == 0 or loss <= 0.0 or np.random.random() >= loss:  # noqa: NPY002
-                        recv_h[edge, 0] = nb_err[j, 0]
-                        recv_h[edge, 1] = nb_err[j, 1]
-                        recv_v[edge, 0] = nb_err[j, 2]
-                        recv_v[edge, 1] = nb_err[j, 3]
-                if not sequential and i < n - 1:
-                    continue
-                i1 = i + 1
-                law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, i0, i1)
-                for q in range(i0, i1):
-                    if feedforward:
-                        nu[q, 0] += ref_now[q, 4]
-                        nu[q, 1] += ref_now[q, 5]
-                    v = own_meas[q, 1]
-                    w = own_meas[q, 2]
-                    c = own_meas[q, 3]
-                    s = own_meas[q, 4]
-                    m = rp[q, RP_M]
-                    L = rp[q, RP_L]
-                    force = m * (nu[q, 0] * c + nu[q, 1] * s + L * w * w)
-                    torque = (rp[q, RP_J] / L) * (-nu[q, 0] * s + nu[q, 1] * c - v * w)
-                    inputs[q, 0] = min(rp[q, RP_FMAX], max(-rp[q, RP_FMAX], force))
-                    inputs[q, 1] = min(rp[q, RP_TMAX], max(-rp[q, RP_TMAX], torque))
-                    if sequential and k < n_ticks:
-                        _integrate(q, st, rp, inputs, dt, steps_per_tick, step, hist, depth,
+            # 3./4. messages, laws, linearization, integration
+            if sequential:
+                # robot i reads robots before it after they moved: sample on demand
+                nb_step[:] = -1
+                for i in range(n):
+                    _sample(
+                        i, max(cur[i] - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
+                        hand_now, cs_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                        shapes_b, swi, swf, fire_b, n_fired, off, ref, own_err, own_meas,
+                    )  # fmt: skip
+                    for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                        j = nbr_idx[edge]
+                        at = max(cur[j] - lat_nbr, 0)
+                        if nb_step[j] != at:
+                            _sample(
+                                j, at, step, noisy, feedforward, hist, depth, rp, hand_now,
+                                cs_now, ref_now, frames, frame_id, n_frame_steps, dt, shapes_b,
+                                swi, swf, fire_b, n_fired, off, ref, nb_err, nb_meas,
+                            )  # fmt: skip
+                            nb_step[j] = at
+                        _receive(edge, j, k, loss, nb_err, recv_h, recv_v)
+                    _own_errors(i, own_err, eh, ev)
+                    law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, i, i + 1)
+                    _actuate(i, nu, ref_now, own_meas, rp, inputs, feedforward)
+                    if k < n_ticks:
+                        _integrate(i, st, rp, inputs, dt, steps_per_tick, step, hist, depth,
                                    buffered, noise, noisy)  # fmt: skip
-                        cur[q] = step + steps_per_tick
-                i0 = i1
+                        cur[i] = step + steps_per_tick
+            else:
+                # Every message was taken above, so robots can move as soon as their law ran;
+                # going through the team in blocks keeps each block's arrays in cache.
+                for c0 in range(0, n, _BLOCK):
+                    c1 = min(n, c0 + _BLOCK)
+                    for i in range(c0, c1):
+                        for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                            _receive(edge, nbr_idx[edge], k, loss, nb_err, recv_h, recv_v)
+                        _own_errors(i, own_err, eh, ev)
+                    law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, c0, c1)
+                    for q in range(c0, c1):
+                        _actuate(q, nu, ref_now, own_meas, rp, inputs, feedforward)
+                        if k < n_ticks:
+                            _integrate(q, st, rp, inputs, dt, steps_per_tick, step, hist,
+                                       depth, buffered, noise, noisy)  # fmt: skip
+                            cur[q] = step + steps_per_tick
             if logging:
                 for i in range(n):
                     log[b, r, i, 5] = inputs[i, 0]
@@ -490,13 +539,6 @@ def _run_teams(
                     log[b, r, i, 7] = nu[i, 0]
                     log[b, r, i, 8] = nu[i, 1]
             status[b, ST_TICKS] = k
-            if k == n_ticks:
-                break
-            if not sequential:
-                for i in range(n):
-                    _integrate(i, st, rp, inputs, dt, steps_per_tick, step, hist, depth,
-                               buffered, noise, noisy)  # fmt: skip
-                    cur[i] = step + steps_per_tick
 
 
 @dataclass

@@ -190,12 +190,19 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
 
 
 def _spectrum(M: np.ndarray) -> np.ndarray:
+    """Eigenvalues of M; for a large M only the few of largest modulus (deterministic start)."""
     if len(M) <= _DENSE_LIMIT:
         return np.linalg.eigvals(M)
     import scipy.sparse
     import scipy.sparse.linalg
 
-    return scipy.sparse.linalg.eigs(scipy.sparse.csr_matrix(M), k=6, which="LM", tol=1e-10)[0]
+    try:
+        return scipy.sparse.linalg.eigs(
+            scipy.sparse.csr_matrix(M), k=6, which="LM", tol=1e-10, ncv=60, maxiter=50_000,
+            v0=np.ones(len(M)),
+        )[0]  # fmt: skip
+    except scipy.sparse.linalg.ArpackNoConvergence:
+        return np.linalg.eigvals(M)
 
 
 @dataclass(frozen=True)
