@@ -112,6 +112,7 @@ def markdown() -> str:
         "",
         "```python",
         "from formationlab.formations import shape_offsets",
+        "",
         'slots = shape_offsets("wedge", 5, spacing=2.0, half_angle_deg=45.0, centre="leader")',
         "```",
         "",
