@@ -116,7 +116,9 @@ def run(
                     from formationlab.viz.animation import animate as make_animation
 
                     progress.update(task, description=f"rendering animation.{animate}")
-                    images["animation"] = make_animation(result, directory / f"animation.{animate}")
+                    images["animation"] = make_animation(
+                        result, directory / f"animation.{animate}", max_frames=120
+                    )
                 progress.update(task, description="writing report.html")
                 report = write_report(result, directory, images)
     except FormationLabError as exc:

@@ -387,9 +387,14 @@ def robot_numbers(
 # --------------------------------------------------------------------------- time series
 
 
+#: Points drawn per line at most: a figure is about 1 000 pixels wide, more only costs time.
+MAX_LINE_POINTS = 2500
+
+
 def row_stride(rows: int, n_series: int, budget: int = 4_000_000) -> int:
-    """Stride keeping ``rows/stride × n_series`` points under ``budget`` (1 for usual runs)."""
-    return max(1, math.ceil(rows * max(n_series, 1) / budget))
+    """Stride keeping each line under :data:`MAX_LINE_POINTS` points and
+    ``rows/stride × n_series`` under ``budget``."""
+    return max(1, math.ceil(rows / MAX_LINE_POINTS), math.ceil(rows * max(n_series, 1) / budget))
 
 
 def per_robot_lines(
