@@ -341,9 +341,9 @@ def obstacle_avoidance(
 
     Design (the paper gives neither the route nor the intermediate formation):
 
-    - **Route**: a :class:`~formationlab.reference.Waypoints` path with clothoid-smoothed
-      corners (3 m spirals): straight to x = 8 m, a 30° sidestep to the lane y = 6 m, along the
-      lane past the obstacle, back down at 30° from x = 54 m, and straight to (80, 0). The
+    - **Route**: a :class:`~formationlab.reference.Waypoints` path with smoothly curved
+      corners (two 3 m curvature ramps each): straight to x = 8 m, a 30° sidestep to the lane
+      y = 6 m, along the lane past the obstacle, back down at 30° from x = 54 m, and straight to (80, 0). The
       reference point is the team **centroid** (``centre: centroid``), so the path is the
       team's centre line.
     - **Why a column**: it is the narrowest shape. On the lane its discs are 6 − 4 − 0.3 =

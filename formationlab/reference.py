@@ -6,8 +6,9 @@ grid, as a float64 table with the columns :data:`FRAME_COLUMNS`::
 
     px, py, vx, vy, ax, ay, psi, psi_dot, psi_ddot
 
-Every column is computed in closed form (Fresnel integrals for clothoids), never by finite
-differences.
+Every column is computed analytically, never by finite differences: in closed form, except
+the position along a :class:`Waypoints` corner, which is a 16-point Gauss–Legendre quadrature
+of the unit tangent (error below ``1e-15`` times the corner length).
 
 Motions
 -------
@@ -42,14 +43,16 @@ Limits worth knowing
 --------------------
 * ``max_accel`` limits ``|s̈|`` only. :class:`Waypoints` corners are not stopped at, so the
   lateral acceleration ``ṡ² κ`` peaks at ``V_p² |Δ| / ℓ`` at the apex of a corner turning by
-  ``Δ`` with spirals of length ``ℓ`` (``V_p²/r`` on an arc of radius ``r``); see
+  ``Δ`` with ramps of length ``ℓ`` (``V_p²/r`` on an arc of radius ``r``); see
   ``PathMotion.lateral_accel_bound``. It is reported, never clamped.
-* An Euler spiral is only curvature-continuous: ``κ'`` steps between ``0`` and ``±|Δ|/ℓ²``
-  at its ends, so at those points ``ψ̈`` steps by ``|Δ| ṡ²/ℓ²`` (twice that at the apex)
-  while every other column stays continuous. A slot at distance ``|d|`` from the reference
-  point sees its desired acceleration step by ``|d|`` times as much
-  (``PathMotion.heading_accel_jump_bound``). Longer ``corner_length`` or a lower cruise speed
-  shrinks it quadratically.
+* A :class:`Waypoints` corner turning by ``Δ`` has length ``2ℓ`` (``ℓ = corner_length``) and
+  curvature ``κ = (Δ/ℓ) σ(u)`` for ``u = s/ℓ ∈ [0, 1]``, ``(Δ/ℓ) σ(2 − u)`` for ``u ∈ [1, 2]``:
+  ``κ``, ``κ'`` and ``κ''`` all vanish at the corner's ends and ``κ'`` vanishes at its apex, so
+  every column, ``ψ̈`` included, is continuous (``PathMotion.heading_accel_jump_bound`` is 0).
+  ``|κ'|`` peaks at ``(15/8)|Δ|/ℓ²``, so ``|ψ̈|`` reaches about ``(15/8) V_p² |Δ|/ℓ²`` in a
+  corner: a slot at distance ``|d|`` from the reference point sees ``|d|`` times that in its
+  desired acceleration. Longer ``corner_length`` or a lower cruise speed shrinks it
+  quadratically.
 * :class:`Waypoints` starts along its first segment. If that is not the current heading, the
   frame first pivots in place (at rest, ``ψ`` following the same smooth profile with
   ``pivot_rate`` and ``pivot_accel``), so ``ψ`` never jumps.
@@ -97,6 +100,7 @@ __all__ = [
     "frame_table",
     "make_primitive",
     "primitive_kinds",
+    "smooth_corner",
     "smoothstep5",
 ]
 
@@ -106,7 +110,7 @@ Pose = tuple[float, float, float]
 _MIN_SEGMENT = 1e-9
 # Turns (rad) below this are rounding noise: treated as exactly straight / aligned.
 _MIN_TURN = 1e-12
-# A corner this close to 180° has no finite clothoid smoothing.
+# A corner this close to 180° has no finite smoothing.
 _MAX_TURN = math.pi - 1e-9
 
 
@@ -316,39 +320,59 @@ class SpeedProfile:
 
 
 # --------------------------------------------------------------------------------------------
-# Geometry: a path is a chain of pieces with linearly varying curvature
+# Geometry: a path is a chain of lines, arcs and smoothstep curvature ramps
+
+# Gauss–Legendre rule on [0, 1]. On a ramp piece the phase change is at most |Δ|/2 < π/2 and
+# the integrand is entire, so 16 nodes give ~2e-16 times the piece length (14 give 3e-15).
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(16)
+_GL_NODES = 0.5 * (1.0 + _GL_NODES)
+_GL_WEIGHTS = 0.5 * _GL_WEIGHTS
+# Samples per vectorised quadrature block (bounds the (block, 16) temporaries to ~4 MB).
+_GL_BLOCK = 32768
 
 
-def _fresnel_offset(
-    phi0: np.ndarray, kappa0: np.ndarray, sharp: np.ndarray, sigma: np.ndarray
+def _ramp_offset(
+    phi0: np.ndarray,
+    kappa0: np.ndarray,
+    ramp: np.ndarray,
+    length: np.ndarray,
+    sigma: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``∫₀^σ (cos φ, sin φ)`` for ``φ = φ₀ + κ₀ s + c s²/2`` with ``c ≠ 0`` (Fresnel form)."""
-    # Completing the square: φ = φ₀ − κ₀²/(2c) + (c/2)(s + κ₀/c)².
-    scale = np.sqrt(np.pi / np.abs(sharp))
-    u0 = kappa0 / sharp
-    from scipy.special import fresnel  # lazy: only clothoid corners need it (0.1 s import)
+    """``∫₀^σ (cos φ, sin φ)`` for ``φ(s) = φ₀ + κ₀ s + Δκ L Σ(s/L)``, by Gauss–Legendre."""
+    dx = np.empty(sigma.shape)
+    dy = np.empty(sigma.shape)
+    for lo in range(0, sigma.size, _GL_BLOCK):
+        part = slice(lo, lo + _GL_BLOCK)
+        span, size = sigma[part], length[part]
+        s = span[:, None] * _GL_NODES  # (n, 16) quadrature points
+        u = s / size[:, None]
+        # Heading change from the piece start (rotated by φ₀ afterwards: no loss for large φ₀).
+        dphi = kappa0[part, None] * s + (ramp[part] * size)[:, None] * (
+            u**4 * (2.5 - 3.0 * u + u * u)
+        )
+        cx = span * (np.cos(dphi) @ _GL_WEIGHTS)
+        cy = span * (np.sin(dphi) @ _GL_WEIGHTS)
+        cos_0, sin_0 = np.cos(phi0[part]), np.sin(phi0[part])
+        dx[part] = cx * cos_0 - cy * sin_0
+        dy[part] = cx * sin_0 + cy * cos_0
+    return dx, dy
 
-    s1, c1 = fresnel((u0 + sigma) / scale)
-    s0, c0 = fresnel(u0 / scale)
-    d_cos = c1 - c0
-    d_sin = np.sign(sharp) * (s1 - s0)
-    rot = phi0 - kappa0 * kappa0 / (2.0 * sharp)
-    cos_r, sin_r = np.cos(rot), np.sin(rot)
-    return scale * (d_cos * cos_r - d_sin * sin_r), scale * (d_cos * sin_r + d_sin * cos_r)
 
+def smooth_corner(turn: float, corner_length: float) -> tuple[float, float]:
+    """Size of a corner smoothed by a symmetric pair of smoothstep curvature ramps.
 
-def clothoid_corner(turn: float, spiral_length: float) -> tuple[float, float]:
-    """Size of a corner smoothed by a symmetric pair of Euler spirals.
-
-    Each spiral has length ``spiral_length``; the curvature rises linearly from 0 to
-    ``κ_max = |turn| / spiral_length`` along the first and falls back to 0 along the second.
+    The corner is ``2 · corner_length`` long. Along the first half the curvature rises from 0
+    to ``κ_max = turn / corner_length`` as the quintic smoothstep ``σ(s/ℓ)`` (see
+    :func:`smoothstep5`), along the second it falls back as ``σ(2 − s/ℓ)``; since
+    ``∫₀¹ σ = 1/2`` the heading turns by exactly ``turn``, and ``κ'`` is 0 at both ends and at
+    the apex.
 
     Parameters
     ----------
     turn : float
         Signed turning angle of the corner (rad), ``|turn| < π``.
-    spiral_length : float
-        Length of each of the two spirals (m), > 0.
+    corner_length : float
+        Length ``ℓ`` of each of the two ramps (m), > 0.
 
     Returns
     -------
@@ -360,31 +384,43 @@ def clothoid_corner(turn: float, spiral_length: float) -> tuple[float, float]:
 
     Examples
     --------
-    >>> [round(v, 6) for v in clothoid_corner(math.pi / 2, 1.0)]
-    [1.19054, 0.354244]
-    >>> clothoid_corner(0.0, 1.0)
+    >>> [round(v, 6) for v in smooth_corner(math.pi / 2, 1.0)]
+    [1.161394, 0.302926]
+    >>> smooth_corner(0.0, 1.0)
     (0.0, 0.0)
     """
     angle = abs(turn)
     if angle == 0.0:
         return 0.0, 0.0
-    sharp = angle / spiral_length**2
-    x, y = _fresnel_offset(np.zeros(1), np.zeros(1), np.array([sharp]), np.array([spiral_length]))
+    one = np.ones(1)
+    # The first ramp, from the origin along +x: its end is the apex.
+    x, y = _ramp_offset(
+        0.0 * one, 0.0 * one, angle / corner_length * one, corner_length * one, corner_length * one
+    )
     # By symmetry the apex lies on the bisector, which is normal to the apex tangent (turn/2).
     half = angle / 2.0
     return float(x[0] + y[0] * math.tan(half)), float(y[0] / math.cos(half))
 
 
+#: Former name of :func:`smooth_corner`, from when corners were Euler-spiral (clothoid) pairs.
+clothoid_corner = smooth_corner
+
+
 @dataclass(frozen=True)
 class _Piece:
-    """A path piece: ``φ(σ) = φ₀ + κ₀σ + cσ²/2`` for ``σ ∈ [0, length]``, from ``(x0, y0)``."""
+    """A path piece from ``(x0, y0)``, ``σ ∈ [0, length]``, with curvature and heading
+
+    ``κ(σ) = κ₀ + Δκ σ(σ/L)`` and ``φ(σ) = φ₀ + κ₀σ + Δκ L Σ(σ/L)`` (``L = length``,
+    ``σ(·)``, ``Σ(·)`` the quintic smoothstep and its integral). ``ramp = Δκ = 0`` gives lines
+    and arcs.
+    """
 
     length: float
     x0: float
     y0: float
     phi0: float
     kappa0: float = 0.0
-    sharp: float = 0.0
+    ramp: float = 0.0
 
     def end(self) -> tuple[float, float, float, float]:
         """Position, tangent angle and curvature at the end of the piece."""
@@ -405,43 +441,57 @@ class _Path:
         self._y0 = np.array([p.y0 for p in self.pieces])
         self._phi0 = np.array([p.phi0 for p in self.pieces])
         self._kappa0 = np.array([p.kappa0 for p in self.pieces])
-        self._sharp = np.array([p.sharp for p in self.pieces])
+        self._ramp = np.array([p.ramp for p in self.pieces])
 
     @property
     def max_abs_curvature(self) -> float:
-        ends = np.abs(self._kappa0 + self._sharp * self._len)
+        # σ is monotone, so κ is monotone along each piece: the extremes are at its ends.
+        ends = np.abs(self._kappa0 + self._ramp)
         return float(max(np.abs(self._kappa0).max(), ends.max()))
 
     @property
-    def max_abs_sharpness_jump(self) -> float:
-        """Largest step of ``dκ/ds`` between consecutive pieces (and at the path's ends)."""
-        padded = np.concatenate(([0.0], self._sharp, [0.0]))
-        return float(np.abs(np.diff(padded)).max())
+    def max_abs_curvature_rate_jump(self) -> float:
+        """Largest step of ``dκ/ds`` between consecutive pieces (and at the path's ends).
+
+        ``dκ/ds = (Δκ/L) σ'(σ/L)`` and ``σ'(0) = σ'(1) = 0``, so this is 0 for every path.
+        """
+        _, d_start, _ = smoothstep5(0.0)
+        _, d_end, _ = smoothstep5(1.0)
+        rate = self._ramp / self._len
+        starts = np.concatenate((rate * d_start, [0.0]))
+        ends = np.concatenate(([0.0], rate * d_end))
+        return float(np.abs(starts - ends).max())
 
     def evaluate(
         self, s: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Position, tangent angle, curvature and ``dκ/ds`` at arc lengths ``s``."""
         i = np.clip(np.searchsorted(self._s0, s, side="right") - 1, 0, len(self.pieces) - 1)
-        sigma = np.clip(s - self._s0[i], 0.0, self._len[i])
-        phi0, kappa0, sharp = self._phi0[i], self._kappa0[i], self._sharp[i]
-        phi = phi0 + sigma * (kappa0 + 0.5 * sharp * sigma)
-        kappa = kappa0 + sharp * sigma
+        size = self._len[i]
+        sigma = np.clip(s - self._s0[i], 0.0, size)
+        phi0, kappa0, ramp = self._phi0[i], self._kappa0[i], self._ramp[i]
+        u = sigma / size
+        step, dstep, _ = smoothstep5(u)
+        phi = phi0 + kappa0 * sigma + ramp * size * _smoothstep5_integral(u)
+        kappa = kappa0 + ramp * step
+        dkappa = ramp / size * dstep
         x = self._x0[i].copy()
         y = self._y0[i].copy()
-        spiral = sharp != 0.0
-        flat = ~spiral
+        curved = ramp != 0.0
+        flat = ~curved
         # Lines and arcs: the chord 2 sin(κσ/2)/κ along the mean direction is exact, has no
         # cancellation for small κσ and reduces to σ for κ = 0.
         half = 0.5 * kappa0[flat] * sigma[flat]
         chord = sigma[flat] * np.sinc(half / np.pi)
         x[flat] += chord * np.cos(phi0[flat] + half)
         y[flat] += chord * np.sin(phi0[flat] + half)
-        if spiral.any():
-            dx, dy = _fresnel_offset(phi0[spiral], kappa0[spiral], sharp[spiral], sigma[spiral])
-            x[spiral] += dx
-            y[spiral] += dy
-        return x, y, phi, kappa, sharp
+        if curved.any():
+            dx, dy = _ramp_offset(
+                phi0[curved], kappa0[curved], ramp[curved], size[curved], sigma[curved]
+            )
+            x[curved] += dx
+            y[curved] += dy
+        return x, y, phi, kappa, dkappa
 
 
 # --------------------------------------------------------------------------------------------
@@ -748,13 +798,14 @@ class Wait(Primitive):
 
 @dataclass(frozen=True)
 class Waypoints(Primitive):
-    """A polyline from the current position through ``points``, corners smoothed by clothoids.
+    """A polyline from the current position through ``points``, with smoothed corners.
 
-    Each corner is replaced by a symmetric pair of Euler spirals, each ``corner_length`` long:
-    the curvature rises linearly from 0 to ``κ_max = |Δ| / corner_length`` and back, so the
-    curvature (and ``p̈``) is continuous and the speed does not drop at the corners. The heading
-    follows the tangent. The path goes exactly through the last point and passes each corner
-    point at the distance given by :func:`clothoid_corner`. If the first segment does not
+    Each corner turning by ``Δ`` is replaced by a symmetric pair of curvature ramps, each
+    ``corner_length`` long: the curvature rises from 0 to ``κ_max = |Δ| / corner_length`` as
+    the quintic smoothstep and falls back the same way, so the curvature and its derivative
+    (hence ``p̈`` and ``ψ̈``) are continuous and the speed does not drop at the corners. The
+    heading follows the tangent. The path goes exactly through the last point and passes each
+    corner point at the distance given by :func:`smooth_corner`. If the first segment does not
     start along the current heading, the frame first pivots in place (see :class:`PathMotion`).
 
     Parameters
@@ -763,7 +814,8 @@ class Waypoints(Primitive):
         World coordinates (m), at least one; consecutive points (and the first point and the
         current position) must differ.
     corner_length : float, default 1.0
-        Length of each spiral of a corner (m), > 0. The two tangent lengths of the corners at
+        Length of each of the two curvature ramps of a corner (m), > 0: a corner is
+        ``2 · corner_length`` long. The two tangent lengths of the corners at
         both ends of a segment must fit on it.
 
     Examples
@@ -814,7 +866,7 @@ different from points[0]
         units = seg / lengths[:, None]
         turns = self._turns(units, field)
         ell = self.corner_length
-        tangents = [0.0, *(clothoid_corner(d, ell)[0] for d in turns), 0.0]
+        tangents = [0.0, *(smooth_corner(d, ell)[0] for d in turns), 0.0]
         self._check_fit(lengths, tangents, field)
 
         phases: list[_Phase] = []
@@ -868,9 +920,10 @@ different from points[0]
     def _corner(self, start: np.ndarray, heading: float, turn: float) -> list[_Piece]:
         ell = self.corner_length
         kappa_max = turn / ell
-        rise = _Piece(ell, float(start[0]), float(start[1]), heading, 0.0, kappa_max / ell)
-        x, y, phi, kappa = rise.end()
-        return [rise, _Piece(ell, x, y, phi, kappa, -kappa_max / ell)]
+        rise = _Piece(ell, float(start[0]), float(start[1]), heading, 0.0, kappa_max)
+        x, y, phi, _ = rise.end()
+        # κ₀ + Δκ σ(u) = κ_max (1 − σ(u)) = κ_max σ(1 − u): the mirror image of the rise.
+        return [rise, _Piece(ell, x, y, phi, kappa_max, -kappa_max)]
 
 
 def _vertex_name(j: int) -> str:
@@ -1223,13 +1276,15 @@ class PathMotion:
 
     @property
     def heading_accel_jump_bound(self) -> float:
-        """Upper bound of the steps of ``ψ̈`` (rad/s²) at clothoid ends, 0 without Waypoints.
+        """Upper bound of the steps of ``ψ̈`` (rad/s²) along the motion: 0.
 
-        ``ψ̈`` steps by ``|Δκ'| ṡ²`` where an Euler spiral starts or ends while moving; every
-        other column of the table is continuous.
+        ``ψ̈ = κ' ṡ² + κ s̈`` would step by ``|Δκ'| ṡ²`` where ``dκ/ds`` steps while moving. The
+        pieces of every path join with ``dκ/ds = 0`` on both sides (and curvature only steps
+        at rest), so this is 0 and every column of the table is continuous. Kept so callers
+        can check it.
         """
         bounds = [
-            p.profile.peak_speed**2 * p.path.max_abs_sharpness_jump
+            p.profile.peak_speed**2 * p.path.max_abs_curvature_rate_jump
             for p in self._phases
             if isinstance(p, _Travel)
         ]

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from formationlab.errors import ConfigError
@@ -28,6 +29,7 @@ from formationlab.reference import (
     frame_table,
     make_primitive,
     primitive_kinds,
+    smooth_corner,
     smoothstep5,
 )
 
@@ -64,9 +66,18 @@ def fd_residual(motion: Motion, t: np.ndarray, h: float) -> list[tuple[np.ndarra
     return out
 
 
-def corner_knots(motion: PathMotion, index: int, ell: float) -> list[tuple[float, float]]:
-    """(time, dκ/ds step) where the Euler spirals of Waypoints primitive ``index`` start/end."""
+def time_at(motion: PathMotion, s: float, begin: float, end: float) -> float:
+    """The time at which ``motion`` has travelled ``s``, between ``begin`` and ``end``."""
+    return brentq(lambda t: motion.travelled(np.array([t]))[0] - s, begin, end, xtol=1e-13)
+
+
+def corners_of(motion: PathMotion, index: int) -> list[dict]:
+    """The corners of Waypoints primitive ``index``: vertex, unit segments, turn and knots.
+
+    ``knots`` are the times at which the corner starts, reaches its apex and ends.
+    """
     primitive = motion.primitives[index]
+    ell = primitive.corner_length
     begin, end = motion.spans[index]
     start = tuple(motion.sample(np.array([begin]))[0, :2])
     vertices = np.array([start, *primitive.points])
@@ -74,26 +85,37 @@ def corner_knots(motion: PathMotion, index: int, ell: float) -> list[tuple[float
     lengths = np.hypot(seg[:, 0], seg[:, 1])
     units = seg / lengths[:, None]
     s0 = float(motion.travelled(np.array([begin]))[0])
-    knots, polyline, saved = [], 0.0, 0.0
+    corners, polyline, saved = [], 0.0, 0.0
     for k in range(1, len(vertices) - 1):
         polyline += lengths[k - 1]
         a, b = units[k - 1], units[k]
         turn = math.atan2(a[0] * b[1] - a[1] * b[0], float(a @ b))
-        tangent, _ = clothoid_corner(turn, ell)
+        tangent, deviation = smooth_corner(turn, ell)
         s_in = s0 + polyline - tangent - saved
-        sharp = abs(turn) / ell**2
-        for s_knot, step in ((s_in, sharp), (s_in + ell, 2 * sharp), (s_in + 2 * ell, sharp)):
-            time = brentq(lambda t, s=s_knot: motion.travelled(np.array([t]))[0] - s, begin, end)
-            knots.append((time, step))
+        knots = [time_at(motion, s_in + j * ell, begin, end) for j in range(3)]
+        corners.append(
+            {
+                "vertex": vertices[k],
+                "unit_in": a,
+                "unit_out": b,
+                "turn": turn,
+                "ell": ell,
+                "tangent": tangent,
+                "deviation": deviation,
+                "s_in": s_in,
+                "knots": knots,
+            }
+        )
         saved += 2 * tangent - 2 * ell
-    return knots
+    return corners
 
 
-def far_from(t: np.ndarray, knots: list[float], width: float) -> np.ndarray:
-    mask = np.ones(t.shape, dtype=bool)
-    for knot in knots:
-        mask &= np.abs(t - knot) > width
-    return mask
+def path_curvature(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Speed, curvature ``κ = ψ̇/ṡ`` and ``dκ/ds = (ψ̈ − κ s̈)/ṡ²`` from frame rows."""
+    speed = np.hypot(rows[:, VX], rows[:, VY])
+    s_ddot = (rows[:, VX] * rows[:, AX] + rows[:, VY] * rows[:, AY]) / speed
+    kappa = rows[:, PSI_DOT] / speed
+    return speed, kappa, (rows[:, PSI_DDOT] - kappa * s_ddot) / speed**2
 
 
 # --------------------------------------------------------------------------------------------
@@ -111,31 +133,30 @@ SINGLE_PRIMITIVES = {
 }
 
 
-def knots_of(motion: PathMotion) -> list[float]:
-    out = []
-    for i, primitive in enumerate(motion.primitives):
-        if isinstance(primitive, Waypoints):
-            out += [t for t, _ in corner_knots(motion, i, primitive.corner_length)]
-    return out
-
-
 @pytest.mark.parametrize("name", [*SINGLE_PRIMITIVES, "mixed"])
 def test_analytic_derivatives_match_finite_differences(name):
     motion = mixed_chain()[0] if name == "mixed" else SINGLE_PRIMITIVES[name]
-    # The speed ramps are C² in ṡ, so a sixth-order stencil is only O(h²) across ramp ends:
-    # a small step keeps that far below the tolerance while rounding stays ~1e-11.
+    # The speed ramps are C² in ṡ (and the corners C² in κ), so a sixth-order stencil is only
+    # O(h²) across ramp ends: a small step keeps that far below the tolerance while rounding
+    # stays ~1e-11. No sample is excluded, corners included.
     h = 2.5e-4
     t = np.arange(-0.05, motion.duration + 0.05, h)
-    knots = knots_of(motion)
-    for (_, dcol), (times, residual) in zip(
-        DERIVATIVE_PAIRS, fd_residual(motion, t, h), strict=True
-    ):
-        smooth = far_from(times, knots, 4 * h)
-        assert residual[smooth].max() < 1e-7, (name, FRAME_COLUMNS[dcol], residual[smooth].max())
-        if dcol != PSI_DDOT and (~smooth).any():
-            # A stencil across a clothoid end sees a kink (the derivative is still continuous):
-            # the disagreement is O(h), not O(1).
-            assert residual[~smooth].max() < 1e-3, (name, FRAME_COLUMNS[dcol])
+    for (_, dcol), (_, residual) in zip(DERIVATIVE_PAIRS, fd_residual(motion, t, h), strict=True):
+        assert residual.max() < 1e-7, (name, FRAME_COLUMNS[dcol], residual.max())
+
+
+def test_finite_differences_through_the_corner_knots():
+    """Centred on every corner start, apex and end, the stencil agrees with ψ̇, ψ̈, v, a."""
+    motion, index = mixed_chain()
+    h = 1e-4
+    offsets = np.arange(-3, 4) * h
+    for corner in corners_of(motion, index):
+        for knot in corner["knots"]:
+            for shift in (-1.5 * h, 0.0, 0.5 * h):
+                rows = motion.sample(knot + shift + offsets)
+                for col, dcol in DERIVATIVE_PAIRS:
+                    numeric = float(FD6 @ rows[:, col]) / h
+                    assert numeric == pytest.approx(rows[3, dcol], abs=1e-7), FRAME_COLUMNS[dcol]
 
 
 @pytest.mark.parametrize("name", [*SINGLE_PRIMITIVES, "mixed"])
@@ -144,30 +165,38 @@ def test_every_column_is_continuous(name):
     dt = 1e-4
     t = np.arange(-0.01, motion.duration + 0.01, dt)
     jumps = np.abs(np.diff(motion.sample(t), axis=0))
-    knots = knots_of(motion)
     for col in range(9):
-        keep = far_from(t[1:], knots, 2 * dt) if col == PSI_DDOT else slice(None)
-        # Every rate in these motions is below 2 (m/s, m/s², rad/s, ...): a step is a bug.
-        assert jumps[keep, col].max() < 2.0 * dt, (name, FRAME_COLUMNS[col])
+        # Every rate in these motions is below 2 (m/s, m/s², rad/s, ..., rad/s³ for ψ̈): a
+        # step, e.g. of ψ̈ at a corner's ends or apex, is a bug. No sample is excluded.
+        assert jumps[:, col].max() < 2.0 * dt, (name, FRAME_COLUMNS[col])
 
 
-def test_psi_ddot_steps_at_clothoid_ends_exactly_as_documented():
+def test_psi_ddot_is_continuous_at_the_corner_knots():
     motion, index = mixed_chain()
-    dt = 1e-6
-    steps = []
-    for knot, sharp in corner_knots(motion, index, 1.0):
-        rows = motion.sample(np.array([knot - dt, knot, knot + dt]))
-        speed = math.hypot(rows[1, VX], rows[1, VY])
-        observed = abs(rows[2, PSI_DDOT] - rows[0, PSI_DDOT])
-        assert observed == pytest.approx(sharp * speed**2, rel=1e-3, abs=1e-6)
-        # The rest of the row does not step.
-        assert np.abs(rows[2, :PSI_DDOT] - rows[0, :PSI_DDOT]).max() < 1e-5
-        steps.append(observed)
-    assert max(steps) <= motion.heading_accel_jump_bound + 1e-9
-    assert max(steps) == pytest.approx(motion.heading_accel_jump_bound, rel=1e-3)
+    eps = 1e-7
+    for corner in corners_of(motion, index):
+        for knot in corner["knots"]:
+            rows = motion.sample(np.array([knot - eps, knot, knot + eps]))
+            # The old Euler spirals stepped ψ̈ by |Δ| ṡ²/ℓ² ≈ 0.4 rad/s² here (0.8 at the apex).
+            assert np.abs(np.diff(rows, axis=0)).max() < 10 * eps
+    assert motion.heading_accel_jump_bound == 0.0
 
 
-def test_no_heading_accel_step_without_clothoids():
+def test_obstacle_route_psi_ddot_jump_shrinks_with_dt():
+    from formationlab import paper
+
+    route = Waypoints(paper.obstacle_route(), corner_length=paper.CORNER_LENGTH_M)
+    motion = PathMotion([route], cruise_speed=paper.CRUISE_SPEED, max_accel=paper.MAX_ACCEL)
+    jumps = []
+    for dt in (1e-3, 1e-4):
+        rows = motion.sample(np.arange(0.0, motion.duration, dt))
+        jumps.append(np.abs(np.diff(rows[:, PSI_DDOT])).max())
+    # O(dt): a tenth of the step gives a tenth of the jump (a step would not shrink at all).
+    assert jumps[1] == pytest.approx(jumps[0] / 10, rel=0.05)
+    assert jumps[1] < 1e-5
+
+
+def test_no_heading_accel_step_without_waypoints():
     motion = PathMotion([Forward(2.0), TurnLeft(1.0), Backward(1.0)])
     assert motion.heading_accel_jump_bound == 0.0
 
@@ -310,34 +339,112 @@ def test_waypoints_pass_by_each_corner_and_end_on_the_last_point():
     ell = 1.5
     motion = PathMotion([Waypoints(CORNERS, corner_length=ell)])
     rows = motion.sample(np.arange(0.0, motion.duration + 1e-3, 1e-3))
-    vertices = np.array([(0.0, 0.0), *CORNERS])
-    for k in range(1, len(vertices) - 1):
-        seg_in, seg_out = vertices[k] - vertices[k - 1], vertices[k + 1] - vertices[k]
-        cross = seg_in[0] * seg_out[1] - seg_in[1] * seg_out[0]
-        turn = math.atan2(cross, float(seg_in @ seg_out))
-        _, deviation = clothoid_corner(turn, ell)
-        closest = np.hypot(*(rows[:, :2] - vertices[k]).T).min()
+    corners = corners_of(motion, 0)
+    assert len(corners) == 3
+    for corner in corners:
+        closest = np.hypot(*(rows[:, :2] - corner["vertex"]).T).min()
         # Samples are 0.5 mm apart along the path: the closest one is within 1e-6 m of the apex.
-        assert closest <= deviation + 1e-6
-        assert closest >= deviation - 1e-12
+        assert closest <= corner["deviation"] + 1e-6
+        assert closest >= corner["deviation"] - 1e-12
+        apex = motion.sample(np.array([corner["knots"][1]]))[0, :2]
+        assert math.dist(apex, corner["vertex"]) == pytest.approx(corner["deviation"], abs=1e-11)
     assert motion.final_pose()[:2] == pytest.approx(CORNERS[-1], abs=1e-12)
     assert motion.final_pose()[2] == pytest.approx(-math.pi / 2, abs=1e-12)
     assert rows[-1, :2] == pytest.approx(CORNERS[-1], abs=1e-12)
 
 
-def test_waypoints_curvature_is_continuous_and_heading_follows_the_tangent():
-    motion = PathMotion([Waypoints(CORNERS, corner_length=1.5)])
+def test_corner_heading_turns_by_exactly_the_corner_angle():
+    motion, index = mixed_chain()
+    for corner in corners_of(motion, index):
+        t_in, t_apex, t_out = corner["knots"]
+        psi_in, psi_apex, psi_out = motion.sample(np.array([t_in, t_apex, t_out]))[:, PSI]
+        assert psi_out - psi_in == pytest.approx(corner["turn"], abs=1e-9)
+        assert psi_apex - psi_in == pytest.approx(corner["turn"] / 2, abs=1e-9)
+    # The whole primitive: pivot onto the first segment, then the corners' turns, never
+    # re-wrapped.
+    begin, end = motion.spans[index]
+    psi_begin, psi_end = motion.sample(np.array([begin, end]))[:, PSI]
+    start = motion.sample(np.array([begin]))[0, :2]
+    first = motion.primitives[index].points[0]
+    heading_in = math.atan2(first[1] - start[1], first[0] - start[0])
+    pivot = math.atan2(math.sin(heading_in - psi_begin), math.cos(heading_in - psi_begin))
+    total = sum(c["turn"] for c in corners_of(motion, index))
+    assert psi_end == pytest.approx(psi_begin + pivot + total, abs=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    turn=st.floats(-3.1, 3.1).filter(lambda d: abs(d) > 1e-3),
+    ell=st.floats(0.2, 5.0),
+)
+def test_corner_joins_both_segments_tangentially(turn, ell):
+    """The corner leaves the first segment and joins the second at the tangent length."""
+    tangent, _ = smooth_corner(turn, ell)
+    leg = tangent + 1.0
+    vertex = np.array([leg, 0.0])
+    unit_out = np.array([math.cos(turn), math.sin(turn)])
+    motion = PathMotion([Waypoints([tuple(vertex), tuple(vertex + leg * unit_out)], ell)])
+    begin, end = motion.spans[-1]
+    s_in = leg - tangent
+    # Just before the corner's end the path already lies on the second segment's line: the
+    # curvature and its first two derivatives vanish there (offset ~ (δ/ℓ)⁶ ℓ, < 1e-15 m).
+    t = np.linspace(time_at(motion, s_in + 2 * ell - 1e-3 * ell, begin, end), end, 201)
+    rows = motion.sample(t)
+    rel = rows[:, :2] - vertex
+    off_line = rel[:, 0] * unit_out[1] - rel[:, 1] * unit_out[0]
+    assert np.abs(off_line).max() < 1e-12 * max(1.0, ell)
+    assert np.abs(rows[:, PSI] - rows[-1, PSI]).max() < 1e-9
+    assert rows[-1, PSI] == pytest.approx(turn, abs=1e-12)
+    assert rows[-1, :2] == pytest.approx(vertex + leg * unit_out, abs=1e-12)
+
+
+def test_smooth_corner_matches_adaptive_quadrature():
+    """The 16-point Gauss–Legendre apex against scipy's adaptive quadrature (~1e-15)."""
+
+    def heading(u, turn):
+        return turn * u**4 * (2.5 - 3.0 * u + u * u)
+
+    worst = 0.0
+    for turn in (1e-3, 0.3, 1.0, math.pi / 2, 2.5, 3.1):
+        for ell in (0.1, 1.0, 3.0, 10.0):
+            x = ell * quad(lambda u, d=turn: math.cos(heading(u, d)), 0, 1, epsabs=1e-15)[0]
+            y = ell * quad(lambda u, d=turn: math.sin(heading(u, d)), 0, 1, epsabs=1e-15)[0]
+            half = turn / 2
+            tangent, deviation = smooth_corner(turn, ell)
+            worst = max(
+                worst,
+                abs(tangent - (x + y * math.tan(half))) / ell,
+                abs(deviation - y / math.cos(half)) / ell,
+            )
+            assert smooth_corner(-turn, ell) == (tangent, deviation)
+    assert worst < 1e-13
+    assert clothoid_corner is smooth_corner  # the former name still works
+
+
+def test_waypoints_curvature_and_its_derivative_are_continuous():
+    ell = 1.5
+    motion = PathMotion([Waypoints(CORNERS, corner_length=ell)])
     dt = 1e-4
     rows = motion.sample(np.arange(0.0, motion.duration, dt))
     speed = np.hypot(rows[:, VX], rows[:, VY])
     moving = speed > 0.05
-    rows, speed = rows[moving], speed[moving]
-    kappa = (rows[:, VX] * rows[:, AY] - rows[:, VY] * rows[:, AX]) / speed**3
-    assert np.abs(np.diff(kappa)).max() < 1e-3
-    assert kappa == pytest.approx(rows[:, PSI_DOT] / speed, abs=1e-9)
+    rows = rows[moving]
+    speed, kappa, dkappa = path_curvature(rows)
+    geometric = (rows[:, VX] * rows[:, AY] - rows[:, VY] * rows[:, AX]) / speed**3
+    assert kappa == pytest.approx(geometric, abs=1e-9)
     tangent = np.arctan2(rows[:, VY], rows[:, VX])
     assert np.abs(np.angle(np.exp(1j * (tangent - rows[:, PSI])))).max() < 1e-9
-    assert abs(kappa).max() == pytest.approx(math.pi / 2 / 1.5, rel=1e-3)
+    # Curvature rises to Δ/ℓ and κ' to (15/8) Δ/ℓ², both continuous (steps ~ ds = 5e-5 m).
+    assert abs(kappa).max() == pytest.approx(math.pi / 2 / ell, rel=1e-6)
+    assert abs(dkappa).max() == pytest.approx(15 / 8 * (math.pi / 2) / ell**2, rel=1e-6)
+    assert np.abs(np.diff(kappa)).max() < 1e-4
+    assert np.abs(np.diff(dkappa)).max() < 1e-3
+    # At the corners' ends and apex κ' is 0 (and κ is 0 at the ends, Δ/ℓ at the apex).
+    for corner in corners_of(motion, 0):
+        knots = motion.sample(np.array(corner["knots"]))
+        _, k, dk = path_curvature(knots)
+        assert k == pytest.approx([0.0, corner["turn"] / ell, 0.0], abs=1e-9)
+        assert dk == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
 
 
 def test_corners_keep_speed_and_report_lateral_acceleration():
