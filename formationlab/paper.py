@@ -344,8 +344,8 @@ def obstacle_avoidance(
     - **Route**: a :class:`~formationlab.reference.Waypoints` path with smoothly curved
       corners (two 3 m curvature ramps each): straight to x = 8 m, a 30° sidestep to the lane
       y = 6 m, along the lane past the obstacle, back down at 30° from x = 54 m, and straight
-      to (80, 0). The reference point is the team **centroid** (``centre: centroid``), so the path is the
-      team's centre line.
+      to (80, 0). The reference point is the team **centroid** (``centre: centroid``), so the
+      path is the team's centre line.
     - **Why a column**: it is the narrowest shape. On the lane its discs are 6 − 4 − 0.3 =
       1.7 m from the obstacle, whereas the wedge there would put robots 3 and 5 at y = 4.6 and
       3.2 m — robot 5 inside the obstacle. Passing as a wedge would need a sidestep of more than
