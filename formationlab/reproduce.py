@@ -164,6 +164,16 @@ def _failed(run: Run, tol: float = 0.05) -> bool:
     return _diverged(run) or final is None or final > tol
 
 
+def _by_condition(seen_under: list[str], measured: str) -> Finding:
+    """The verdict of a claim whose effect shows under the conditions ``seen_under``:
+    agrees if it shows ideally, partly if only under some blamed condition."""
+    if "ideal" in seen_under:
+        return Finding("agrees", measured)
+    if seen_under:
+        return Finding("partly", measured, "only under " + ", ".join(seen_under))
+    return Finding("disagrees", measured)
+
+
 # --- the claims --------------------------------------------------------------------------------
 
 
@@ -189,9 +199,7 @@ def _c2(r: Runs) -> Finding:
         parts.append(f"{c}: {_fmt(sd, ' m')} of {_fmt(length, ' m')}")
         if _cut_short(run):
             short.append(c)
-    verdict = "agrees" if "ideal" in short else ("partly" if short else "disagrees")
-    when = ("only under " + ", ".join(short)) if short and "ideal" not in short else ""
-    return Finding(verdict, "stable distance of the line turning right — " + "; ".join(parts), when)
+    return _by_condition(short, "stable distance of the line turning right — " + "; ".join(parts))
 
 
 def _c3(r: Runs) -> Finding:
@@ -203,9 +211,7 @@ def _c3(r: Runs) -> Finding:
         rows.append(f"{c}: diamond {_fmt(d, ' rad')} vs line {_fmt(line, ' rad')}")
         if d > 1.2 * line:
             worse.append(c)
-    verdict = "agrees" if "ideal" in worse else ("partly" if worse else "disagrees")
-    return Finding(verdict, "swing (heading vs slot course) turning right — " + "; ".join(rows),
-                   ("under " + ", ".join(worse)) if worse else "")  # fmt: skip
+    return _by_condition(worse, "swing (heading vs slot course) turning right — " + "; ".join(rows))
 
 
 def _c4(r: Runs) -> Finding:
@@ -217,9 +223,7 @@ def _c4(r: Runs) -> Finding:
         rows.append(f"{c}: backward {_fmt(b, ' s')} vs forward {_fmt(f, ' s')}")
         if (math.isnan(b) and not math.isnan(f)) or b > 1.2 * f:
             slower.append(c)
-    verdict = "agrees" if "ideal" in slower else ("partly" if slower else "disagrees")
-    return Finding(verdict, "settling time of the line — " + "; ".join(rows),
-                   ("under " + ", ".join(slower)) if slower else "")  # fmt: skip
+    return _by_condition(slower, "settling time of the line — " + "; ".join(rows))
 
 
 def _mean_over(r: Runs, law: str, key: str, condition: str = "ideal") -> float:
@@ -246,9 +250,7 @@ def _c6(r: Runs) -> Finding:
         rows.append(f"{c}: {len(bad)}/16 cut short, {div}/16 diverged")
         if bad:
             short.append(c)
-    verdict = "agrees" if "ideal" in short else ("partly" if short else "disagrees")
-    return Finding(verdict, "passivity law — " + "; ".join(rows),
-                   ("under " + ", ".join(short)) if short else "")  # fmt: skip
+    return _by_condition(short, "passivity law — " + "; ".join(rows))
 
 
 def _c7(r: Runs) -> Finding:
