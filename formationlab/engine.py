@@ -13,8 +13,10 @@ Per control tick ``k`` (physics step ``n = k·P``, ``P = control_period/dt``):
 3. for each robot: read its own (possibly delayed, noisy) measurement and the errors its
    neighbours sent (delayed, possibly lost → hold last value), call the law, add the
    feed-forward, linearize at the measured state, clip to the actuator limits;
-4. integrate with (F, τ) held: all robots after all laws (``synchronous``), or each robot right
-   after its own law so that later robots see it moved (``sequential``).
+4. integrate with (F, τ) held. ``synchronous``: every robot's measurement and message is taken
+   first, from one snapshot, then the team goes through law → linearization → integration in
+   cache-sized blocks; ``sequential``: each robot measures, reads and moves in turn, so later
+   robots see the earlier ones moved.
 
 The engine knows arrays only; :mod:`formationlab.simulation` builds them from a scenario.
 """
