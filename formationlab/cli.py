@@ -221,6 +221,38 @@ def explain(
 
 
 @app.command()
+def tune(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
+    set_: Annotated[list[str] | None, typer.Option("--set", help="override")] = None,
+    gains: Annotated[str | None, typer.Option("--gains", help="e.g. kg,dg (default: all)")] = None,
+    margin: Annotated[
+        float, typer.Option("--margin", help="robust to period and latency × this")
+    ] = 1.5,
+    low: Annotated[float, typer.Option("--min", help="lower bound of every gain")] = 0.05,
+    high: Annotated[float, typer.Option("--max", help="upper bound of every gain")] = 10.0,
+    out: Annotated[Path | None, typer.Option("--out", help="write the tuned scenario")] = None,
+) -> None:
+    """Tune the law's gains for the fastest worst-case convergence (linear model), then check
+    by simulation."""
+    from formationlab.analysis.tune import tune as run_tune
+
+    try:
+        sc = _load(scenario, set_)
+        names = [g.strip() for g in gains.split(",")] if gains else None
+        with _stages(True) as progress:
+            progress.add_task(f"tuning {sc.name}", total=None)
+            result = run_tune(sc, gains=names, bounds=(low, high), margin=margin)
+    except FormationLabError as exc:
+        _fail(exc)
+        return
+    typer.echo(result.summary())
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(yaml.safe_dump(result.tuned.resolved(), sort_keys=False), encoding="utf-8")
+        typer.echo(f"wrote {out}")
+
+
+@app.command()
 def scenarios() -> None:
     """List the built-in scenarios."""
     from formationlab.catalogue import get_scenario, scenario_names

@@ -1,4 +1,4 @@
-"""Analysis: closed-form bounds per ring mode, and a linear predictor of any setting."""
+"""Analysis: closed-form bounds per ring mode, a linear predictor of any setting, tuning."""
 
 from formationlab.analysis.predict import Prediction, predict
 from formationlab.analysis.stability import (
@@ -8,13 +8,16 @@ from formationlab.analysis.stability import (
     sampling_bound,
     stability_report,
 )
+from formationlab.analysis.tune import TuneResult, tune
 
 __all__ = [
     "ModeBounds",
     "Prediction",
+    "TuneResult",
     "delay_margin",
     "mode_gains",
     "predict",
     "sampling_bound",
     "stability_report",
+    "tune",
 ]

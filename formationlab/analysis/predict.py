@@ -63,11 +63,12 @@ class _Setting:
     sequential: bool
 
 
-def _setting(scenario: Scenario) -> _Setting:
+def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
+    """The linear model's inputs; ``gains`` (validated) replace the scenario's law gains."""
     law = get_law(scenario.law.name)
     if law.linear is None:
         raise ConfigError("law.name", law.name, "a law with a linear model (LinearLaw)")
-    lin = law.linear(scenario.law.gains())
+    lin = law.linear(scenario.law.gains() if gains is None else gains)
     topo = build_topology(scenario.topology, scenario.n_robots)
     g = scenario.integration
     return _Setting(
@@ -280,9 +281,16 @@ class Prediction:
         return "\n".join(lines)
 
 
-def predict(scenario: Scenario) -> Prediction:
-    """Linear prediction of a scenario's stability (see the module docstring)."""
-    M, T = transition_matrix(_setting(scenario))
+def _dominant(s: _Setting) -> tuple[complex, float]:
+    M, T = transition_matrix(s)
     eig = _spectrum(M)
-    k = int(np.argmax(np.abs(eig)))
-    return Prediction(scenario, float(abs(eig[k])), complex(eig[k]), T)
+    return complex(eig[int(np.argmax(np.abs(eig)))]), T
+
+
+def predict(scenario: Scenario, gains: dict | None = None) -> Prediction:
+    """Linear prediction of a scenario's stability (see the module docstring).
+
+    ``gains`` (validated by the law, e.g. ``law.parse_gains({...})``) replace the scenario's.
+    """
+    dominant, T = _dominant(_setting(scenario, gains))
+    return Prediction(scenario, float(abs(dominant)), dominant, T)

@@ -1,0 +1,157 @@
+"""Tune gains automatically: the fastest convergence that stays stable with a safety margin.
+
+The objective is the linear model of :mod:`formationlab.analysis.predict`: the decay rate of
+the team's slowest mode, taken in the worst of several *robustness cases* — the scenario
+itself, and the same with its control period and latency stretched by ``margin`` (a setting
+that only just converges is useless on a real robot whose delays vary). Gains are searched in
+log space within bounds with scipy's differential evolution (seeded, so deterministic), and
+the winner is checked by simulation.
+
+Examples
+--------
+>>> from formationlab.scenario import parse_scenario
+>>> sc = parse_scenario({"comms": {"latency_own": 0.2, "latency_neighbour": 0.2},
+...                      "integration": {"duration": 10.0}})
+>>> res = tune(sc, gains=("kg", "dg"), bounds=(0.1, 5.0), maxiter=4)
+>>> res.after_rate < res.before_rate    # faster worst-case decay than the defaults
+True
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from formationlab.analysis.predict import predict
+from formationlab.errors import ConfigError
+from formationlab.laws import get_law
+from formationlab.scenario import Scenario
+
+__all__ = ["TuneResult", "robustness_cases", "tune"]
+
+
+def robustness_cases(scenario: Scenario, margin: float) -> list[Scenario]:
+    """The scenario, and the same with control period and latencies stretched by ``margin``."""
+    cases = [scenario]
+    if margin <= 1.0:
+        return cases
+    g, c = scenario.integration, scenario.comms
+    stretched: dict[str, Any] = {}
+    if c.latency_own or c.latency_neighbour:
+        stretched["comms.latency_own"] = c.latency_own * margin
+        stretched["comms.latency_neighbour"] = c.latency_neighbour * margin
+    period = round(g.control_period * margin / g.dt) * g.dt
+    if period > g.control_period:
+        stretched["integration.control_period"] = period
+        stretched["integration.duration"] = max(g.duration, period)
+    if stretched:
+        cases.append(scenario.with_overrides(stretched))
+    return cases
+
+
+def _worst_rate(cases: list[Scenario], names: Sequence[str], values: np.ndarray) -> float:
+    """Largest (slowest, or growing) dominant rate over the cases, for these gain values."""
+    law = get_law(cases[0].law.name)
+    given = {k: v for k, v in cases[0].law.resolved().items() if k not in ("name", "feedforward")}
+    given.update({n: float(v) for n, v in zip(names, values, strict=True)})
+    for derived in law.derived:
+        given.pop(derived, None)
+    gains = law.parse_gains(given)
+    return max(predict(sc, gains).rate for sc in cases)
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """Tuned gains, the worst-case rates before and after, and the simulated check."""
+
+    scenario: Scenario
+    tuned: Scenario
+    gains: dict[str, float]
+    before_rate: float
+    after_rate: float
+    margin: float
+    before_settling_s: float | None = None
+    after_settling_s: float | None = None
+
+    def summary(self) -> str:
+        def settle(x):
+            return "did not settle" if x is None else f"{x:.3g} s"
+
+        gains = ", ".join(f"{k} = {v:.4g}" for k, v in self.gains.items())
+        return (
+            f"tuned {gains}\n"
+            f"worst-case decay (margin ×{self.margin:g} on period and latency): "
+            f"{-self.before_rate:.3g}/s → {-self.after_rate:.3g}/s\n"
+            f"simulated settling time: {settle(self.before_settling_s)} → "
+            f"{settle(self.after_settling_s)}"
+        )
+
+
+def tune(
+    scenario: Scenario,
+    gains: Sequence[str] | None = None,
+    bounds: tuple[float, float] = (0.05, 10.0),
+    margin: float = 1.5,
+    maxiter: int = 20,
+    seed: int = 0,
+    verify: bool = True,
+) -> TuneResult:
+    """Search the law's scalar gains for the fastest worst-case decay (see module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    gains : names of the law's gains to tune (default: all its scalar stiffness/damping gains)
+    bounds : (low, high) for every tuned gain
+    margin : robustness factor on control period and latency (1 = none)
+    maxiter, seed : differential-evolution settings
+    verify : also simulate before and after and report the settling times
+    """
+    import scipy.optimize
+
+    law = scenario.law.resolved()
+    names = list(gains) if gains is not None else _default_gains(scenario.law.name, law)
+    for name in names:
+        if name not in law or not isinstance(law[name], float):
+            raise ConfigError("gains", name, "scalar gains of the law: " + ", ".join(
+                k for k, v in law.items() if isinstance(v, float)))  # fmt: skip
+    low, high = bounds
+    if not 0 < low < high or not math.isfinite(high):
+        raise ConfigError("bounds", bounds, "0 < low < high < ∞")
+    cases = robustness_cases(scenario, margin)
+    start = np.log([min(max(law[n], low), high) for n in names])
+
+    def objective(x: np.ndarray) -> float:
+        return _worst_rate(cases, names, np.exp(x))
+
+    found = scipy.optimize.differential_evolution(
+        objective, [(math.log(low), math.log(high))] * len(names), x0=start, seed=seed,
+        maxiter=maxiter, popsize=8, tol=1e-6, polish=False, init="sobol",
+    )  # fmt: skip
+    best = np.exp(found.x)
+    before = _worst_rate(cases, names, np.array([law[n] for n in names]))
+    after = float(found.fun)
+    if after > before:  # the defaults were better than anything found: keep them
+        best, after = np.array([law[n] for n in names]), before
+    values = {n: float(v) for n, v in zip(names, best, strict=True)}
+    tuned = scenario.with_overrides({f"law.{n}": v for n, v in values.items()})
+    settle_before = settle_after = None
+    if verify:
+        from formationlab.simulation import simulate_batch
+
+        band = scenario.metrics.settle_band
+        res = simulate_batch([scenario, tuned])
+        settle_before = res[0].metrics(band=band)["team"]["settling_time_s"]
+        settle_after = res[1].metrics(band=band)["team"]["settling_time_s"]
+    return TuneResult(scenario, tuned, values, before, after, margin, settle_before, settle_after)
+
+
+def _default_gains(law_name: str, law: dict[str, Any]) -> list[str]:
+    preferred = {"coupled": ["kg", "dg", "kf", "df"], "passivity": ["kg", "kf", "d"],
+                 "saturated": ["kg", "d", "kf"]}  # fmt: skip
+    names = preferred.get(law_name, [k for k, v in law.items() if isinstance(v, float)])
+    return [n for n in names if isinstance(law.get(n), float)]
