@@ -232,8 +232,7 @@ def tune(
     high: Annotated[float, typer.Option("--max", help="upper bound of every gain")] = 10.0,
     out: Annotated[Path | None, typer.Option("--out", help="write the tuned scenario")] = None,
 ) -> None:
-    """Tune the law's gains for the fastest worst-case convergence (linear model), then check
-    by simulation."""
+    """Tune the gains for the fastest robust convergence (linear model), checked by simulation."""
     from formationlab.analysis.tune import tune as run_tune
 
     try:
