@@ -35,13 +35,14 @@ they can be recomputed from ``world.json`` and the trajectory; ``load`` returns
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
 import shutil
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, overload
 
@@ -212,6 +213,10 @@ class SimulationResult:
     scenario: dict[str, Any]
     world: dict[str, Any] | None = None
     clearance: np.ndarray | None = None
+    # metrics per (band, threshold): a run's files, report and summary table all need them
+    _metrics: dict[tuple[float, float], dict[str, Any]] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         self.log = _float_array("log", self.log, 3)
@@ -318,10 +323,13 @@ class SimulationResult:
         dict
             ``{"team": team_metrics(...), "robots": robot_metrics(...)}``.
         """
-        return {
-            "team": self.team_metrics(band, threshold),
-            "robots": robot_metrics(self.t, self.log, self.frame, band=band),
-        }
+        key = (float(band), float(threshold))
+        if key not in self._metrics:
+            self._metrics[key] = {
+                "team": self.team_metrics(band, threshold),
+                "robots": robot_metrics(self.t, self.log, self.frame, band=band),
+            }
+        return copy.deepcopy(self._metrics[key])
 
     def team_metrics(self, band: float = 0.05, threshold: float = 1.0) -> dict[str, Any]:
         """Team metrics only (:func:`formationlab.metrics.team_metrics`); see :meth:`metrics`."""

@@ -11,7 +11,6 @@ Units are SI everywhere (m, s, rad, kg, N, N·m). Robots are numbered from 1.
 
 from __future__ import annotations
 
-import math
 import typing
 from pathlib import Path
 from typing import Any, Literal
@@ -567,7 +566,3 @@ def load_scenario(path: str | Path) -> Scenario:
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(str(path), f"invalid YAML at {where}", "valid YAML", problem) from None
     return parse_scenario(data, source=str(path))
-
-
-def is_finite_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)

@@ -130,6 +130,16 @@ def _robot_legend(ax: Axes, n: int, outside: bool = False, **kw: Any) -> None:
 # --------------------------------------------------------------------------- trajectories
 
 
+def _plan_axes(ax: Axes, limits: Sequence[float]) -> None:
+    """A plan view: equal-aspect metres within ``limits`` (x0, x1, y0, y1), light grid."""
+    ax.set_xlim(limits[0], limits[1])
+    ax.set_ylim(limits[2], limits[3])
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, lw=0.4, alpha=0.4)
+
+
 def plot_trajectories(
     result: SimulationResult, ax: Axes | None = None, *, formations: bool = True
 ) -> Figure:
@@ -201,12 +211,7 @@ def plot_trajectories(
             draw_formation(ax, result, row, text=text, below=k % 2 == 1)
         ax.add_line(Line2D([], [], ls="-", lw=0.9, color="#777777", marker="D", ms=5,
                            mfc="white", mec="#333333", label="desired formation"))  # fmt: skip
-    ax.set_xlim(limits[0], limits[1])
-    ax.set_ylim(limits[2], limits[3])
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, lw=0.4, alpha=0.4)
+    _plan_axes(ax, limits)
     if result.diverged:
         at = "" if result.diverged_at is None else f" at t = {result.diverged_at:.4g} s"
         ax.text(0.01, 0.01, f"diverged{at}: paths may leave the view", transform=ax.transAxes,
@@ -544,12 +549,7 @@ def plot_compare_trajectories(
             )
             ax.add_collection(LineCollection(segs, colors="black", linewidths=0.8,
                                              zorder=10 + k), autolim=False)  # fmt: skip
-    ax.set_xlim(limits[0], limits[1])
-    ax.set_ylim(limits[2], limits[3])
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, lw=0.4, alpha=0.4)
+    _plan_axes(ax, limits)
     names = sorted({scenario_name(r) for r in results})
     ax.set_title(f"Robot paths — {', '.join(names)}", loc="left", fontsize=11)
     ax.set_title(f"{len(results)} runs · ● end positions", loc="right", fontsize=8.5,
