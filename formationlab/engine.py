@@ -1,9 +1,10 @@
-"""The stepping kernel: a batch of teams, each integrated by RK4 under a sampled controller.
+"""The stepping kernel: a batch of teams, each moved by its robot model under a sampled controller.
 
 One compiled function, :func:`_run_teams`, runs every team of a batch in parallel (``prange``
 over teams; a team is simulated serially, so its random stream is deterministic whatever the
-thread count). The law is passed in as a first-class function value, so the kernel is compiled
-once with an explicit signature, cached on disk, and shared by every law.
+thread count). The law and the robot model's four functions are passed in as first-class
+function values, so the kernel is compiled once with an explicit signature, cached on disk, and
+shared by every law and every model. Array layouts are in :mod:`formationlab.layout`.
 
 Per control tick ``k`` (physics step ``n = k·P``, ``P = control_period/dt``):
 
@@ -12,13 +13,14 @@ Per control tick ``k`` (physics step ``n = k·P``, ``P = control_period/dt``):
    offsets, morphing when a switch is under way) and check for divergence;
 3. for each robot: read its own (possibly delayed, noisy) measurement and the errors its
    neighbours sent (delayed, possibly lost → hold last value), call the law, add the
-   feed-forward, linearize at the measured state, clip to the actuator limits;
-4. integrate with (F, τ) held. ``synchronous``: every robot's measurement and message is taken
-   first, from one snapshot, then the team goes through law → linearization → integration in
-   cache-sized blocks; ``sequential``: each robot measures, reads and moves in turn, so later
-   robots see the earlier ones moved.
+   feed-forward, linearize at the measured state and clip to the actuator limits (the
+   robot model's ``actuate``);
+4. integrate with the inputs held (the robot model's ``advance``). ``synchronous``: every
+   robot's measurement and message is taken first, from one snapshot, then the team goes
+   through law → linearization → integration in cache-sized blocks; ``sequential``: each robot
+   measures, reads and moves in turn, so later robots see the earlier ones moved.
 
-The engine knows arrays only; :mod:`formationlab.simulation` builds them from a scenario.
+The engine knows arrays only; :mod:`formationlab.compiled` builds them from a scenario.
 """
 
 from __future__ import annotations
@@ -30,63 +32,64 @@ import numba as nb
 import numpy as np
 from numba import types
 
-from formationlab.columns import LOG_COLUMNS
 from formationlab.laws.base import LAW_SIGNATURE
-from formationlab.model import rk4_step
+from formationlab.layout import (
+    FR_AX,
+    FR_AY,
+    FR_PSI,
+    FR_PSI_DDOT,
+    FR_PSI_DOT,
+    FR_PX,
+    FR_PY,
+    FR_VX,
+    FR_VY,
+    LOG_BODY,
+    LOG_DESIRED,
+    LOG_F,
+    LOG_HAND,
+    LOG_NU,
+    LOG_TAU,
+    N_LOG,
+    N_STATUS,
+    N_U,
+    SF_DURATION,
+    SF_NX,
+    SF_NY,
+    SF_PX,
+    SF_PY,
+    SF_RADIUS,
+    SF_TIME,
+    SI_KIND,
+    SI_NGEOM,
+    SI_TARGET,
+    ST_DIVERGED,
+    ST_DIVERGED_AT,
+    ST_ROWS,
+    ST_TICKS,
+    SW_NEAR,
+    SW_TIME,
+    TF_DIVERGENCE,
+    TF_LOSS,
+    TF_NOISE,
+    TI_FEEDFORWARD,
+    TI_FRAME,
+    TI_LAT_NBR,
+    TI_LAT_OWN,
+    TI_N_SWITCH,
+    TI_SEED,
+    TI_SEQUENTIAL,
+    U_F,
+    U_TAU,
+)
+from formationlab.models.base import (
+    ACTUATE_SIGNATURE,
+    ADVANCE_SIGNATURE,
+    HAND_SIGNATURE,
+    VIEW_SIGNATURE,
+)
 
-__all__ = ["LOG_COLUMNS", "EngineInputs", "EngineOutputs", "run_engine"]
+__all__ = ["KERNEL_SIGNATURE", "EngineInputs", "EngineOutputs", "desired_rows", "run_engine"]
 
-N_LOG = len(LOG_COLUMNS)
-
-# team_int columns
-TI_FEEDFORWARD = 0
-TI_LAT_OWN = 1
-TI_LAT_NBR = 2
-TI_SEQUENTIAL = 3
-TI_SEED = 4
-TI_FRAME = 5
-TI_N_SWITCH = 6
-N_TEAM_INT = 7
-
-# team_float columns
-TF_LOSS = 0
-TF_DIVERGENCE = 1
-TF_NOISE = 2  # 5 columns: x, y, theta, v, omega
-N_TEAM_FLOAT = 7
-
-# robot_par columns
-RP_M = 0
-RP_J = 1
-RP_L = 2
-RP_FMAX = 3
-RP_TMAX = 4
-N_ROBOT_PAR = 5
-
-# switch kinds and columns
-SW_TIME = 0
-SW_NEAR = 1
-SW_PAST = 2
-SI_KIND = 0
-SI_TARGET = 1
-SI_NGEOM = 2
-N_SW_INT = 3
-SF_TIME = 0
-SF_RADIUS = 1
-SF_PX = 2
-SF_PY = 3
-SF_NX = 4
-SF_NY = 5
-SF_DURATION = 6
-N_SW_FLOAT = 7
-
-# status columns
-ST_ROWS = 0
-ST_DIVERGED = 1
-ST_DIVERGED_AT = 2
-ST_TICKS = 3
-N_STATUS = 4
-
-_f8_1 = types.float64[::1]
 _f8_2 = types.float64[:, ::1]
 _f8_3 = types.float64[:, :, ::1]
 _f8_4 = types.float64[:, :, :, ::1]
@@ -96,27 +99,31 @@ _i8_3 = types.int64[:, :, ::1]
 _u1_3 = types.uint8[:, :, ::1]
 
 KERNEL_SIGNATURE = types.void(
-    _f8_3,  # state (B, N, 5), in: initial, out: final
-    _f8_3,  # robot_par (B, N, 5): m, J, L, F_max, tau_max
+    _f8_3,  # state (B, N, S), in: initial, out: final
+    _f8_3,  # robot_par (B, N, P): the robot model's packed parameters
+    types.FunctionType(HAND_SIGNATURE),  # robot model: hand point and velocity
+    types.FunctionType(ACTUATE_SIGNATURE),  # robot model: linearization + limits
+    types.FunctionType(ADVANCE_SIGNATURE),  # robot model: integration with held inputs
+    types.FunctionType(VIEW_SIGNATURE),  # robot model: the log's body columns
     types.FunctionType(LAW_SIGNATURE),  # law
     _f8_2,  # law_params (B, P)
     _f8_3,  # law_state (B, N, S)
     _i8_1,  # nbr_ptr (N + 1)
     _i8_1,  # nbr_idx (E)
-    _f8_3,  # frames (F, n_steps + 1, 9)
+    _f8_3,  # frames (F, n_steps + 1, N_FRAME)
     _f8_4,  # shapes (B, K, N, 2)
-    _i8_3,  # sw_int (B, S, 3)
-    _f8_3,  # sw_float (B, S, 7)
+    _i8_3,  # sw_int (B, S, N_SW_INT)
+    _f8_3,  # sw_float (B, S, N_SW_FLOAT)
     _f8_4,  # sw_geom (B, S, G, 4) segments x0, y0, x1, y1
     _u1_3,  # sw_robots (B, S, N)
-    _i8_2,  # team_int (B, 7)
-    _f8_2,  # team_float (B, 7)
+    _i8_2,  # team_int (B, N_TEAM_INT)
+    _f8_2,  # team_float (B, N_TEAM_FLOAT)
     types.float64,  # dt
     types.int64,  # steps per tick
     types.int64,  # n_ticks
     types.int64,  # log_every
-    _f8_4,  # log (B, rows, N, 19)
-    _f8_2,  # status (B, 4)
+    _f8_4,  # log (B, rows, N, N_LOG)
+    _f8_2,  # status (B, N_STATUS)
     _f8_2,  # fire_time (B, S)
 )
 
@@ -171,14 +178,31 @@ def _desired(row, c, s, off, out):
     qy = s * off[2] + c * off[3]
     ax = c * off[4] - s * off[5]
     ay = s * off[4] + c * off[5]
-    w = row[7]
-    wd = row[8]
-    out[0] = row[0] + rx
-    out[1] = row[1] + ry
-    out[2] = row[2] - w * ry + qx
-    out[3] = row[3] + w * rx + qy
-    out[4] = row[4] - wd * ry - w * w * rx - 2.0 * w * qy + ax
-    out[5] = row[5] + wd * rx - w * w * ry + 2.0 * w * qx + ay
+    w = row[FR_PSI_DOT]
+    wd = row[FR_PSI_DDOT]
+    out[0] = row[FR_PX] + rx
+    out[1] = row[FR_PY] + ry
+    out[2] = row[FR_VX] - w * ry + qx
+    out[3] = row[FR_VY] + w * rx + qy
+    out[4] = row[FR_AX] - wd * ry - w * w * rx - 2.0 * w * qy + ax
+    out[5] = row[FR_AY] + wd * rx - w * w * ry + 2.0 * w * qx + ay
+
+
+@nb.njit(cache=True)
+def desired_rows(frame, offsets):
+    """Desired hand point, velocity, acceleration ``(R, N, 6)`` for static offsets ``(N, 2)``
+    at frame rows ``(R, N_FRAME)``: the kernel's own formula, for code outside the kernel."""
+    out = np.empty((frame.shape[0], offsets.shape[0], 6))
+    off = np.zeros(6)
+    for r in range(frame.shape[0]):
+        row = frame[r]
+        c = math.cos(row[FR_PSI])
+        s = math.sin(row[FR_PSI])
+        for j in range(offsets.shape[0]):
+            off[0] = offsets[j, 0]
+            off[1] = offsets[j, 1]
+            _desired(row, c, s, off, out[r, j])
+    return out
 
 
 @nb.njit(cache=True)
@@ -222,94 +246,65 @@ def _trigger_met(s, t, pos, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
 
 
 @nb.njit(cache=True)
-def _integrate(i, st, rp, inputs, dt, steps, step, hist, depth, buffered, noise, noisy):
-    """Advance robot i over one control period with its inputs held (zero-order hold)."""
-    acc = inputs[i, 0] / rp[i, RP_M]
-    alpha = inputs[i, 1] / rp[i, RP_J]
-    x = st[i, 0]
-    y = st[i, 1]
-    th = st[i, 2]
-    v = st[i, 3]
-    w = st[i, 4]
-    for q in range(steps):
-        x, y, th, v, w = rk4_step(x, y, th, v, w, acc, alpha, dt)
-        if buffered:
-            _store_measurement(hist, (step + q + 1) % depth, i, x, y, th, v, w, noise, noisy)
-    st[i, 0] = x
-    st[i, 1] = y
-    st[i, 2] = th
-    st[i, 3] = v
-    st[i, 4] = w
-    if not buffered:
-        _store_measurement(hist, 0, i, x, y, th, v, w, noise, noisy)
+def _integrate(i, st, rp, u, advance, dt, steps, step, hist, depth, trace, buffered, noise, noisy):
+    """Advance robot i over one control period with its inputs held (zero-order hold), and
+    record what its sensors report: every physics step with latency, else the final state."""
+    advance(rp[i], st[i], u[i], dt, steps, trace)
+    if buffered:
+        for q in range(steps):
+            _store_measurement(hist, (step + q + 1) % depth, i, trace[q], noise, noisy)
+    else:
+        _store_measurement(hist, 0, i, st[i], noise, noisy)
 
 
 @nb.njit(cache=True, inline="always")
-def _store_measurement(hist, slot, i, x, y, th, v, w, noise, noisy):
+def _store_measurement(hist, slot, i, state, noise, noisy):
     """What robot i's sensors report: the true state plus Gaussian noise (seeded)."""
-    hist[slot, i, 0] = x
-    hist[slot, i, 1] = y
-    hist[slot, i, 2] = th
-    hist[slot, i, 3] = v
-    hist[slot, i, 4] = w
+    for c in range(state.shape[0]):
+        hist[slot, i, c] = state[c]
     if noisy:
-        for c in range(5):
+        for c in range(state.shape[0]):
             if noise[c] > 0.0:
                 hist[slot, i, c] += noise[c] * np.random.standard_normal()  # noqa: NPY002 (numba's per-thread generator)
 
 
 @nb.njit(cache=True, inline="always")
 def _sample(
-    j, at, now, noisy, feedforward, hist, depth, rp, hand_now, cs_now, ref_now, frames,
+    j, at, now, noisy, feedforward, hist, depth, rp, hand, st, hand_now, ref_now, frames,
     frame_id, n_frame_steps, dt, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off, ref,
-    err, meas,
+    hv, err, meas,
 ):  # fmt: skip
-    """Robot j's measurement at physics step ``at`` → errors err[j] and (θ, v, ω, cos θ, sin θ)
-    meas[j].
+    """Robot j's measurement at physics step ``at`` → its state meas[j] and errors err[j].
 
     Samples from before t = 0 are the initial measurement. With feed-forward off the velocity
     part is the absolute hand velocity (the literal paper form).
     """
     if at == now and not noisy:
         # the measurement is the true state at this tick: reuse what the tick computed
-        hx = hand_now[j, 0]
-        hy = hand_now[j, 1]
-        hvx = hand_now[j, 2]
-        hvy = hand_now[j, 3]
-        c = cs_now[j, 0]
-        s = cs_now[j, 1]
+        for c in range(st.shape[1]):
+            meas[j, c] = st[j, c]
+        for q in range(4):
+            hv[q] = hand_now[j, q]
     else:
         slot = at % depth
-        L = rp[j, RP_L]
-        c = math.cos(hist[slot, j, 2])
-        s = math.sin(hist[slot, j, 2])
-        v = hist[slot, j, 3]
-        w = hist[slot, j, 4]
-        hx = hist[slot, j, 0] + L * c
-        hy = hist[slot, j, 1] + L * s
-        hvx = v * c - L * w * s
-        hvy = v * s + L * w * c
-    slot = at % depth
-    meas[j, 0] = hist[slot, j, 2]
-    meas[j, 1] = hist[slot, j, 3]
-    meas[j, 2] = hist[slot, j, 4]
-    meas[j, 3] = c
-    meas[j, 4] = s
+        for c in range(st.shape[1]):
+            meas[j, c] = hist[slot, j, c]
+        hand(rp[j], meas[j], hv)
     if at == now:
         for q in range(4):
             ref[q] = ref_now[j, q]
     else:
         row = frames[frame_id, min(at, n_frame_steps)]
         _offset_at(at * dt, j, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off)
-        _desired(row, math.cos(row[6]), math.sin(row[6]), off, ref)
-    err[j, 0] = hx - ref[0]
-    err[j, 1] = hy - ref[1]
+        _desired(row, math.cos(row[FR_PSI]), math.sin(row[FR_PSI]), off, ref)
+    err[j, 0] = hv[0] - ref[0]
+    err[j, 1] = hv[1] - ref[1]
     if feedforward:
-        err[j, 2] = hvx - ref[2]
-        err[j, 3] = hvy - ref[3]
+        err[j, 2] = hv[2] - ref[2]
+        err[j, 3] = hv[3] - ref[3]
     else:
-        err[j, 2] = hvx
-        err[j, 3] = hvy
+        err[j, 2] = hv[2]
+        err[j, 3] = hv[3]
 
 
 #: Robots per block in the synchronous law/actuate/integrate pass (fits the L1/L2 caches).
@@ -335,30 +330,23 @@ def _own_errors(i, own_err, eh, ev):
 
 
 @nb.njit(cache=True, inline="always")
-def _actuate(q, nu, ref_now, own_meas, rp, inputs, feedforward):
-    """Feed-forward, linearization at the robot's measured state (Eq. 2), actuator limits."""
+def _actuate(q, nu, ref_now, own_meas, rp, u, feedforward, actuate):
+    """Feed-forward, then the robot model's linearization at its measured state and limits."""
     if feedforward:
         nu[q, 0] += ref_now[q, 4]
         nu[q, 1] += ref_now[q, 5]
-    v = own_meas[q, 1]
-    w = own_meas[q, 2]
-    c = own_meas[q, 3]
-    s = own_meas[q, 4]
-    L = rp[q, RP_L]
-    force = rp[q, RP_M] * (nu[q, 0] * c + nu[q, 1] * s + L * w * w)
-    torque = (rp[q, RP_J] / L) * (-nu[q, 0] * s + nu[q, 1] * c - v * w)
-    inputs[q, 0] = min(rp[q, RP_FMAX], max(-rp[q, RP_FMAX], force))
-    inputs[q, 1] = min(rp[q, RP_TMAX], max(-rp[q, RP_TMAX], torque))
+    actuate(rp[q], own_meas[q], nu[q, 0], nu[q, 1], u[q])
 
 
 @nb.njit(KERNEL_SIGNATURE, cache=True, parallel=True)
 def _run_teams(
-    state, robot_par, law, law_params, law_state, nbr_ptr, nbr_idx, frames, shapes,
-    sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
+    state, robot_par, hand, actuate, advance, view, law, law_params, law_state, nbr_ptr,
+    nbr_idx, frames, shapes, sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
     dt, steps_per_tick, n_ticks, log_every, log, status, fire_time,
 ):  # fmt: skip
     n_teams = state.shape[0]
     n = state.shape[1]
+    n_state = state.shape[2]
     n_edges = nbr_idx.shape[0]
     n_rows = log.shape[1]
     n_frame_steps = frames.shape[1] - 1
@@ -374,7 +362,7 @@ def _run_teams(
         n_switch = team_int[b, TI_N_SWITCH]
         loss = team_float[b, TF_LOSS]
         threshold = team_float[b, TF_DIVERGENCE]
-        noise = team_float[b, TF_NOISE : TF_NOISE + 5].copy()
+        noise = team_float[b, TF_NOISE : TF_NOISE + n_state].copy()
         noisy = noise.max() > 0.0
         buffered = lat_own > 0 or lat_nbr > 0
         depth = max(lat_own, lat_nbr) + steps_per_tick + 1 if buffered else 1
@@ -389,28 +377,29 @@ def _run_teams(
         fire_b[:] = np.nan
         n_fired = 0
 
-        hist = np.empty((depth, n, 5))
+        hist = np.empty((depth, n, n_state))
+        trace = np.empty((steps_per_tick if buffered else 0, n_state))
         cur = np.zeros(n, dtype=np.int64)  # physics step each robot has reached
         ref_now = np.empty((n, 6))
         hand_now = np.empty((n, 4))
-        cs_now = np.empty((n, 2))
         off = np.empty(6)
         ref = np.empty(6)
+        hv = np.empty(4)
+        body = np.empty(5)
         pos = np.empty((n, 2))
         own_err = np.empty((n, 4))
-        own_meas = np.empty((n, 5))
+        own_meas = np.empty((n, n_state))
         nb_err = np.empty((n, 4))
-        nb_meas = np.empty((n, 5))
+        nb_meas = np.empty((n, n_state))
         nb_step = np.empty(n, dtype=np.int64)
         eh = np.empty((n, 2))
         ev = np.empty((n, 2))
         recv_h = np.empty((n_edges, 2))
         recv_v = np.empty((n_edges, 2))
         nu = np.empty((n, 2))
-        inputs = np.empty((n, 2))
+        u = np.zeros((n, N_U))
         for i in range(n):
-            _store_measurement(hist, 0, i, st[i, 0], st[i, 1], st[i, 2], st[i, 3], st[i, 4],
-                               noise, noisy)  # fmt: skip
+            _store_measurement(hist, 0, i, st[i], noise, noisy)
 
         status[b, ST_ROWS] = 0.0
         status[b, ST_DIVERGED] = 0.0
@@ -420,8 +409,8 @@ def _run_teams(
             step = k * steps_per_tick
             t = step * dt
             row = frames[frame_id, min(step, n_frame_steps)]
-            c_psi = math.cos(row[6])
-            s_psi = math.sin(row[6])
+            c_psi = math.cos(row[FR_PSI])
+            s_psi = math.sin(row[FR_PSI])
 
             # 1. formation planning: the next switch is armed once the previous morph is over
             if n_fired < n_switch:
@@ -446,32 +435,25 @@ def _run_teams(
                 _desired(row, c_psi, s_psi, off, ref)
                 for q in range(6):
                     ref_now[i, q] = ref[q]
-                L = rp[i, RP_L]
-                c = math.cos(st[i, 2])
-                s = math.sin(st[i, 2])
-                cs_now[i, 0] = c
-                cs_now[i, 1] = s
-                hand_now[i, 0] = st[i, 0] + L * c
-                hand_now[i, 1] = st[i, 1] + L * s
-                hand_now[i, 2] = st[i, 3] * c - L * st[i, 4] * s
-                hand_now[i, 3] = st[i, 3] * s + L * st[i, 4] * c
+                hand(rp[i], st[i], hand_now[i])
                 ex = hand_now[i, 0] - ref[0]
                 ey = hand_now[i, 1] - ref[1]
                 err2 += ex * ex + ey * ey
                 if logging:
+                    view(rp[i], st[i], body)
                     for q in range(5):
-                        log[b, r, i, q] = st[i, q]
+                        log[b, r, i, LOG_BODY + q] = body[q]
                     for q in range(4):
-                        log[b, r, i, 9 + q] = hand_now[i, q]
+                        log[b, r, i, LOG_HAND + q] = hand_now[i, q]
                     for q in range(6):
-                        log[b, r, i, 13 + q] = ref[q]
+                        log[b, r, i, LOG_DESIRED + q] = ref[q]
                 if not sequential:
                     # Synchronous: what robot i measures of itself and what it sends its
                     # neighbours depend on robot i alone, so read them while its data is hot.
                     _sample(
                         i, max(step - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
-                        hand_now, cs_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                        shapes_b, swi, swf, fire_b, n_fired, off, ref, own_err, own_meas,
+                        hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                        shapes_b, swi, swf, fire_b, n_fired, off, ref, hv, own_err, own_meas,
                     )  # fmt: skip
                     if lat_nbr == lat_own:
                         for q in range(4):
@@ -479,8 +461,9 @@ def _run_teams(
                     else:
                         _sample(
                             i, max(step - lat_nbr, 0), step, noisy, feedforward, hist, depth,
-                            rp, hand_now, cs_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                            shapes_b, swi, swf, fire_b, n_fired, off, ref, nb_err, nb_meas,
+                            rp, hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps,
+                            dt, shapes_b, swi, swf, fire_b, n_fired, off, ref, hv, nb_err,
+                            nb_meas,
                         )  # fmt: skip
             if logging:
                 status[b, ST_ROWS] = r + 1
@@ -497,26 +480,27 @@ def _run_teams(
                 for i in range(n):
                     _sample(
                         i, max(cur[i] - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
-                        hand_now, cs_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                        shapes_b, swi, swf, fire_b, n_fired, off, ref, own_err, own_meas,
+                        hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                        shapes_b, swi, swf, fire_b, n_fired, off, ref, hv, own_err, own_meas,
                     )  # fmt: skip
                     for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
                         j = nbr_idx[edge]
                         at = max(cur[j] - lat_nbr, 0)
                         if nb_step[j] != at:
                             _sample(
-                                j, at, step, noisy, feedforward, hist, depth, rp, hand_now,
-                                cs_now, ref_now, frames, frame_id, n_frame_steps, dt, shapes_b,
-                                swi, swf, fire_b, n_fired, off, ref, nb_err, nb_meas,
+                                j, at, step, noisy, feedforward, hist, depth, rp, hand, st,
+                                hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                                shapes_b, swi, swf, fire_b, n_fired, off, ref, hv, nb_err,
+                                nb_meas,
                             )  # fmt: skip
                             nb_step[j] = at
                         _receive(edge, j, k, loss, nb_err, recv_h, recv_v)
                     _own_errors(i, own_err, eh, ev)
                     law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, i, i + 1)
-                    _actuate(i, nu, ref_now, own_meas, rp, inputs, feedforward)
+                    _actuate(i, nu, ref_now, own_meas, rp, u, feedforward, actuate)
                     if k < n_ticks:
-                        _integrate(i, st, rp, inputs, dt, steps_per_tick, step, hist, depth,
-                                   buffered, noise, noisy)  # fmt: skip
+                        _integrate(i, st, rp, u, advance, dt, steps_per_tick, step, hist,
+                                   depth, trace, buffered, noise, noisy)  # fmt: skip
                         cur[i] = step + steps_per_tick
             else:
                 # Every message was taken above, so robots can move as soon as their law ran;
@@ -529,26 +513,31 @@ def _run_teams(
                         _own_errors(i, own_err, eh, ev)
                     law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, c0, c1)
                     for q in range(c0, c1):
-                        _actuate(q, nu, ref_now, own_meas, rp, inputs, feedforward)
+                        _actuate(q, nu, ref_now, own_meas, rp, u, feedforward, actuate)
                         if k < n_ticks:
-                            _integrate(q, st, rp, inputs, dt, steps_per_tick, step, hist,
-                                       depth, buffered, noise, noisy)  # fmt: skip
+                            _integrate(q, st, rp, u, advance, dt, steps_per_tick, step, hist,
+                                       depth, trace, buffered, noise, noisy)  # fmt: skip
                             cur[q] = step + steps_per_tick
             if logging:
                 for i in range(n):
-                    log[b, r, i, 5] = inputs[i, 0]
-                    log[b, r, i, 6] = inputs[i, 1]
-                    log[b, r, i, 7] = nu[i, 0]
-                    log[b, r, i, 8] = nu[i, 1]
+                    log[b, r, i, LOG_F] = u[i, U_F]
+                    log[b, r, i, LOG_TAU] = u[i, U_TAU]
+                    log[b, r, i, LOG_NU] = nu[i, 0]
+                    log[b, r, i, LOG_NU + 1] = nu[i, 1]
             status[b, ST_TICKS] = k
 
 
 @dataclass
 class EngineInputs:
-    """Everything the kernel needs, as arrays (see :data:`KERNEL_SIGNATURE` for shapes)."""
+    """Everything the kernel needs, as arrays (see :data:`KERNEL_SIGNATURE` for shapes).
+
+    ``model`` is a :class:`~formationlab.models.base.RobotModel` (the engine reads its four
+    compiled functions), ``law`` a law's compiled function.
+    """
 
     state: np.ndarray
     robot_par: np.ndarray
+    model: object
     law: object
     law_params: np.ndarray
     law_state: np.ndarray
@@ -592,8 +581,8 @@ def _c(a: np.ndarray, dtype) -> np.ndarray:
 def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutputs:
     """Run the kernel on a batch; inputs are copied, never modified.
 
-    ``log`` may be a preallocated ``(B, rows, N, 19)`` float64 array (e.g. to reuse memory in
-    benchmarks); rows a team did not reach stay NaN.
+    ``log`` may be a preallocated ``(B, rows, N, N_LOG)`` float64 array (e.g. to reuse memory
+    in benchmarks); rows a team did not reach stay NaN.
     """
     state = _c(inp.state, np.float64).copy()
     law_state = _c(inp.law_state, np.float64).copy()
@@ -602,6 +591,7 @@ def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutput
         log = np.full((n_teams, inp.n_rows, n, N_LOG), np.nan)
     status = np.zeros((n_teams, N_STATUS))
     fire = np.full((n_teams, inp.sw_int.shape[1]), np.nan)
+    model = inp.model
     # A team runs on one thread: more threads than teams only spin (and cost ~8 ms per call
     # when another process holds the other core).
     threads = nb.get_num_threads()
@@ -610,6 +600,10 @@ def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutput
         _run_teams(
             state,
             _c(inp.robot_par, np.float64),
+            model.hand_kernel,
+            model.actuate_kernel,
+            model.advance_kernel,
+            model.view_kernel,
             inp.law,
             _c(inp.law_params, np.float64),
             law_state,

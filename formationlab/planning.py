@@ -25,7 +25,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from formationlab._schema import NonNegFloat, PosFloat, Strict
-from formationlab.engine import (
+from formationlab.layout import (
     N_SW_FLOAT,
     N_SW_INT,
     SF_DURATION,

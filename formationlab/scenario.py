@@ -11,6 +11,7 @@ Units are SI everywhere (m, s, rad, kg, N, N·m). Robots are numbered from 1.
 
 from __future__ import annotations
 
+import re
 import typing
 from pathlib import Path
 from typing import Any, Literal
@@ -21,19 +22,23 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     field_validator,
     model_validator,
 )
 
-from formationlab._schema import Finite, NonNegFloat, PosFloat
+from formationlab._schema import Finite, NonNegFloat, PosFloat, StrictBool, StrictInt
 from formationlab._schema import Strict as _Strict
-from formationlab.comms import build_topology
 from formationlab.errors import ConfigError, did_you_mean
-from formationlab.formations import shape_offsets
 from formationlab.laws import get_law
-from formationlab.planning import Switch, lateral_width
+from formationlab.models import get_model
+from formationlab.planning import Switch
+from formationlab.reference import PathItem, path_errors
 from formationlab.world import World
+
+if typing.TYPE_CHECKING:
+    from formationlab.compiled import CompiledScenario
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario"]
 
@@ -73,7 +78,7 @@ class Robot(_Strict):
 class Team(_Strict):
     """Shorthand for a team: ``count`` robots with the same parameters, some overridden."""
 
-    count: int = Field(5, ge=2, description="number of robots")
+    count: StrictInt = Field(5, ge=2, description="number of robots")
     m: PosFloat = 10.0
     J: PosFloat = 1.0
     L: Finite = 0.5
@@ -92,22 +97,46 @@ class Team(_Strict):
         return robots
 
 
-class Law(_Strict):
-    """The control law and its gains (the symbols of DESIGN §3)."""
+class RobotModelSection(_Strict):
+    """The robot model (docs/models.md) and its own parameters."""
 
-    model_config = ConfigDict(extra="allow", validate_default=True)
-    name: str = Field("coupled", description="a registered law: coupled, passivity, saturated")
-    feedforward: bool = Field(True, description="add ḧ^d and damp the error velocity")
+    model_config = ConfigDict(extra="allow", validate_default=True, frozen=True)
+    name: str = Field("unicycle", description="a registered robot model (docs/models.md)")
+    _params: Any = PrivateAttr(None)
 
     @model_validator(mode="after")
-    def _gains(self) -> Law:
-        law = get_law(self.name)
-        law.parse_gains(self.model_extra or {}, prefix="law")
+    def _parse(self) -> RobotModelSection:
+        params_type = get_model(self.name).params
+        try:
+            self._params = params_type.model_validate(self.model_extra or {})
+        except ValidationError as exc:
+            errors = [_convert(e, params_type, prefix=("model",)) for e in exc.errors()]
+            raise ScenarioError(errors) from None
+        return self
+
+    def params(self) -> BaseModel:
+        """The model's validated parameters (its ``params`` pydantic model)."""
+        return self._params
+
+
+class Law(_Strict):
+    """The control law and its gains, under the symbols of the law's equation (docs/laws.md)."""
+
+    model_config = ConfigDict(extra="allow", validate_default=True, frozen=True)
+    name: str = Field("coupled", description="a registered law (docs/laws.md)")
+    feedforward: StrictBool = Field(True, description="add ḧ^d and damp the error velocity")
+    _gains: dict[str, Any] | None = PrivateAttr(None)
+
+    @model_validator(mode="after")
+    def _parse(self) -> Law:
+        self._gains = get_law(self.name).parse_gains(self.model_extra or {}, prefix="law")
         return self
 
     def gains(self) -> dict[str, Any]:
-        """Validated gains (floats or 2×2 arrays), defaults filled."""
-        return get_law(self.name).parse_gains(self.model_extra or {}, prefix="law")
+        """Validated gains (floats or 2×2 arrays), defaults filled (parsed once)."""
+        if self._gains is None:
+            self._gains = get_law(self.name).parse_gains(self.model_extra or {}, prefix="law")
+        return dict(self._gains)
 
     def resolved(self) -> dict[str, Any]:
         law = get_law(self.name)
@@ -122,7 +151,9 @@ class Comms(_Strict):
     )
     latency_own: NonNegFloat = Field(0.0, description="delay of the robot's own measurement [s]")
     latency_neighbour: NonNegFloat = Field(0.0, description="delay of neighbour data [s]")
-    loss: float = Field(0.0, ge=0.0, lt=1.0, description="probability a message is lost")
+    loss: float = Field(
+        0.0, ge=0.0, lt=1.0, strict=True, description="probability a message is lost"
+    )
 
 
 class Limits(_Strict):
@@ -150,7 +181,9 @@ class Integration(_Strict):
     dt: PosFloat = Field(0.001, description="physics step (RK4) [s]")
     control_period: PosFloat = Field(0.01, description="controller period, a multiple of dt [s]")
     duration: PosFloat = Field(30.0, description="simulated time [s]")
-    log_every: int = Field(1, ge=1, description="log one row every this many control ticks")
+    log_every: StrictInt = Field(
+        1, ge=1, description="log one row every this many control ticks"
+    )
 
     @model_validator(mode="after")
     def _multiples(self) -> Integration:
@@ -176,7 +209,7 @@ class Formation(_Strict):
 
     shape: str = Field("line", description="a registered shape (docs/formations.md)")
     spacing: PosFloat = Field(2.0, description="neighbour distance d [m]")
-    half_angle_deg: float = Field(45.0, description="arm half-angle of wedge/vee/echelon/j [°]")
+    half_angle_deg: Finite = Field(45.0, description="arm half-angle of wedge/vee/echelon/j [°]")
     centre: Literal["leader", "centroid"] = Field(
         "leader", description="reference point: robot 1's slot, or the slots' centroid"
     )
@@ -197,7 +230,19 @@ class Motion(_Strict):
     velocity: tuple[Finite, Finite] = Field((0.0, 0.0), description="for constant_velocity [m/s]")
     cruise_speed: PosFloat = Field(0.5, description="for path [m/s]")
     max_accel: PosFloat = Field(0.25, description="for path [m/s²]")
-    path: list[dict[str, Any]] = Field(default_factory=list, description="path primitives")
+    path: list[PathItem] = Field(
+        default_factory=list, description="path primitives, driven in order (see Path primitives)"
+    )
+
+    @field_validator("path")
+    @classmethod
+    def _primitives(cls, path: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        # Kinds and parameters of every item, checked by the primitives themselves (messages
+        # and field paths as PathMotion gives them); see formationlab.reference.schema.
+        errors = path_errors(path, "motion.path")
+        if errors:
+            raise ScenarioError(errors)
+        return path
 
 
 class Initial(_Strict):
@@ -208,9 +253,11 @@ class Initial(_Strict):
     )
     position_noise: NonNegFloat = Field(0.0, description="std of random hand displacement [m]")
     heading_noise: NonNegFloat = Field(0.0, description="std of random heading error [rad]")
-    match_velocity: bool = Field(True, description="start with the reference velocity")
-    states: list[tuple[Finite, Finite, Finite, Finite, Finite]] | None = Field(
-        None, description="explicit (x, y, θ, v, ω) per robot, overrides everything else"
+    match_velocity: StrictBool = Field(True, description="start with the reference velocity")
+    states: list[list[Finite]] | None = Field(
+        None,
+        description="explicit state per robot in the robot model's columns (unicycle: x, y, θ, "
+        "v, ω), overrides everything else",
     )
 
 
@@ -240,8 +287,11 @@ class Scenario(_Strict):
         default_factory=lambda: [Robot() for _ in range(5)],
         description="the team, robot 1 first (or the count/overrides shorthand)",
     )
+    model: RobotModelSection = Field(
+        default_factory=lambda: RobotModelSection(), description="robot dynamics"
+    )
     law: Law = Field(default_factory=Law, description="control law and gains")
-    topology: Literal["ring", "chain", "complete"] | list[list[int]] = Field(
+    topology: Literal["ring", "chain", "complete"] | list[list[StrictInt]] = Field(
         "ring", description="who talks to whom, or explicit 1-based neighbour lists"
     )
     formation: Formation = Field(default_factory=Formation, description="the shape held")
@@ -254,7 +304,7 @@ class Scenario(_Strict):
     world: World = Field(default_factory=World, description="walls, doors, obstacles")
     plan: list[Switch] = Field(default_factory=list, description="formation switches")
     metrics: Metrics = Field(default_factory=Metrics, description="thresholds")
-    seed: int = Field(0, ge=0, description="seed of every random draw")
+    seed: StrictInt = Field(0, ge=0, description="seed of every random draw")
 
     @model_validator(mode="before")
     @classmethod
@@ -273,23 +323,24 @@ class Scenario(_Strict):
             data = {**data, "robots": robots}
         return data
 
-    @model_validator(mode="after")
-    def _consistent(self) -> Scenario:
-        n = len(self.robots)
-        if n < 2:
-            raise ConfigError("robots", n, "at least 2 robots for a coupled topology")
-        build_topology(self.topology, n)
-        shapes = self.shapes()
-        if self.initial.states is not None and len(self.initial.states) != n:
-            count = len(self.initial.states)
-            raise ConfigError("initial.states", count, f"{n} states, one per robot")
-        if self.motion.kind == "path":
-            from formationlab.reference import PathMotion
+    _compiled: Any = PrivateAttr(None)
 
-            mo = self.motion
-            PathMotion(mo.path, mo.start, mo.cruise_speed, mo.max_accel, field="motion.path")
-        self._check_plan(shapes)
-        return self
+    def compile(self, previous: CompiledScenario | None = None) -> CompiledScenario:
+        """The scenario compiled once (:mod:`formationlab.compiled`); cached on the scenario.
+
+        ``previous``, the compiled form of a related scenario, lends every piece whose inputs
+        are unchanged. Raises :class:`ScenarioError` if the scenario does not compile.
+        """
+        if self._compiled is None:
+            from formationlab.compiled import compile_scenario
+
+            try:
+                self._compiled = compile_scenario(self, previous)
+            except ScenarioError:
+                raise
+            except ConfigError as exc:
+                raise ScenarioError([exc]) from None
+        return self._compiled
 
     def formations(self) -> list[Formation]:
         """The initial formation, then the target of every planned switch."""
@@ -305,74 +356,53 @@ class Scenario(_Strict):
         return out
 
     def shapes(self) -> list[np.ndarray]:
-        """Slot offsets ``(N, 2)`` of :meth:`formations`."""
-        out = []
-        for k, f in enumerate(self.formations()):
-            prefix = "formation" if k == 0 else f"plan[{k}].formation"
-            try:
-                out.append(
-                    shape_offsets(
-                        f.shape,
-                        len(self.robots),
-                        f.spacing,
-                        half_angle_deg=f.half_angle_deg,
-                        offsets=f.offsets,
-                        centre=f.centre,
-                    )
-                )
-            except ConfigError as exc:
-                field = exc.field.replace("formation", prefix, 1)
-                raise ConfigError(field, exc.value, exc.expected, exc.hint) from None
-        return out
-
-    def _check_plan(self, shapes: list[np.ndarray]) -> None:
-        from formationlab.world import compile_world
-
-        geometry = compile_world(self.world)
-        n = len(self.robots)
-        radius = max(r.radius for r in self.robots)
-        for k, switch in enumerate(self.plan):
-            trig = switch.trigger
-            where = f"plan[{k + 1}].trigger"
-            for r in trig.robots:
-                if not 1 <= r <= n:
-                    raise ConfigError(f"{where}.robots", r, f"a robot number from 1 to {n}")
-            if trig.feature is not None:
-                geometry.feature(trig.feature, f"{where}.feature")
-        used = {s.trigger.feature for s in self.plan}
-        narrowest = min(lateral_width(s) for s in shapes) + 2 * radius
-        for w, wall in enumerate(self.world.walls):
-            wname = wall.name or f"wall{w + 1}"
-            for d, door in enumerate(wall.doors):
-                dname = door.name or f"{wname}.door{d + 1}"
-                if dname in used and door.width <= narrowest:
-                    raise ConfigError(
-                        f"world.walls[{w + 1}].doors[{d + 1}].width",
-                        door.width,
-                        f"more than {narrowest:.3g} m, the narrowest planned formation with "
-                        "its robot discs",
-                    )
+        """Slot offsets ``(N, 2)`` of :meth:`formations` (read-only arrays)."""
+        return list(self.compile().shapes)
 
     @property
     def n_robots(self) -> int:
         return len(self.robots)
 
     def resolved(self) -> dict[str, Any]:
-        """Every value, defaults filled, as plain YAML-able data (the fixed keys of DESIGN §5)."""
+        """Every value, defaults filled, as plain YAML-able data (the fixed keys of
+        docs/scenarios.md: ``robots, law, topology, integration, seed`` …)."""
         data = self.model_dump(mode="json")
+        data["model"] = {"name": self.model.name, **self.model.params().model_dump(mode="json")}
         data["law"] = _plain(self.law.resolved())
         return _plain(data)
 
     def with_overrides(self, overrides: dict[str, Any]) -> Scenario:
-        """A copy with dotted-path values replaced, e.g. ``{"law.kg": 2.0}``."""
+        """A copy with dotted-path values replaced, e.g. ``{"law.kg": 2.0}``.
+
+        Paths are dotted keys with 1-based item numbers, in either spelling the error messages
+        use: ``world.walls.1.doors.1.width`` or ``world.walls[1].doors[1].width``.
+        ``robots.count`` resizes the team (new robots copy the last one), ``robots.m`` (any
+        robot parameter) sets it for every robot. A new ``law.name`` (or ``model.name``)
+        starts from that law's (model's) defaults, then takes the other ``law.*`` overrides.
+        The result is compiled reusing this scenario's compiled pieces.
+        """
         data = self.resolved()
         data["law"].pop("P", None)
+        overrides = {normalise_path(k): v for k, v in overrides.items()}
         if overrides.get("law.name", self.law.name) != self.law.name:
             # another law has other gains: start from its defaults
             data["law"] = {"name": self.law.name, "feedforward": self.law.feedforward}
+        if overrides.get("model.name", self.model.name) != self.model.name:
+            data["model"] = {"name": self.model.name}
         for path, value in overrides.items():
             _set_path(data, path, value)
-        return parse_scenario(data)
+        return parse_scenario(data, previous=self._compiled)
+
+
+def normalise_path(path: str) -> str:
+    """``world.walls[1].doors[2].width`` → ``world.walls.1.doors.2.width`` (both are 1-based).
+
+    Examples
+    --------
+    >>> normalise_path("world.walls[1].doors[2].width"), normalise_path("law.kg")
+    ('world.walls.1.doors.2.width', 'law.kg')
+    """
+    return re.sub(r"\[(\d+)\]", r".\1", str(path).strip())
 
 
 def _plain(value: Any) -> Any:
@@ -389,6 +419,9 @@ def _plain(value: Any) -> Any:
 
 def _set_path(data: dict, path: str, value: Any) -> None:
     keys = path.split(".")
+    if keys[0] == "robots" and len(keys) == 2 and not keys[1].isdigit():
+        _set_team(data, keys[1], value, path)
+        return
     node: Any = data
     for depth, key in enumerate(keys[:-1]):
         if isinstance(node, list):
@@ -404,6 +437,28 @@ def _set_path(data: dict, path: str, value: Any) -> None:
         node[last] = value
     else:
         raise _unknown_path(path, last, node)
+
+
+def _set_team(data: dict, key: str, value: Any, path: str) -> None:
+    """``robots.count`` resizes the team; ``robots.<parameter>`` sets it on every robot."""
+    robots = data["robots"]
+    if key == "count":
+        if isinstance(value, bool) or not isinstance(value, int) or value < 2:
+            raise ConfigError(path, value, "a whole number of robots ≥ 2")
+        data["robots"] = [dict(r) for r in robots[:value]] + [
+            dict(robots[-1]) for _ in range(value - len(robots))
+        ]
+        states = data.get("initial", {}).get("states")
+        if states is not None and len(states) != value:
+            raise ConfigError(
+                path, value, f"{len(states)} robots, as many as initial.states gives",
+                "change initial.states too, or remove it",
+            )  # fmt: skip
+        return
+    if key not in Robot.model_fields:
+        raise _unknown_path(path, key, {"count": None, **Robot.model_fields})
+    for robot in robots:
+        robot[key] = value
 
 
 def _index(key: str, size: int, path: str) -> int:
@@ -523,22 +578,33 @@ class _Raw:
         return self.text
 
 
-def parse_scenario(data: Any, source: str | None = None) -> Scenario:
-    """Validate plain data into a :class:`Scenario` (all problems in one ScenarioError)."""
+def parse_scenario(
+    data: Any, source: str | None = None, previous: CompiledScenario | None = None
+) -> Scenario:
+    """Validate plain data into a compiled :class:`Scenario` (all schema problems in one
+    ScenarioError; a scenario is valid when it compiles, see :mod:`formationlab.compiled`).
+
+    ``previous`` (the compiled form of a related scenario) lends the compiler the pieces whose
+    inputs did not change.
+    """
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ScenarioError([ConfigError("scenario", data, "a mapping of sections")], source)
     try:
-        return Scenario.model_validate(data)
+        scenario = Scenario.model_validate(data)
+        scenario.compile(previous)
     except ValidationError as exc:
         errors: list[ConfigError] = []
         for e in exc.errors(include_url=False):
             converted = _convert(e, Scenario)
             errors.extend(converted if isinstance(converted, list) else [converted])
         raise ScenarioError(_dedupe(errors), source) from None
+    except ScenarioError as exc:
+        raise ScenarioError(exc.errors, source) from None
     except ConfigError as exc:
         raise ScenarioError([exc], source) from None
+    return scenario
 
 
 def _dedupe(errors: list[ConfigError]) -> list[ConfigError]:
@@ -552,17 +618,12 @@ def _dedupe(errors: list[ConfigError]) -> list[ConfigError]:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a YAML scenario file (``yaml.safe_load``: no Python objects)."""
+    """Read and validate a YAML scenario file (UTF-8, PyYAML's safe loader: no Python objects).
+
+    The file is read by :func:`formationlab.yamlio.load_file`: at most 10 MB, no duplicate keys,
+    bounded aliases, not empty (``{}`` means every default).
+    """
+    from formationlab.yamlio import load_file
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError("scenario", str(path), "a readable YAML file", exc.strerror) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(str(path), f"invalid YAML at {where}", "valid YAML", problem) from None
-    return parse_scenario(data, source=str(path))
+    return parse_scenario(load_file(path, field="scenario"), source=str(path))

@@ -1,4 +1,4 @@
-"""Behaviour of formationlab.model: the unicycle (Eq. 1), the hand point and its linearization
+"""Behaviour of formationlab.models.unicycle: the unicycle (Eq. 1), the hand point and its linearization
 (Eq. 2), and the compiled RK4 step the engine integrates with.
 
 The checks are not circular: ``hand_velocity`` and ``hand_acceleration`` are first shown to be
@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from formationlab import model
+from formationlab.models import unicycle as model
 
 EPS = np.finfo(float).eps
 
@@ -138,10 +138,13 @@ def test_linearization_exact_hypothesis(state, nu, m, J, L):
     ha = model.hand_acceleration(s, F, tau, m, J, L)
     # the only error is rounding in the cancellation of Lω² and vω (≤ 10·50² = 2.5e4)
     assert np.all(np.abs(ha - nu) <= 1e-9 * (np.abs(nu).max() + 1.0))
-    # the compiled scalar version used by the kernel agrees
-    Fs, taus = model.linearize_scalar(s[2], s[3], s[4], nu[0], nu[1], m, J, L)
-    assert Fs == pytest.approx(float(F), rel=1e-13, abs=1e-9)
-    assert taus == pytest.approx(float(tau), rel=1e-13, abs=1e-9)
+    # the compiled version the engine runs agrees
+    u = np.zeros(5)
+    par = np.array([m, J, L, np.inf, np.inf])
+    model.unicycle_actuate(par, s, nu[0], nu[1], u)
+    assert u[0] == pytest.approx(float(F), rel=1e-13, abs=1e-9)
+    assert u[1] == pytest.approx(float(tau), rel=1e-13, abs=1e-9)
+    assert u[4] == 0.0  # no limit, nothing saturated
 
 
 def test_robot_from_hand_inverts_hand_point():

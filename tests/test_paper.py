@@ -251,13 +251,13 @@ def test_a_door_just_wider_than_the_narrow_wedge_with_discs_is_accepted():
     assert "world.walls[1].doors[1].width" in message
 
 
-def test_an_obstacle_on_the_start_positions_is_an_error_when_simulating():
+def test_an_obstacle_on_the_start_positions_is_an_error_at_validation():
     data = _door()
     data["world"]["obstacles"] = [{"name": "crate", "center": [-2.0, 1.5], "size": [1.0, 1.0]}]
-    fl.parse_scenario(data)  # the geometry alone is valid
-    message = _error_of(data, simulate=True)
-    assert message.startswith("world: got 'robot 2 starting at")
-    assert "clear of every robot's starting disc" in message
+    # a scenario is valid when it compiles: the start positions are checked before any run
+    for message in (_error_of(data), _error_of(data, simulate=True)):
+        assert message.startswith("world: got 'robot 2 starting at")
+        assert "clear of every robot's starting disc" in message
 
 
 def test_a_zero_length_path_is_an_error_naming_the_primitive():

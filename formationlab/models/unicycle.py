@@ -1,20 +1,36 @@
-"""Robot model: the force/torque unicycle (paper Eq. 1) and its hand-point linearization (Eq. 2).
+"""Robot model "unicycle": the paper's force/torque unicycle (Eq. 1) and its hand-point
+linearization (Eq. 2). The default model.
 
 State per robot ``s = (x, y, theta, v, omega)``, inputs ``(F, tau)``, parameters ``m, J, L``.
 The hand point ``h = (x + L cos θ, y + L sin θ)`` obeys ``ḧ = ν`` exactly under
 :func:`linearizing_inputs`. The numpy functions broadcast over any leading shape
-``(..., 5)``; the ``*_scalar`` variants are the compiled per-robot versions the engine uses.
+``(..., 5)``; the compiled functions at the end are what the engine runs (see
+:mod:`formationlab.models.base`).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import numba as nb
 import numpy as np
 
+from formationlab._schema import Strict
+from formationlab.layout import U_F, U_IN0, U_IN1, U_SATURATED, U_TAU
+from formationlab.models.base import (
+    ACTUATE_SIGNATURE,
+    ADVANCE_SIGNATURE,
+    HAND_SIGNATURE,
+    VIEW_SIGNATURE,
+    RobotModel,
+    register_model,
+)
+
 __all__ = [
     "STATE_COLUMNS",
+    "UNICYCLE",
     "dynamics",
     "hand_acceleration",
     "hand_point",
@@ -155,11 +171,147 @@ def rk4_step(x, y, theta, v, omega, acc, alpha, h):
     return x_new, y_new, theta_new, v4, w4
 
 
-@nb.njit(cache=True, inline="always")
-def linearize_scalar(theta, v, omega, nu_x, nu_y, m, J, L):
-    """Scalar form of :func:`linearizing_inputs` for the kernel."""
-    c = math.cos(theta)
-    s = math.sin(theta)
-    force = m * (nu_x * c + nu_y * s + L * omega * omega)
-    torque = (J / L) * (-nu_x * s + nu_y * c - v * omega)
-    return force, torque
+# --- what the engine runs: the compiled functions of the model contract ----------------------
+
+# columns of the packed per-robot parameters
+P_M = 0
+P_J = 1
+P_L = 2
+P_FMAX = 3
+P_TMAX = 4
+
+
+@nb.njit(HAND_SIGNATURE, cache=True)
+def unicycle_hand(par, s, out):
+    L = par[P_L]
+    c = math.cos(s[2])
+    sn = math.sin(s[2])
+    out[0] = s[0] + L * c
+    out[1] = s[1] + L * sn
+    out[2] = s[3] * c - L * s[4] * sn
+    out[3] = s[3] * sn + L * s[4] * c
+
+
+@nb.njit(ACTUATE_SIGNATURE, cache=True)
+def unicycle_actuate(par, s, nu_x, nu_y, u):
+    v = s[3]
+    w = s[4]
+    c = math.cos(s[2])
+    sn = math.sin(s[2])
+    L = par[P_L]
+    force = par[P_M] * (nu_x * c + nu_y * sn + L * w * w)
+    torque = (par[P_J] / L) * (-nu_x * sn + nu_y * c - v * w)
+    f_max = par[P_FMAX]
+    t_max = par[P_TMAX]
+    u[U_IN0] = min(f_max, max(-f_max, force))
+    u[U_IN1] = min(t_max, max(-t_max, torque))
+    u[U_F] = u[U_IN0]
+    u[U_TAU] = u[U_IN1]
+    u[U_SATURATED] = 1.0 if (u[U_IN0] != force or u[U_IN1] != torque) else 0.0
+
+
+@nb.njit(ADVANCE_SIGNATURE, cache=True)
+def unicycle_advance(par, s, u, dt, steps, trace):
+    acc = u[U_IN0] / par[P_M]
+    alpha = u[U_IN1] / par[P_J]
+    x = s[0]
+    y = s[1]
+    th = s[2]
+    v = s[3]
+    w = s[4]
+    record = trace.shape[0] >= steps
+    for q in range(steps):
+        x, y, th, v, w = rk4_step(x, y, th, v, w, acc, alpha, dt)
+        if record:
+            trace[q, 0] = x
+            trace[q, 1] = y
+            trace[q, 2] = th
+            trace[q, 3] = v
+            trace[q, 4] = w
+    s[0] = x
+    s[1] = y
+    s[2] = th
+    s[3] = v
+    s[4] = w
+
+
+@nb.njit(VIEW_SIGNATURE, cache=True)
+def unicycle_view(par, s, out):
+    for c in range(5):
+        out[c] = s[c]
+
+
+# --- the registered model -------------------------------------------------------------------
+
+
+class UnicycleParams(Strict):
+    """The unicycle has no team-wide parameters: m, J, L come from ``robots``, limits from
+    ``limits``."""
+
+
+def body_limits(limits: Any) -> tuple[float, float]:
+    """``limits.force``, ``limits.torque`` with ``None`` → ∞."""
+    f_max = math.inf if limits.force is None else float(limits.force)
+    t_max = math.inf if limits.torque is None else float(limits.torque)
+    return f_max, t_max
+
+
+def _pack(robots: Sequence[Any], params: UnicycleParams, limits: Any) -> np.ndarray:
+    f_max, t_max = body_limits(limits)
+    return np.array([[r.m, r.J, r.L, f_max, t_max] for r in robots], dtype=float)
+
+
+def _hand(par: np.ndarray, state: np.ndarray) -> np.ndarray:
+    L = par[:, P_L]
+    return np.concatenate([hand_point(state, L), hand_velocity(state, L)], axis=-1)
+
+
+def _from_hand(
+    par: np.ndarray, hand: np.ndarray, hand_velocity: np.ndarray | None, heading: np.ndarray
+) -> np.ndarray:
+    L = par[:, P_L]
+    c, s = np.cos(heading), np.sin(heading)
+    state = np.zeros((len(par), 5))
+    state[:, 0] = hand[:, 0] - L * c
+    state[:, 1] = hand[:, 1] - L * s
+    state[:, 2] = heading
+    if hand_velocity is not None:
+        vx, vy = hand_velocity[:, 0], hand_velocity[:, 1]
+        state[:, 3] = vx * c + vy * s
+        state[:, 4] = (-vx * s + vy * c) / L
+    return state
+
+
+def _dynamics(par: np.ndarray, state: np.ndarray, u: np.ndarray) -> np.ndarray:
+    return dynamics(state, u[..., 0], u[..., 1], par[:, P_M], par[:, P_J])
+
+
+def _saturation(par: np.ndarray, body: np.ndarray, force: np.ndarray, torque: np.ndarray):
+    return on_limit(force, par[:, P_FMAX]) | on_limit(torque, par[:, P_TMAX])
+
+
+def on_limit(value: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """``|value|`` at (within rounding of) a finite ``limit``."""
+    limit = np.asarray(limit, dtype=float)
+    return np.isfinite(limit) & (np.abs(value) >= limit * (1.0 - 1e-12))
+
+
+UNICYCLE = register_model(
+    RobotModel(
+        name="unicycle",
+        description="the paper's unicycle driven by a force F and a torque τ (Eq. 1)",
+        params=UnicycleParams,
+        state_columns=STATE_COLUMNS,
+        state_noise=("position", "position", "heading", "speed", "turn_rate"),
+        inputs=("F [N]", "τ [N·m]"),
+        pack=_pack,
+        hand_kernel=unicycle_hand,
+        actuate_kernel=unicycle_actuate,
+        advance_kernel=unicycle_advance,
+        view_kernel=unicycle_view,
+        hand=_hand,
+        from_hand=_from_hand,
+        dynamics=_dynamics,
+        saturation=_saturation,
+    )
+)

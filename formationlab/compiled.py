@@ -1,0 +1,507 @@
+"""A scenario compiled once: every derived object the engine and the tools need, immutable.
+
+A :class:`~formationlab.scenario.Scenario` is the validated *document*. Compiling it builds, once,
+everything derived from it — the robot model's packed parameters, the law's parsed and packed
+gains, the topology, the shapes, the reference motion and its frame table, the world geometry,
+the plan's kernel arrays, the integer time grid (steps per tick, latency steps, ticks), the
+thresholds, the initial states and the kernel's per-team arrays — and checks that they fit
+together (doors wide enough, robots not overlapping, the log fitting in memory). A scenario is
+valid exactly when it compiles.
+
+:func:`compile_scenario` takes the previous compiled form of a related scenario and reuses every
+piece whose inputs did not change: a gain change re-packs the gains and nothing else, so the live
+simulator can recompile on every slider move. The simulator (:mod:`formationlab.simulation`),
+the predictor, tuning, comparisons and the result all read this one object.
+
+Examples
+--------
+>>> from formationlab.scenario import parse_scenario
+>>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"duration": 2.0}})
+>>> cs = sc.compile()
+>>> cs.timing.steps_per_tick, cs.timing.n_ticks, cs.state0.shape
+(10, 200, (3, 5))
+>>> faster = compile_scenario(sc.with_overrides({"law.kg": 2.0}), previous=cs)
+>>> faster.frame is cs.frame, faster.law_params is cs.law_params
+(True, False)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from formationlab.comms import Topology, build_topology
+from formationlab.errors import ConfigError
+from formationlab.formations import shape_offsets
+from formationlab.laws import Law, get_law
+from formationlab.layout import (
+    N_FRAME,
+    N_LOG,
+    N_TEAM_FLOAT,
+    N_TEAM_INT,
+    TF_DIVERGENCE,
+    TF_LOSS,
+    TF_NOISE,
+    TI_FEEDFORWARD,
+    TI_LAT_NBR,
+    TI_LAT_OWN,
+    TI_N_SWITCH,
+    TI_SEED,
+    TI_SEQUENTIAL,
+)
+from formationlab.models import RobotModel, get_model
+from formationlab.planning import PlanArrays, compile_plan, lateral_width, travel_direction
+from formationlab.world import WorldGeometry, check_start_clear, compile_world
+
+if TYPE_CHECKING:
+    from formationlab.reference import Motion
+    from formationlab.scenario import Scenario
+
+__all__ = [
+    "CompiledScenario",
+    "Thresholds",
+    "Timing",
+    "compile_scenario",
+    "desired_hand",
+    "latency_steps",
+    "memory_estimate",
+]
+
+
+def latency_steps(latency: float, dt: float) -> int:
+    """A latency in seconds as whole physics steps (the engine's resolution is ``dt``).
+
+    Examples
+    --------
+    >>> latency_steps(0.0504, 0.001), latency_steps(0.0, 0.001)
+    (50, 0)
+    """
+    return round(latency / dt)
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The integer time grid of a run.
+
+    ``n_ticks`` control ticks of ``steps_per_tick`` physics steps of ``dt``; one log row every
+    ``log_every`` ticks (``n_rows`` rows, t = 0 included); latencies in physics steps.
+    """
+
+    dt: float
+    control_period: float
+    steps_per_tick: int
+    n_ticks: int
+    log_every: int
+    latency_own_steps: int
+    latency_neighbour_steps: int
+
+    @property
+    def n_steps(self) -> int:
+        return self.n_ticks * self.steps_per_tick
+
+    @property
+    def n_rows(self) -> int:
+        return self.n_ticks // self.log_every + 1
+
+    @property
+    def duration(self) -> float:
+        return self.n_steps * self.dt
+
+    @property
+    def latency_own(self) -> float:
+        """The own-measurement latency the engine applies [s] (rounded to dt)."""
+        return self.latency_own_steps * self.dt
+
+    @property
+    def latency_neighbour(self) -> float:
+        """The neighbour-data latency the engine applies [s] (rounded to dt)."""
+        return self.latency_neighbour_steps * self.dt
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """The error thresholds of a run [m]: settling band, end of stable distance, divergence."""
+
+    settle_band: float = 0.05
+    stable_threshold: float = 1.0
+    divergence_threshold: float = 100.0
+
+
+def desired_hand(frame: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Desired hand point, velocity and acceleration ``(R, N, 6)`` for static slot offsets.
+
+    ``frame`` is ``(R, 9)`` (or one ``(9,)`` row → ``(N, 6)``) rows of the frame table and
+    ``offsets`` ``(N, 2)``: ``h^d = p + R d``, ``ḣ^d = ṗ + ψ̇ R J d``,
+    ``ḧ^d = p̈ + ψ̈ R J d − ψ̇² R d`` — computed by the engine's own compiled formula.
+    """
+    from formationlab.engine import desired_rows
+
+    frame = np.ascontiguousarray(frame, dtype=np.float64)
+    rows = frame[None, :] if frame.ndim == 1 else frame
+    out = desired_rows(rows, np.ascontiguousarray(offsets, dtype=np.float64))
+    return out[0] if frame.ndim == 1 else out
+
+
+def memory_estimate(n_robots: int, timing: Timing, batch: int = 1) -> int:
+    """Bytes a run holds at its peak: the frame table, the log, and the log's copy as a table."""
+    frame = (timing.n_steps + 1) * N_FRAME * 8
+    log = timing.n_rows * n_robots * N_LOG * 8 * batch
+    return frame + 3 * log
+
+
+def available_memory() -> int:
+    """Bytes the system can give this process now (MemAvailable, else physical memory)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 34
+
+
+def check_memory(n_robots: int, timing: Timing, log_every: int, batch: int = 1) -> None:
+    """Refuse a run whose log and reference would not fit in memory, saying what would."""
+    budget = available_memory() // 2
+    need = memory_estimate(n_robots, timing, batch)
+    if need <= budget:
+        return
+    frame = (timing.n_steps + 1) * N_FRAME * 8
+    gib = 2.0**30
+    text = f"a run that fits in memory (needs ~{need / gib:.3g} GiB, {budget / gib:.3g} GiB usable)"
+    if frame >= budget:
+        raise ConfigError(
+            "integration.duration", timing.duration, text,
+            "the reference alone is too large: shorten the run or raise integration.dt",
+        )  # fmt: skip
+    per_row = 3 * n_robots * N_LOG * 8 * batch
+    rows_fit = max(1, (budget - frame) // per_row - 1)
+    every = max(log_every + 1, math.ceil(timing.n_ticks / rows_fit))
+    raise ConfigError(
+        "integration.duration", timing.duration, text, f"integration.log_every ≥ {every} would fit"
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledScenario:
+    """Everything derived from one scenario, immutable (arrays are read-only).
+
+    Build it with :meth:`Scenario.compile <formationlab.scenario.Scenario.compile>` or
+    :func:`compile_scenario`; :meth:`with_overrides` recompiles only what the changed fields
+    feed.
+    """
+
+    scenario: Scenario
+    model: RobotModel
+    model_params: Any
+    robot_par: np.ndarray  # (N, P) the model's packed per-robot parameters
+    radius: np.ndarray  # (N,)
+    law: Law
+    gains: Mapping[str, Any]
+    law_params: np.ndarray  # the law's packed gains for this control period
+    topology: Topology
+    shapes: tuple[np.ndarray, ...]  # (N, 2) slot offsets: the formation, then each switch's
+    motion: Motion
+    frame: np.ndarray  # (n_steps + 1, N_FRAME) the formation frame at every physics step
+    geometry: WorldGeometry
+    direction: np.ndarray  # unit vector of the run's travel (for "past" triggers)
+    plan: PlanArrays
+    timing: Timing
+    thresholds: Thresholds
+    state0: np.ndarray  # (N, S) initial robot states
+    law_state0: np.ndarray  # (N, max(1, law state size)) initial law states
+    team_int: np.ndarray  # (N_TEAM_INT,)
+    team_float: np.ndarray  # (N_TEAM_FLOAT,)
+    keys: Mapping[str, Any] = field(repr=False)
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.radius)
+
+    def batch_key(self) -> tuple:
+        """Teams with equal keys can share one kernel call."""
+        g = self.timing
+        return (
+            self.model.name,
+            self.law.name,
+            self.n_robots,
+            self.topology.ptr.tobytes(),
+            self.topology.idx.tobytes(),
+            g.dt,
+            g.steps_per_tick,
+            g.n_ticks,
+            g.log_every,
+        )
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> CompiledScenario:
+        """The compiled form of ``scenario.with_overrides(overrides)``, reusing what it can."""
+        return self.scenario.with_overrides(overrides).compile()
+
+    def resolved(self) -> dict[str, Any]:
+        """The fully resolved scenario (plain data, derived values included)."""
+        return self.scenario.resolved()
+
+
+# --- the pieces, each a pure function of a few scenario sections ----------------------------
+
+
+def _model_piece(sc: Scenario) -> dict[str, Any]:
+    model = get_model(sc.model.name)
+    params = sc.model.params()
+    par = model.pack(sc.robots, params, sc.limits)
+    par.setflags(write=False)
+    radius = np.array([r.radius for r in sc.robots], dtype=float)
+    radius.setflags(write=False)
+    return {"model": model, "model_params": params, "robot_par": par, "radius": radius}
+
+
+def _law_piece(sc: Scenario) -> dict[str, Any]:
+    law = get_law(sc.law.name)
+    return {"law": law, "gains": sc.law.gains()}
+
+
+def _law_params_piece(sc: Scenario, law: Law, gains: Mapping[str, Any], timing: Timing):
+    params = law.pack(dict(gains), timing.control_period)
+    params.setflags(write=False)
+    return {"law_params": params}
+
+
+def _timing_piece(sc: Scenario) -> dict[str, Any]:
+    g = sc.integration
+    c = sc.comms
+    timing = Timing(
+        dt=g.dt,
+        control_period=g.control_period,
+        steps_per_tick=g.steps_per_tick,
+        n_ticks=g.n_ticks,
+        log_every=g.log_every,
+        latency_own_steps=latency_steps(c.latency_own, g.dt),
+        latency_neighbour_steps=latency_steps(c.latency_neighbour, g.dt),
+    )
+    check_memory(sc.n_robots, timing, g.log_every)
+    return {"timing": timing}
+
+
+def _shapes_piece(sc: Scenario) -> dict[str, Any]:
+    shapes = []
+    n = sc.n_robots
+    for k, f in enumerate(sc.formations()):
+        prefix = "formation" if k == 0 else f"plan[{k}].formation"
+        try:
+            offsets = shape_offsets(
+                f.shape, n, f.spacing, half_angle_deg=f.half_angle_deg, offsets=f.offsets,
+                centre=f.centre,
+            )  # fmt: skip
+        except ConfigError as exc:
+            field_name = exc.field.replace("formation", prefix, 1)
+            raise ConfigError(field_name, exc.value, exc.expected, exc.hint) from None
+        offsets.setflags(write=False)
+        shapes.append(offsets)
+    return {"shapes": tuple(shapes)}
+
+
+def _motion_piece(sc: Scenario, timing: Timing) -> dict[str, Any]:
+    from formationlab.reference import frame_table
+
+    motion = motion_of(sc)
+    frame = frame_table(motion, timing.dt, timing.n_steps)
+    frame.setflags(write=False)
+    return {"motion": motion, "frame": frame}
+
+
+def motion_of(sc: Scenario) -> Motion:
+    """The formation-frame motion described by ``sc.motion``."""
+    from formationlab.reference import ConstantVelocity, PathMotion, Stationary
+
+    mo = sc.motion
+    x, y, heading = mo.start
+    if mo.kind == "static":
+        return Stationary(x, y, heading)
+    if mo.kind == "constant_velocity":
+        return ConstantVelocity(x, y, heading, mo.velocity)
+    return PathMotion(
+        mo.path, start=mo.start, cruise_speed=mo.cruise_speed, max_accel=mo.max_accel,
+        field="motion.path",
+    )  # fmt: skip
+
+
+def _world_piece(sc: Scenario) -> dict[str, Any]:
+    return {"geometry": compile_world(sc.world)}
+
+
+def _plan_piece(sc: Scenario, shapes, geometry, frame) -> dict[str, Any]:
+    # the direction of this run's travel, from where the frame starts to where it is at the end
+    direction = travel_direction(frame[0, :2], frame[-1, :2], sc.motion.start[2])
+    plan = compile_plan(sc.plan, list(shapes), geometry, direction, sc.n_robots)
+    for arr in (plan.shapes, plan.sw_int, plan.sw_float, plan.sw_geom, plan.sw_robots):
+        arr.setflags(write=False)
+    return {"direction": direction, "plan": plan}
+
+
+def _draws_piece(sc: Scenario) -> dict[str, Any]:
+    """Every random draw of the set-up, in the order the seed's stream gives them."""
+    rng = np.random.default_rng(sc.seed)
+    n = sc.n_robots
+    if sc.initial.states is None:
+        hand_noise = rng.standard_normal((n, 2))
+        heading_noise = rng.standard_normal(n)
+    else:
+        hand_noise = heading_noise = None
+    return {"draws": (hand_noise, heading_noise, int(rng.integers(0, 2**32 - 1)))}
+
+
+def _initial_piece(sc: Scenario, model, robot_par, shapes, frame, draws) -> dict[str, Any]:
+    ini = sc.initial
+    n = sc.n_robots
+    if ini.states is not None:
+        state = np.asarray(ini.states, dtype=float)
+        if state.shape != (n, model.state_size):
+            raise ConfigError(
+                "initial.states", ini.states,
+                f"{n} states, one per robot, each ({', '.join(model.state_columns)}) for the "
+                f"{model.name} model",
+            )  # fmt: skip
+    else:
+        hand_noise, heading_noise, _ = draws
+        target = desired_hand(frame[0], shapes[0])
+        hand = target[:, :2] + np.asarray(ini.offset) + ini.position_noise * hand_noise
+        heading = frame[0, 6] + ini.heading_noise * heading_noise
+        velocity = target[:, 2:4] if ini.match_velocity else None
+        state = model.from_hand(robot_par, hand, velocity, heading)
+    state.setflags(write=False)
+    return {"state0": state}
+
+
+def _law_state_piece(sc, law, gains, model, robot_par, state0, frame, shapes) -> dict[str, Any]:
+    n = sc.n_robots
+    law_state = np.zeros((n, max(law.state_size, 1)))
+    if law.initial_state is not None:
+        hand = model.hand(robot_par, state0)[:, :2]
+        error = hand - desired_hand(frame[0], shapes[0])[:, :2]
+        law_state[:, : law.state_size] = law.initial_state(dict(gains), error)
+    law_state.setflags(write=False)
+    return {"law_state0": law_state}
+
+
+def _team_piece(sc: Scenario, model, timing: Timing, draws) -> dict[str, Any]:
+    team_int = np.zeros(N_TEAM_INT, dtype=np.int64)
+    team_int[TI_FEEDFORWARD] = int(sc.law.feedforward)
+    team_int[TI_LAT_OWN] = timing.latency_own_steps
+    team_int[TI_LAT_NBR] = timing.latency_neighbour_steps
+    team_int[TI_SEQUENTIAL] = int(sc.comms.order == "sequential")
+    team_int[TI_SEED] = draws[2]
+    team_int[TI_N_SWITCH] = len(sc.plan)
+    team_float = np.zeros(N_TEAM_FLOAT)
+    team_float[TF_LOSS] = sc.comms.loss
+    team_float[TF_DIVERGENCE] = sc.metrics.divergence_threshold
+    team_float[TF_NOISE:] = model.noise_vector(sc.noise)
+    team_int.setflags(write=False)
+    team_float.setflags(write=False)
+    m = sc.metrics
+    thresholds = Thresholds(m.settle_band, m.stable_threshold, m.divergence_threshold)
+    return {"team_int": team_int, "team_float": team_float, "thresholds": thresholds}
+
+
+def _check_start(sc: Scenario, geometry, state0, radius) -> dict[str, Any]:
+    check_start_clear(geometry, state0[:, :2], radius)  # state columns 0, 1: the body's x, y
+    return {}
+
+
+def _check_shapes(sc: Scenario, shapes, radius) -> dict[str, Any]:
+    """Slots closer than the robots' discs would collide by design: say so now."""
+    for k, offsets in enumerate(shapes):
+        gaps = np.hypot(*(offsets[:, None, :] - offsets[None, :, :]).transpose(2, 0, 1))
+        reach = radius[:, None] + radius[None, :]
+        np.fill_diagonal(gaps, np.inf)
+        i, j = np.unravel_index(np.argmin(gaps - reach), gaps.shape)
+        if gaps[i, j] < reach[i, j]:
+            where = "formation" if k == 0 else f"plan[{k}].formation"
+            spacing = sc.formations()[k].spacing
+            raise ConfigError(
+                f"{where}.spacing", spacing,
+                f"slots at least the robots' diameters apart: robots {i + 1} and {j + 1} sit "
+                f"{gaps[i, j]:.3g} m apart but their discs need {reach[i, j]:.3g} m",
+            )  # fmt: skip
+    return {}
+
+
+def _check_doors(sc: Scenario, shapes, radius) -> dict[str, Any]:
+    used = {s.trigger.feature for s in sc.plan}
+    narrowest = min(lateral_width(s) for s in shapes) + 2 * float(radius.max())
+    for w, wall in enumerate(sc.world.walls):
+        wname = wall.name or f"wall{w + 1}"
+        for d, door in enumerate(wall.doors):
+            dname = door.name or f"{wname}.door{d + 1}"
+            if dname in used and door.width <= narrowest:
+                raise ConfigError(
+                    f"world.walls[{w + 1}].doors[{d + 1}].width", door.width,
+                    f"more than {narrowest:.3g} m, the narrowest planned formation with its "
+                    "robot discs",
+                )  # fmt: skip
+    return {}
+
+
+def _check_team(sc: Scenario) -> dict[str, Any]:
+    if sc.n_robots < 2:
+        raise ConfigError("robots", sc.n_robots, "at least 2 robots for a coupled topology")
+    return {}
+
+
+def _topology_piece(sc: Scenario) -> dict[str, Any]:
+    return {"topology": build_topology(sc.topology, sc.n_robots)}
+
+
+#: (piece, the scenario sections and earlier results it reads) in dependency order. A piece is
+#: rebuilt only when one of its inputs differs from the previous compilation's.
+_PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, ...]], ...] = (
+    (_check_team, ("robots",), ()),
+    (_model_piece, ("model", "robots", "limits"), ()),
+    (_law_piece, ("law",), ()),
+    (_timing_piece, ("integration", "comms", "robots"), ()),
+    (_law_params_piece, (), ("law", "gains", "timing")),
+    (_topology_piece, ("topology", "robots"), ()),
+    (_shapes_piece, ("formation", "plan", "robots"), ()),
+    (_check_shapes, ("formation", "plan"), ("shapes", "radius")),
+    (_motion_piece, ("motion",), ("timing",)),
+    (_world_piece, ("world",), ()),
+    (_plan_piece, ("plan", "motion"), ("shapes", "geometry", "frame")),
+    (_check_doors, ("plan", "world"), ("shapes", "radius")),
+    (_draws_piece, ("seed", "robots", "initial"), ()),
+    (_initial_piece, ("initial",), ("model", "robot_par", "shapes", "frame", "draws")),
+    (_check_start, (), ("geometry", "state0", "radius")),
+    (_law_state_piece, (), ("law", "gains", "model", "robot_par", "state0", "frame", "shapes")),
+    (_team_piece, ("law", "comms", "plan", "noise", "metrics"), ("model", "timing", "draws")),
+)
+
+
+def compile_scenario(scenario: Scenario, previous: CompiledScenario | None = None):
+    """Compile ``scenario``, reusing every piece of ``previous`` whose inputs are unchanged.
+
+    Raises :class:`~formationlab.errors.ConfigError` (field, value, expectation) when the
+    scenario does not compile.
+    """
+    values: dict[str, Any] = {}
+    keys: dict[str, Any] = {}
+    changed: set[str] = set()
+    old = previous.keys if previous is not None else {}
+    for piece, sections, needs in _PIECES:
+        name = piece.__name__
+        key = tuple(getattr(scenario, s) for s in sections)
+        if name in old and old[name][0] == key and not changed.intersection(needs):
+            produced = old[name][1]
+        else:
+            produced = piece(scenario, *(values[k] for k in needs))
+            changed.update(produced)
+        values.update(produced)
+        keys[name] = (key, produced)
+    values.pop("draws")
+    return CompiledScenario(scenario=scenario, keys=keys, **values)

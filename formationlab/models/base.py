@@ -1,0 +1,164 @@
+"""What a robot model is, and the registry models plug into.
+
+A robot model is the physics the laws steer: its state, its inputs, how it moves, and the
+feedback linearization that turns the law's output ν (the hand point's desired acceleration)
+into its inputs, so that ``ḧ = ν`` holds at the control tick. Like a law, a model is data
+(declared parameters, a pydantic model of its ``model:`` section) plus compiled functions with
+fixed signatures; the engine kernel receives those functions as first-class function values, so
+the kernel is compiled and cached once for every model, and a new model plugs in by calling
+:func:`register_model` — the engine is not touched.
+
+The four compiled functions, per robot (``par`` its packed parameters, ``s`` its state):
+
+``hand(par, s, out)``
+    hand point and velocity → ``out[0:4] = hx, hy, hvx, hvy``;
+``actuate(par, s, nu_x, nu_y, u)``
+    the linearization at the (measured) state ``s`` with actuator limits →
+    ``u[U_IN0], u[U_IN1]`` the model's two native inputs (held for the control period),
+    ``u[U_F], u[U_TAU]`` the equivalent body force [N] and torque [N·m] that trajectory.parquet
+    logs as ``F, tau``, ``u[U_SATURATED]`` 1.0 when a limit cut the command, else 0.0;
+``advance(par, s, u, dt, steps, trace)``
+    integrate ``steps`` physics steps of length ``dt`` with ``u`` held, in place; when
+    ``trace.shape[0] >= steps`` also write the state after step q into ``trace[q]`` (the engine
+    needs it for delayed measurements);
+``view(par, s, out)``
+    the five body columns of the log, ``out[0:5] = x, y, theta, v, omega``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import types
+from pydantic import BaseModel
+
+from formationlab.layout import MAX_STATE
+from formationlab.registry import Registry
+
+__all__ = [
+    "ACTUATE_SIGNATURE",
+    "ADVANCE_SIGNATURE",
+    "HAND_SIGNATURE",
+    "MODELS",
+    "NOISE_KINDS",
+    "VIEW_SIGNATURE",
+    "RobotModel",
+    "get_model",
+    "model_names",
+    "register_model",
+]
+
+_f8_1 = types.float64[::1]
+_f8_2 = types.float64[:, ::1]
+
+HAND_SIGNATURE = types.void(_f8_1, _f8_1, _f8_1)
+ACTUATE_SIGNATURE = types.void(_f8_1, _f8_1, types.float64, types.float64, _f8_1)
+ADVANCE_SIGNATURE = types.void(_f8_1, _f8_1, _f8_1, types.float64, types.int64, _f8_2)
+VIEW_SIGNATURE = types.void(_f8_1, _f8_1, _f8_1)
+
+#: The scenario's ``noise`` fields a model maps its state columns to.
+NOISE_KINDS = ("position", "heading", "speed", "turn_rate", "none")
+
+MODELS: Registry[RobotModel] = Registry("robot model", "model.name")
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """A registered robot model.
+
+    Parameters
+    ----------
+    name, description : str
+        Registry key and one line for the documentation.
+    params : type[pydantic.BaseModel]
+        Strict pydantic model of the scenario's ``model:`` section (without ``name``): the
+        model's own team-wide parameters with defaults, units and bounds.
+    state_columns : tuple of str
+        Names of the state vector's entries; the first two are always the body's position
+        ``x, y`` [m] (the robot's disc is centred there).
+    state_noise : tuple of str
+        For each state column, the ``noise`` field (one of :data:`NOISE_KINDS`) whose
+        standard deviation its measurement gets.
+    inputs : tuple of str
+        Names (with units) of the two native inputs, for the documentation.
+    pack : callable
+        ``pack(robots, params, limits) → (N, P)`` float array: what the compiled functions
+        read as ``par`` (``robots`` the scenario's robot entries, ``limits`` its actuator
+        limits).
+    hand_kernel, actuate_kernel, advance_kernel, view_kernel
+        The compiled functions (signatures :data:`HAND_SIGNATURE` …).
+    hand : callable
+        numpy ``hand(par (N, P), state (..., N, S)) → (..., N, 4)``.
+    from_hand : callable
+        numpy ``from_hand(par, hand (N, 2), hand_velocity (N, 2) or None, heading (N,))``
+        → state ``(N, S)`` whose hand point (and velocity, if given) are those.
+    dynamics : callable
+        numpy ``dynamics(par, state (..., N, S), u (..., N, 2)) → ṡ``, the continuous model
+        the compiled ``advance`` integrates (used by the fidelity tests).
+    saturation : callable, optional
+        numpy ``saturation(par, body (..., N, 5), force, torque) → bool (..., N)``: which
+        logged inputs sit on a limit (recomputed from the log, so a loaded run reports the
+        same).
+    """
+
+    name: str
+    description: str
+    params: type[BaseModel]
+    state_columns: tuple[str, ...]
+    state_noise: tuple[str, ...]
+    inputs: tuple[str, str]
+    pack: Callable[[Sequence[Any], BaseModel, Any], np.ndarray]
+    hand_kernel: Any
+    actuate_kernel: Any
+    advance_kernel: Any
+    view_kernel: Any
+    hand: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    from_hand: Callable[..., np.ndarray]
+    dynamics: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    saturation: Callable[..., np.ndarray] | None = None
+
+    @property
+    def state_size(self) -> int:
+        return len(self.state_columns)
+
+    def noise_vector(self, noise: Any) -> np.ndarray:
+        """Per state column, the standard deviation from the scenario's ``noise`` section."""
+        out = np.zeros(MAX_STATE)
+        for k, kind in enumerate(self.state_noise):
+            out[k] = 0.0 if kind == "none" else float(getattr(noise, kind))
+        return out
+
+
+def _compiled_with(kernel: Any, signature: Any) -> bool:
+    return any(sig == signature.args for sig in getattr(kernel, "signatures", []))
+
+
+def register_model(model: RobotModel) -> RobotModel:
+    """Add a model to :data:`MODELS` (its kernels must be compiled with the fixed signatures)."""
+    for attr, sig in (
+        ("hand_kernel", HAND_SIGNATURE),
+        ("actuate_kernel", ACTUATE_SIGNATURE),
+        ("advance_kernel", ADVANCE_SIGNATURE),
+        ("view_kernel", VIEW_SIGNATURE),
+    ):
+        if not _compiled_with(getattr(model, attr), sig):
+            raise TypeError(f"robot model {model.name!r}: {attr} must be compiled with {sig}")
+    if not 1 <= model.state_size <= MAX_STATE:
+        raise ValueError(f"robot model {model.name!r}: 1 to {MAX_STATE} state columns")
+    if len(model.state_noise) != model.state_size or not set(model.state_noise) <= set(
+        NOISE_KINDS
+    ):
+        raise ValueError(f"robot model {model.name!r}: one noise kind per state column")
+    return MODELS.register(model.name, model)
+
+
+def get_model(name: str) -> RobotModel:
+    """The registered robot model called ``name`` (UnknownNameError with did-you-mean)."""
+    return MODELS.get(name)
+
+
+def model_names() -> list[str]:
+    return MODELS.names()
