@@ -29,7 +29,7 @@ from pydantic import (
 
 from formationlab._schema import Finite, NonNegFloat, PosFloat, StrictBool, StrictInt
 from formationlab._schema import Strict as _Strict
-from formationlab.errors import ConfigError, did_you_mean_hint
+from formationlab.errors import ConfigError, did_you_mean
 from formationlab.laws import get_law
 from formationlab.models import get_model
 from formationlab.planning import Switch
@@ -468,7 +468,9 @@ def _index(key: str, size: int, path: str) -> int:
 
 def _unknown_path(path: str, key: str, node: Any) -> ConfigError:
     choices = list(node) if isinstance(node, dict) else []
-    return ConfigError(path, key, "a key of the scenario", did_you_mean_hint(key, choices))
+    close = did_you_mean(key, choices)
+    hint = "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
+    return ConfigError(path, key, "a key of the scenario", hint)
 
 
 # --- turning pydantic's errors into ours ----------------------------------------------------
@@ -535,7 +537,8 @@ def _convert(err: dict, model: type[BaseModel], prefix: tuple = ()) -> ConfigErr
         parent = _model_at(model, loc[len(prefix) : -1])
         choices = list(parent.model_fields) if parent else []
         key = str(loc[-1])
-        hint = did_you_mean_hint(key, choices)
+        close = did_you_mean(key, choices)
+        hint = "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
         return ConfigError(_loc_text(loc), key, "a known key: " + ", ".join(choices), hint)
     if kind == "value_error":
         exc = err.get("ctx", {}).get("error")
