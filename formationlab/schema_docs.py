@@ -1,4 +1,8 @@
-"""Reference documentation of the scenario schema, generated from the pydantic models."""
+"""Reference documentation of the scenario schema, generated from the pydantic models.
+
+Also documents every registered path primitive (:data:`formationlab.reference.PRIMITIVES`) from
+its declared parameters, and every registered law's gains.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,8 @@ from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
 from formationlab.laws import LAWS
+from formationlab.reference import Parameter, PathItem, primitive_kinds, primitive_parameters
+from formationlab.reference.schema import summary
 from formationlab.scenario import inner_model
 
 __all__ = ["scenario_reference"]
@@ -17,6 +23,8 @@ __all__ = ["scenario_reference"]
 
 def _type_name(annotation: Any) -> str:
     """A short human name for a type annotation (``number``, ``list of (number, number)``)."""
+    if annotation == PathItem:
+        return "[path primitive](#path-primitives)"
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
     if origin is typing.Annotated:
@@ -78,6 +86,61 @@ def _rows(model: type[BaseModel], prefix: str, out: list[str], seen: set[str]) -
         _rows(sub, path, out, seen)
 
 
+#: The example of the path primitives section (a test checks that it is a valid path).
+PATH_EXAMPLE = """\
+motion:
+  kind: path
+  cruise_speed: 0.5
+  path:
+  - {kind: forward, distance: 10}
+  - {kind: turn_left, radius: 4, angle_deg: 90}
+  - {kind: wait, duration: 2}
+  - {kind: waypoints, points: [[4, 24], [14, 24]], corner_length: 2}
+"""
+
+_BOUNDS = {"gt": ">", "ge": "≥", "lt": "<", "le": "≤"}
+
+
+def _accepted(p: Parameter) -> str:
+    """The declared bounds of a parameter, ``> 0, ≤ 360``."""
+    parts = [f"{_BOUNDS[k]} {v:g}" for k, v in p.bounds.items() if k in _BOUNDS]
+    if "min_length" in p.bounds:
+        parts.append(f"at least {p.bounds['min_length']:g} item(s)")
+    return ", ".join(parts) or "any"
+
+
+def primitive_reference() -> list[str]:
+    """Markdown lines documenting every registered path primitive and its parameters."""
+    out = [
+        "## Path primitives",
+        "",
+        "`motion.path` (with `motion.kind: path`) is a list of primitives driven one after the",
+        "other, each from rest to rest with a smooth speed profile (limited by",
+        "`motion.cruise_speed` and `motion.max_accel`) and each starting where the previous one",
+        "ended. An item is a mapping: `kind`, then the primitive's parameters. More kinds can be",
+        "added from Python with `formationlab.reference.register_primitive`.",
+        "",
+        "```yaml",
+        *PATH_EXAMPLE.rstrip().splitlines(),
+        "```",
+        "",
+    ]
+    for kind, cls in primitive_kinds().items():
+        out += [f"### `{kind}` — {summary(cls).replace('``', '`')}", "",
+                "| parameter | type | unit | default | accepted | meaning |",
+                "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+        for p in primitive_parameters(cls):
+            default = "required" if p.required else f"`{p.default!r}`"
+            unit = p.unit or "—"
+            meaning = p.meaning.replace("|", "/")
+            out.append(
+                f"| `{p.name}` | {_type_name(p.annotation)} | {unit} | {default} | "
+                f"{_accepted(p)} | {meaning} |"
+            )
+        out.append("")
+    return out
+
+
 def scenario_reference() -> str:
     """Markdown reference of every scenario field: type, default, unit and meaning."""
     from formationlab.scenario import Scenario
@@ -95,7 +158,8 @@ def scenario_reference() -> str:
         "| --- | --- | --- | --- |",
     ]
     _rows(Scenario, "", out, {"Scenario"})
-    out += ["", "## Law gains", ""]
+    out += ["", *primitive_reference()]
+    out += ["## Law gains", ""]
     out += ["Gains go next to `name` in the `law` section; a scalar `s` stands for `s·I`.", ""]
     for name, law in LAWS.items():
         out += [f"### `{name}` ({law.equation}) — {law.description}", "",

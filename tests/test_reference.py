@@ -1,24 +1,36 @@
-"""Tests of formationlab.reference: frame motion, speed profiles and the frame table."""
+"""Tests of formationlab.reference: frame motion, speed profiles, the frame table, and the
+registry and schema of path primitives."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from pydantic import ValidationError
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from formationlab.errors import ConfigError
+from formationlab.errors import ConfigError, DuplicateNameError, UnknownNameError
 from formationlab.reference import (
     FRAME_COLUMNS,
+    PRIMITIVES,
     Backward,
     ConstantVelocity,
     Forward,
+    Limits,
     Motion,
     PathMotion,
+    Phase,
+    Piece,
+    Pose,
+    Primitive,
     SpeedProfile,
     Stationary,
     TurnLeft,
@@ -28,9 +40,14 @@ from formationlab.reference import (
     clothoid_corner,
     frame_table,
     make_primitive,
+    parameter,
     primitive_kinds,
+    primitive_model,
+    primitive_parameters,
+    register_primitive,
     smooth_corner,
     smoothstep5,
+    travel,
 )
 
 PX, PY, VX, VY, AX, AY, PSI, PSI_DOT, PSI_DDOT = range(9)
@@ -674,3 +691,208 @@ def test_errors_name_the_field_and_value(build, starts, mentions):
     assert message.startswith(starts), message
     assert mentions in message, message
     assert "\n" not in message
+
+
+# --------------------------------------------------------------------------------------------
+# Registry of path primitives and the typed schema of motion.path
+
+
+@dataclass(frozen=True)
+class Sidestep(Primitive):
+    """Straight sideways, the heading kept (positive offsets to the left)."""
+
+    kind: ClassVar[str] = "sidestep"
+    offset: float = parameter("m", "distance to the left (negative: to the right)")
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.offset) and self.offset != 0.0):
+            raise ConfigError("Sidestep.offset", self.offset, "a finite offset ≠ 0 m")
+
+    def phases(self, pose: Pose, limits: Limits, field: str) -> list[Phase]:
+        x, y, psi = pose
+        side = psi + math.copysign(math.pi / 2, self.offset)
+        return [travel([Piece(abs(self.offset), x, y, side)], limits, heading=psi)]
+
+
+@pytest.fixture
+def sidestep(monkeypatch: pytest.MonkeyPatch) -> type[Sidestep]:
+    """Sidestep registered for one test; the registry is put back afterwards."""
+    monkeypatch.setattr(PRIMITIVES, "_items", dict(PRIMITIVES.items()))
+    return register_primitive(Sidestep)
+
+
+def test_registered_primitive_runs_through_frame_table(sidestep):
+    path = [{"kind": "forward", "distance": 2.0}, {"kind": "sidestep", "offset": -1.5}]
+    motion = PathMotion(path, start=(1.0, 1.0, math.pi / 2))
+    assert motion.primitives[1] == Sidestep(-1.5)
+    assert motion.final_pose() == pytest.approx((2.5, 3.0, math.pi / 2), abs=1e-12)
+    table = frame_table(motion, dt=0.01, n_steps=round(motion.duration / 0.01) + 10)
+    begin = motion.spans[1][0]
+    side = table[np.arange(len(table)) * 0.01 > begin]
+    assert np.all(side[:, 6] == math.pi / 2) and np.all(side[:, 7:] == 0.0)  # heading kept
+    assert np.all(side[:, 2] >= 0.0) and np.abs(side[:, 3]).max() < 1e-15  # moving along +x
+    assert side[:, 2].max() > 0.3
+    assert table[-1, :2] == pytest.approx([2.5, 3.0], abs=1e-12)
+    # the same as the instance, built without the registry
+    direct = PathMotion([Forward(2.0), Sidestep(-1.5)], start=(1.0, 1.0, math.pi / 2))
+    assert np.array_equal(table, frame_table(direct, 0.01, len(table) - 1))
+
+
+def test_registered_primitive_in_a_scenario_its_schema_and_docs(sidestep):
+    from formationlab.scenario import Scenario, ScenarioError, parse_scenario
+    from formationlab.schema_docs import primitive_reference
+
+    data = {"motion": {"kind": "path", "path": [{"kind": "sidestep", "offset": 3}]}}
+    assert parse_scenario(data).motion.path == [{"kind": "sidestep", "offset": 3}]
+    data["motion"]["path"][0]["offset"] = 0
+    with pytest.raises(ScenarioError, match=r"^motion\.path\[1\]\.offset: got 0, expected a fin"):
+        parse_scenario(data)
+    schema = Scenario.model_json_schema()
+    refs = [v["$ref"] for v in schema["$defs"]["Motion"]["properties"]["path"]["items"]["oneOf"]]
+    assert "#/$defs/Sidestep" in refs and len(refs) == len(PRIMITIVES)
+    offset = schema["$defs"]["Sidestep"]["properties"]["offset"]
+    assert offset["description"] == "distance to the left (negative: to the right) [m]"
+    heading = "### `sidestep` — Straight sideways, the heading kept (positive offsets to the left)."
+    assert heading in primitive_reference()
+
+
+def test_registering_a_taken_kind_fails(sidestep):
+    with pytest.raises(DuplicateNameError, match="path primitive 'sidestep' is already"):
+        register_primitive(Sidestep)
+
+    @dataclass(frozen=True)
+    class OtherForward(Forward):
+        pass
+
+    with pytest.raises(DuplicateNameError, match="'forward'"):
+        register_primitive(OtherForward)
+    assert PRIMITIVES.get("forward") is Forward
+
+
+def test_only_complete_declared_primitives_register(monkeypatch):
+    monkeypatch.setattr(PRIMITIVES, "_items", dict(PRIMITIVES.items()))
+
+    @dataclass(frozen=True)
+    class Undeclared(Primitive):
+        kind: ClassVar[str] = "undeclared"
+        distance: float = 1.0
+
+        def phases(self, pose, limits, field):
+            return Forward(self.distance).phases(pose, limits, field)
+
+    @dataclass(frozen=True)
+    class Abstract(Primitive):
+        kind: ClassVar[str] = "abstract"
+
+    @dataclass(frozen=True)
+    class Nameless(Sidestep):
+        kind: ClassVar[str] = "no name"
+
+    for cls, message in [
+        (Undeclared, "Undeclared.distance: declare every field"),
+        (Abstract, "implement phases"),
+        (Nameless, "an identifier"),
+        (dict, "subclassing Primitive"),
+    ]:
+        with pytest.raises(TypeError, match=message):
+            register_primitive(cls)
+    assert "undeclared" not in PRIMITIVES and "abstract" not in PRIMITIVES
+
+
+def test_unknown_kind_is_an_unknown_name_with_did_you_mean():
+    with pytest.raises(UnknownNameError) as info:
+        make_primitive({"kind": "trun_left", "radius": 1}, "motion.path[3]")
+    assert str(info.value).startswith("motion.path[3].kind: got 'trun_left', expected one of")
+    assert "did you mean 'turn_left'" in str(info.value)
+    assert info.value.choices == sorted(PRIMITIVES)
+
+
+RADIUS = ("radius", "m", None, {"gt": 0})
+ANGLE = ("angle_deg", "°", 90.0, {"gt": 0, "le": 360})
+# kind: [(name, unit, default or None if required, bounds)], in registration order
+DECLARED = {
+    "forward": [("distance", "m", None, {"gt": 0})],
+    "backward": [("distance", "m", None, {"gt": 0})],
+    "turn_left": [RADIUS, ANGLE],
+    "turn_right": [RADIUS, ANGLE],
+    "waypoints": [("points", "m", None, {"min_length": 1}), ("corner_length", "m", 1.0, {"gt": 0})],
+    "wait": [("duration", "s", None, {"gt": 0})],
+}
+
+
+def test_builtin_primitives_declare_their_parameters():
+    assert list(PRIMITIVES) == list(DECLARED)
+    for kind, expected in DECLARED.items():
+        params = primitive_parameters(kind)
+        names = [f.name for f in dataclasses.fields(PRIMITIVES.get(kind))]
+        assert [p.name for p in params] == names
+        got = [(p.name, p.unit, None if p.required else p.default, dict(p.bounds)) for p in params]
+        assert got == expected
+        assert all(p.meaning for p in params)
+
+
+# A valid value of every required parameter, and the values around each declared bound.
+VALID = {"distance": 2.0, "radius": 1.0, "duration": 1.0, "points": [(3.0, 1.0)]}
+AROUND = {"gt": lambda b: [(b, False), (b + 1e-9, True), (b - 1.0, False)],
+          "le": lambda b: [(b, True), (b + 1e-9, False)],
+          "min_length": lambda b: [([], False), ([(3.0, 1.0)], True)]}  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", list(DECLARED))
+def test_declared_bounds_are_what_the_primitive_accepts(kind):
+    model = primitive_model(kind)
+    required = {p.name: VALID[p.name] for p in primitive_parameters(kind) if p.required}
+    base = {"kind": kind, **required}
+    for p in primitive_parameters(kind):
+        for bound, value in p.bounds.items():
+            for trial, ok in AROUND[bound](value):
+                spec = {**base, p.name: trial}
+                try:
+                    make_primitive(spec)
+                    built = True
+                except ConfigError:
+                    built = False
+                try:
+                    model.model_validate(spec)
+                    validated = True
+                except ValidationError:
+                    validated = False
+                assert built == validated == ok, (spec, built, validated)
+
+
+def test_path_schema_documents_every_primitive_with_units():
+    from formationlab.scenario import Scenario
+
+    schema = Scenario.model_json_schema()
+    path = schema["$defs"]["Motion"]["properties"]["path"]
+    assert path["type"] == "array" and path["items"]["discriminator"]["propertyName"] == "kind"
+    assert set(path["items"]["discriminator"]["mapping"]) == set(PRIMITIVES)
+    for kind, cls in PRIMITIVES.items():
+        entry = schema["$defs"][cls.__name__]
+        assert entry["properties"]["kind"]["const"] == kind
+        assert entry["additionalProperties"] is False
+        for p in primitive_parameters(kind):
+            assert entry["properties"][p.name]["description"].endswith(f"[{p.unit}]")
+            assert (p.name in entry.get("required", [])) == p.required
+    turn = schema["$defs"]["TurnLeft"]["properties"]["angle_deg"]
+    assert (turn["exclusiveMinimum"], turn["maximum"], turn["default"]) == (0, 360, 90.0)
+
+
+def test_every_bad_path_item_is_reported_with_the_other_errors():
+    from formationlab.scenario import ScenarioError, parse_scenario
+
+    path = [{"kind": "forward", "distance": 0}, {"kind": "wait", "duration": 1}, {"kind": "wat"}]
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario({"robots": [{"m": -1.0}, {}], "motion": {"kind": "path", "path": path}})
+    fields = [e.field for e in info.value.errors]
+    assert fields == ["robots[1].m", "motion.path[1].distance", "motion.path[3].kind"]
+    assert "(a zero-length path cannot be traversed; use Wait to stay in place)" in str(info.value)
+    assert "did you mean 'wait'" in str(info.value)
+
+
+def test_the_documented_path_example_is_a_valid_path():
+    from formationlab.schema_docs import PATH_EXAMPLE
+
+    motion = yaml.safe_load(PATH_EXAMPLE)["motion"]
+    path = PathMotion(motion["path"], cruise_speed=motion["cruise_speed"])
+    assert [type(p) for p in path.primitives] == [Forward, TurnLeft, Wait, Waypoints]
