@@ -416,10 +416,16 @@ def _check_start(sc: Scenario, geometry, state0, radius) -> dict[str, Any]:
     return {}
 
 
-def _check_shapes(sc: Scenario, shapes, radius) -> dict[str, Any]:
-    """Slots closer than the robots' discs would collide by design: say so now."""
+def _check_shapes(sc: Scenario, model, robot_par, shapes, radius) -> dict[str, Any]:
+    """Slots whose robots' discs overlap would collide by design: say so now.
+
+    The discs are where the robots sit when their hand points hold the slots and they head the
+    formation's way (for the unicycle: each slot shifted back by the robot's L).
+    """
+    heading = np.zeros(len(radius))
     for k, offsets in enumerate(shapes):
-        gaps = np.hypot(*(offsets[:, None, :] - offsets[None, :, :]).transpose(2, 0, 1))
+        centres = model.from_hand(robot_par, offsets, None, heading)[:, :2]
+        gaps = np.hypot(*(centres[:, None, :] - centres[None, :, :]).transpose(2, 0, 1))
         reach = radius[:, None] + radius[None, :]
         np.fill_diagonal(gaps, np.inf)
         i, j = np.unravel_index(np.argmin(gaps - reach), gaps.shape)
@@ -460,8 +466,8 @@ def _topology_piece(sc: Scenario) -> dict[str, Any]:
     return {"topology": build_topology(sc.topology, sc.n_robots)}
 
 
-#: (piece, the scenario sections and earlier results it reads) in dependency order. A piece is
-#: rebuilt only when one of its inputs differs from the previous compilation's.
+#: (piece, the scenario sections (dotted paths) and earlier results it reads) in dependency
+#: order. A piece is rebuilt only when one of its inputs differs from the previous compilation's.
 _PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, ...]], ...] = (
     (_check_team, ("robots",), ()),
     (_model_piece, ("model", "robots", "limits"), ()),
@@ -470,7 +476,7 @@ _PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, 
     (_law_params_piece, (), ("law", "gains", "timing")),
     (_topology_piece, ("topology", "robots"), ()),
     (_shapes_piece, ("formation", "plan", "robots"), ()),
-    (_check_shapes, ("formation", "plan"), ("shapes", "radius")),
+    (_check_shapes, (), ("model", "robot_par", "shapes", "radius")),
     (_motion_piece, ("motion",), ("timing",)),
     (_world_piece, ("world",), ()),
     (_plan_piece, ("plan", "motion"), ("shapes", "geometry", "frame")),
@@ -479,8 +485,19 @@ _PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, 
     (_initial_piece, ("initial",), ("model", "robot_par", "shapes", "frame", "draws")),
     (_check_start, (), ("geometry", "state0", "radius")),
     (_law_state_piece, (), ("law", "gains", "model", "robot_par", "state0", "frame", "shapes")),
-    (_team_piece, ("law", "comms", "plan", "noise", "metrics"), ("model", "timing", "draws")),
+    (
+        _team_piece,
+        ("law.feedforward", "comms", "plan", "noise", "metrics"),
+        ("model", "timing", "draws"),
+    ),  # fmt: skip
 )
+
+
+def _section(scenario: Scenario, path: str) -> Any:
+    value: Any = scenario
+    for part in path.split("."):
+        value = getattr(value, part)
+    return value
 
 
 def compile_scenario(scenario: Scenario, previous: CompiledScenario | None = None):
@@ -495,7 +512,7 @@ def compile_scenario(scenario: Scenario, previous: CompiledScenario | None = Non
     old = previous.keys if previous is not None else {}
     for piece, sections, needs in _PIECES:
         name = piece.__name__
-        key = tuple(getattr(scenario, s) for s in sections)
+        key = tuple(_section(scenario, s) for s in sections)
         if name in old and old[name][0] == key and not changed.intersection(needs):
             produced = old[name][1]
         else:

@@ -17,6 +17,7 @@ __all__ = [
     "FormationLabError",
     "UnknownNameError",
     "did_you_mean",
+    "did_you_mean_hint",
 ]
 
 
@@ -65,6 +66,18 @@ def did_you_mean(name: str, choices: Iterable[str]) -> list[str]:
     return difflib.get_close_matches(str(name), sorted(choices), n=3, cutoff=0.5)
 
 
+def did_you_mean_hint(name: str, choices: Iterable[str]) -> str | None:
+    """``"did you mean 'a' or 'b'?"`` for the closest known names, None if none is close.
+
+    Examples
+    --------
+    >>> did_you_mean_hint("kgg", ["kg", "kf", "dg"])
+    "did you mean 'kg'?"
+    """
+    close = did_you_mean(str(name), choices)
+    return "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
+
+
 class UnknownNameError(ConfigError):
     """A name (law, shape, scenario, key, …) is not registered.
 
@@ -77,9 +90,9 @@ class UnknownNameError(ConfigError):
     def __init__(self, field: str, value: Any, choices: Iterable[str]):
         choices = sorted(choices)
         self.choices = choices
-        close = did_you_mean(str(value), choices)
-        hint = "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
-        super().__init__(field, value, "one of " + ", ".join(choices), hint)
+        super().__init__(
+            field, value, "one of " + ", ".join(choices), did_you_mean_hint(value, choices)
+        )
 
 
 class DuplicateNameError(FormationLabError, ValueError):

@@ -29,7 +29,7 @@ from pydantic import (
 
 from formationlab._schema import Finite, NonNegFloat, PosFloat, StrictBool, StrictInt
 from formationlab._schema import Strict as _Strict
-from formationlab.errors import ConfigError, did_you_mean
+from formationlab.errors import ConfigError, did_you_mean_hint
 from formationlab.laws import get_law
 from formationlab.models import get_model
 from formationlab.planning import Switch
@@ -117,6 +117,16 @@ class RobotModelSection(_Strict):
         """The model's validated parameters (its ``params`` pydantic model)."""
         return self._params
 
+    def __eq__(self, other: object) -> bool:
+        # the same model with the same parameters, whether a default was written out or not
+        return (
+            isinstance(other, RobotModelSection)
+            and self.name == other.name
+            and self.params() == other.params()
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
 
 class Law(_Strict):
     """The control law and its gains, under the symbols of the law's equation (docs/laws.md)."""
@@ -130,6 +140,19 @@ class Law(_Strict):
     def _parse(self) -> Law:
         self._gains = get_law(self.name).parse_gains(self.model_extra or {}, prefix="law")
         return self
+
+    def __eq__(self, other: object) -> bool:
+        # the same law with the same gains, whether a default was written out or not
+        if not isinstance(other, Law):
+            return False
+        mine, theirs = self.gains(), other.gains()
+        return (
+            (self.name, self.feedforward) == (other.name, other.feedforward)
+            and mine.keys() == theirs.keys()
+            and all(np.array_equal(mine[k], theirs[k]) for k in mine)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
 
     def gains(self) -> dict[str, Any]:
         """Validated gains (floats or 2×2 arrays), defaults filled (parsed once)."""
@@ -180,9 +203,7 @@ class Integration(_Strict):
     dt: PosFloat = Field(0.001, description="physics step (RK4) [s]")
     control_period: PosFloat = Field(0.01, description="controller period, a multiple of dt [s]")
     duration: PosFloat = Field(30.0, description="simulated time [s]")
-    log_every: StrictInt = Field(
-        1, ge=1, description="log one row every this many control ticks"
-    )
+    log_every: StrictInt = Field(1, ge=1, description="log one row every this many control ticks")
 
     @model_validator(mode="after")
     def _multiples(self) -> Integration:
@@ -468,9 +489,7 @@ def _index(key: str, size: int, path: str) -> int:
 
 def _unknown_path(path: str, key: str, node: Any) -> ConfigError:
     choices = list(node) if isinstance(node, dict) else []
-    close = did_you_mean(key, choices)
-    hint = "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
-    return ConfigError(path, key, "a key of the scenario", hint)
+    return ConfigError(path, key, "a key of the scenario", did_you_mean_hint(key, choices))
 
 
 # --- turning pydantic's errors into ours ----------------------------------------------------
@@ -537,8 +556,7 @@ def _convert(err: dict, model: type[BaseModel], prefix: tuple = ()) -> ConfigErr
         parent = _model_at(model, loc[len(prefix) : -1])
         choices = list(parent.model_fields) if parent else []
         key = str(loc[-1])
-        close = did_you_mean(key, choices)
-        hint = "did you mean " + " or ".join(repr(c) for c in close) + "?" if close else None
+        hint = did_you_mean_hint(key, choices)
         return ConfigError(_loc_text(loc), key, "a known key: " + ", ".join(choices), hint)
     if kind == "value_error":
         exc = err.get("ctx", {}).get("error")

@@ -146,21 +146,21 @@ def _run_group(teams: list[CompiledScenario]) -> list[SimulationResult]:
 
 
 def _unique_frames(tables: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Stack distinct frame tables once (a gain sweep shares one path: usually one object)."""
-    by_id: dict[int, int] = {}
-    by_bytes: dict[bytes, int] = {}
-    ids = np.empty(len(tables), dtype=np.int64)
-    unique: list[np.ndarray] = []
-    for k, table in enumerate(tables):
-        found = by_id.get(id(table))
-        if found is None:
-            key = table.tobytes()
-            found = by_bytes.setdefault(key, len(unique))
-            if found == len(unique):
-                unique.append(table)
-            by_id[id(table)] = found
-        ids[k] = found
-    return np.stack(unique), ids
+    """Stack distinct frame tables once: a gain sweep shares one path (usually one object, so
+    equal tables are found by identity first and compared by content only when needed)."""
+    objects: dict[int, int] = {}
+    for table in tables:
+        objects.setdefault(id(table), len(objects))
+    distinct = {id(t): t for t in tables}
+    if len(distinct) > 1:
+        by_bytes: dict[bytes, int] = {}
+        for key, table in distinct.items():
+            objects[key] = by_bytes.setdefault(table.tobytes(), len(by_bytes))
+    ids = np.array([objects[id(t)] for t in tables], dtype=np.int64)
+    firsts = {}
+    for table, k in zip(tables, ids, strict=True):
+        firsts.setdefault(int(k), table)
+    return np.stack([firsts[k] for k in range(len(firsts))]), ids
 
 
 def simulate(scenario: Scenario | dict | str | Path, **overrides: Any) -> SimulationResult:

@@ -33,9 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formationlab.comms import build_topology
 from formationlab.errors import ConfigError
-from formationlab.laws import get_law
+from formationlab.laws.base import filter_matrices
 from formationlab.scenario import Scenario
 
 __all__ = ["Prediction", "predict", "transition_matrix"]
@@ -65,14 +64,15 @@ class _Setting:
 
 def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
     """The linear model's inputs; ``gains`` (validated) replace the scenario's law gains."""
-    law = get_law(scenario.law.name)
+    cs = scenario.compile()
+    law = cs.law
     if law.linear is None:
         raise ConfigError("law.name", law.name, "a law with a linear model (LinearLaw)")
-    lin = law.linear(scenario.law.gains() if gains is None else gains)
-    topo = build_topology(scenario.topology, scenario.n_robots)
-    g = scenario.integration
+    lin = law.linear(dict(cs.gains) if gains is None else gains)
+    topo = cs.topology
+    g = cs.timing
     return _Setting(
-        n=scenario.n_robots,
+        n=cs.n_robots,
         ptr=topo.ptr,
         idx=topo.idx,
         own_p=lin.own_p,
@@ -83,8 +83,8 @@ def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
         filter_out=lin.filter_out,
         dt=g.dt,
         steps=g.steps_per_tick,
-        lat_own=round(scenario.comms.latency_own / g.dt),
-        lat_nbr=round(scenario.comms.latency_neighbour / g.dt),
+        lat_own=g.latency_own_steps,
+        lat_nbr=g.latency_neighbour_steps,
         sequential=scenario.comms.order == "sequential",
     )
 
@@ -177,11 +177,7 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
             src = slice(n_z + (q - 2) * n * d, n_z + (q - 1) * n * d)
             M[dst, src] = np.eye(n * d)
     if n_x:
-        import scipy.linalg
-
-        A = s.filter_A[:d, :d]
-        phi = scipy.linalg.expm(A * T)
-        gamma = np.linalg.solve(A, phi - eye)
+        phi, gamma = filter_matrices(s.filter_A[:d, :d], T)
         xs = n_z + n_u
         for i in range(n):
             r = slice(xs + i * d, xs + i * d + d)

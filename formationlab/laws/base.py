@@ -25,6 +25,7 @@ __all__ = [
     "GainSpec",
     "Law",
     "LinearLaw",
+    "filter_matrices",
     "get_law",
     "law_names",
     "register_law",
@@ -167,10 +168,21 @@ def _plain(value: Any) -> Any:
     return float(value)
 
 
+def _numeric(value: Any) -> bool:
+    """A number, or nested lists of numbers — never a string or a boolean (strict schema)."""
+    if isinstance(value, list | tuple):
+        return all(_numeric(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind in "iuf"
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_
+    )
+
+
 def _parse_gain(spec: GainSpec, value: Any, path: str) -> Any:
     what = "a number" + (" or a 2×2 matrix" if spec.matrix else "")
     finite = "a finite number" + (" or a finite 2×2 matrix" if spec.matrix else "")
-    if isinstance(value, bool) or value is None:
+    if not _numeric(value):
         raise ConfigError(path, value, what)
     try:
         arr = np.asarray(value, dtype=float)
@@ -227,6 +239,24 @@ def as_matrix(gain: Any) -> np.ndarray:
     if isinstance(gain, np.ndarray):
         return gain
     return float(gain) * np.eye(2)
+
+
+def filter_matrices(A: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation of ``x̂̇ = A x̂ + e``: ``Φ = e^{AT}``,
+    ``Γ = A⁻¹(Φ − I)`` (for the engine's law parameters and the linear predictor alike).
+
+    Examples
+    --------
+    >>> phi, gamma = filter_matrices(-np.eye(1), 1.0)
+    >>> round(float(phi[0, 0]), 6), round(float(gamma[0, 0]), 6)
+    (0.367879, 0.632121)
+    """
+    A = as_matrix(A)
+    import scipy.linalg  # lazy: keeps start-up short
+
+    phi = scipy.linalg.expm(A * period)
+    gamma = np.linalg.solve(A, phi - np.eye(len(A)))
+    return phi, gamma
 
 
 def register_law(law: Law) -> Law:

@@ -28,6 +28,7 @@ from formationlab.laws.base import (
     Law,
     LinearLaw,
     as_matrix,
+    filter_matrices,
     register_law,
 )
 
@@ -62,16 +63,6 @@ def solve_p(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     if not np.all(np.linalg.eigvalsh(P) > 0):
         raise ConfigError("law.P", P.tolist(), "a positive definite P (A Hurwitz, Q > 0)")
     return P
-
-
-def filter_matrices(A: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation ``Φ = e^{AT}``, ``Γ = A⁻¹(Φ − I)``."""
-    A = as_matrix(A)
-    import scipy.linalg
-
-    phi = scipy.linalg.expm(A * period)
-    gamma = np.linalg.solve(A, phi - np.eye(2))
-    return phi, gamma
 
 
 @nb.njit(LAW_SIGNATURE, cache=True)

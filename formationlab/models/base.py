@@ -148,9 +148,7 @@ def register_model(model: RobotModel) -> RobotModel:
             raise TypeError(f"robot model {model.name!r}: {attr} must be compiled with {sig}")
     if not 1 <= model.state_size <= MAX_STATE:
         raise ValueError(f"robot model {model.name!r}: 1 to {MAX_STATE} state columns")
-    if len(model.state_noise) != model.state_size or not set(model.state_noise) <= set(
-        NOISE_KINDS
-    ):
+    if len(model.state_noise) != model.state_size or not set(model.state_noise) <= set(NOISE_KINDS):
         raise ValueError(f"robot model {model.name!r}: one noise kind per state column")
     return MODELS.register(model.name, model)
 
