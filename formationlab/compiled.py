@@ -489,7 +489,7 @@ _PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, 
         _team_piece,
         ("law.feedforward", "comms", "plan", "noise", "metrics"),
         ("model", "timing", "draws"),
-    ),  # fmt: skip
+    ),
 )
 
 

@@ -186,9 +186,9 @@ def test_set_paths_use_the_error_messages_syntax_and_robots_count():
     assert eight.n_robots == 8 and eight.compile().state0.shape == (8, 5)
     heavy = sc.with_overrides({"robots.m": 12.0})
     assert [r.m for r in heavy.robots] == [12.0] * 5
-    with pytest.raises(fl.ConfigError, match=r"robots.radus: got 'radus'.*did you mean 'radius'"):
+    with pytest.raises(fl.ConfigError, match=r"robots\.radus: got 'radus'.*did you mean 'radius'"):
         sc.with_overrides({"robots.radus": 1.0})
-    with pytest.raises(fl.ConfigError, match="robots.count: got 1"):
+    with pytest.raises(fl.ConfigError, match=r"robots\.count: got 1"):
         sc.with_overrides({"robots.count": 1})
 
 
@@ -197,7 +197,7 @@ def test_a_new_law_takes_the_other_law_overrides_of_the_same_change():
     sat = sc.with_overrides({"law.kg": 3.0, "law.kf": 2.0, "law.name": "saturated"})
     assert sat.law.name == "saturated"
     assert sat.law.gains()["kg"] == 3.0 and sat.law.gains()["kf"] == 2.0
-    with pytest.raises(ScenarioError, match="law.dg: got 'dg'"):
+    with pytest.raises(ScenarioError, match=r"law\.dg: got 'dg'"):
         sc.with_overrides({"law.dg": 3.0, "law.name": "saturated"})
 
 
