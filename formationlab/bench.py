@@ -57,17 +57,22 @@ from rich.table import Table
 
 __all__ = [
     "CASES",
-    "LAWS",
     "Case",
     "case_specs",
     "engine_inputs",
     "format_table",
     "machine",
+    "registered_laws",
     "run_benchmarks",
 ]
 
-#: The laws every case is run with.
-LAWS = ("coupled", "passivity", "saturated")
+
+def registered_laws() -> tuple[str, ...]:
+    """The laws every case is run with by default: every registered law."""
+    from formationlab.laws import law_names
+
+    return tuple(law_names())
+
 
 #: Names of the case families, in run order (``cases=`` of :func:`run_benchmarks`).
 CASES = ("single", "single+latency+loss", "batch", "large", "startup")
@@ -180,7 +185,7 @@ def engine_inputs(case: Case, law: str, distinct: int = 16) -> Any:
     them cyclically along the team axis, each copy with its own random seed. (Preparing 1 000
     scenarios one by one takes half a minute and changes nothing in the kernel's work.)
     """
-    from formationlab.engine import TI_SEED
+    from formationlab.layout import TI_SEED
     from formationlab.simulation import engine_inputs as build
     from formationlab.simulation import prepare, to_scenario
 
@@ -344,7 +349,7 @@ def run_benchmarks(
     *,
     scale: float = 1.0,
     cases: Iterable[str] = CASES,
-    laws: Sequence[str] = LAWS,
+    laws: Sequence[str] | None = None,
     startup_repeats: int | None = None,
 ) -> list[dict[str, Any]]:
     """Run the benchmark cases and return one row (a JSON-able dict) per (case, law).
@@ -360,8 +365,8 @@ def run_benchmarks(
         small one).
     cases : iterable of str
         Which of :data:`CASES` to run.
-    laws : sequence of str
-        Which laws to run every engine case with.
+    laws : sequence of str, optional
+        Which laws to run every engine case with (default: every registered law).
     startup_repeats : int, optional
         Fresh processes for ``startup`` (best is kept); default 3, 2 with ``quick``.
     """
@@ -375,7 +380,7 @@ def run_benchmarks(
             progress.print(_progress_line(row), markup=False, highlight=False, soft_wrap=True)
 
     for case in case_specs(quick, scale, cases):
-        for law in laws:
+        for law in registered_laws() if laws is None else laws:
             emit(_engine_row(case, law, budget_s, MAX_REPEATS))
     if "startup" in cases:
         emit(_startup_row(startup_repeats or (2 if quick else 3)))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
+from pathlib import Path
 
 import pytest
 from rich.console import Console
@@ -38,7 +40,7 @@ def test_one_row_per_case_and_law(run):
     pairs = [(r["case"], r["law"]) for r in engine]
     assert len(pairs) == len(set(pairs))
     cases = [c.case for c in bench.case_specs(quick=True, scale=0.01)]
-    assert set(pairs) == {(c, law) for c in cases for law in bench.LAWS}
+    assert set(pairs) == {(c, law) for c in cases for law in bench.registered_laws()}
     assert {"single", "single+latency+loss", "batch"} <= set(cases)
     assert sum(c.startswith("large-") for c in cases) == 2
     assert [r["case"] for r in rows].count("startup") == 1
@@ -61,14 +63,26 @@ def test_engine_figures_are_consistent(run):
         assert row["repeats"] >= 1
 
 
-def test_latency_case_and_batch_shape(run):
+def test_each_row_ran_its_case(run):
+    """The rows report what was simulated: the case's team, batch, time, logging and comms."""
     rows, _ = run
-    by = {(r["case"], r["law"]): r for r in rows}
-    lat = by[("single+latency+loss", "coupled")]
-    assert "latency_own=0.02" in lat["options"] and "loss=0.2" in lat["options"]
-    assert by[("batch", "coupled")]["batch"] >= 2
-    assert by[("batch", "coupled")]["log_every"] == 100
-    assert by[("single", "coupled")]["log_every"] == 1
+    specs = {c.case: c for c in bench.case_specs(quick=True, scale=0.01)}
+    for row in rows:
+        if row["case"] == "startup":
+            continue
+        case = specs[row["case"]]
+        assert (row["n_robots"], row["batch"], row["log_every"]) == (
+            case.n_robots,
+            case.batch,
+            case.log_every,
+        ), row["case"]
+        assert row["sim_time_s"] == pytest.approx(case.duration), row["case"]
+        assert (
+            row["log_rows"] == round(case.duration / row["control_period_s"]) // case.log_every + 1
+        )
+        for key, value in case.comms.items():
+            assert f"{key}={value:g}" in row["options"], row["case"]
+    assert any(specs[r["case"]].comms for r in rows if r["case"] != "startup")
 
 
 def test_startup_row(run):
@@ -99,17 +113,51 @@ def test_format_table_renders_every_row(run):
     assert "robot-" in text and "—" in text  # the startup row has no step figures
 
 
-def test_full_case_parameters():
-    specs = {c.case: c for c in bench.case_specs(quick=False)}
-    assert specs["single"].duration == 60.0 and specs["single"].n_robots == 5
-    assert specs["single"].log_every == 1
-    assert specs["single+latency+loss"].comms == bench.LATENCY_LOSS
-    assert specs["batch"].batch == 1000 and specs["batch"].duration == 60.0
-    assert specs["batch"].log_every == 100
-    assert specs["large-1k"].n_robots == 1000 and specs["large-100k"].n_robots == 100_000
+def _documented_cases() -> dict[str, tuple[int, int, float, int, str]]:
+    """``{case: (teams, robots, simulated s, logged every n ticks, note)}`` of the table in
+    docs/benchmarks.md."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md").read_text("utf-8")
+    row = re.compile(r"^\| `([\w+-]+)` \| ([\d ]+) × ([\d ]+) \| ([\d.]+) s \| (\d+) ticks? [^|]*\|"
+                     r"[^|]*\|(.*)\|$", re.M)  # fmt: skip
+    return {
+        m[1]: (int(m[2].replace(" ", "")), int(m[3].replace(" ", "")), float(m[4]), int(m[5]), m[6])
+        for m in row.finditer(text)
+    }
+
+
+def test_full_cases_are_the_documented_ones():
+    documented = _documented_cases()
+    specs = bench.case_specs(quick=False)
+    assert {c.case for c in specs} | {"startup"} == set(documented)
+    for c in specs:
+        teams, robots, seconds, log_every, note = documented[c.case]
+        assert (c.batch, c.n_robots, c.duration, c.log_every) == (teams, robots, seconds, log_every)
+        for key, value in c.comms.items():
+            assert f"{key} = {value:g}" in note, (c.case, key)
+
+
+def test_scale_multiplies_simulated_time_and_sizes():
+    full = bench.case_specs(quick=False)
+    half = bench.case_specs(quick=False, scale=0.5)
+    assert len(half) == len(full)
+    for c, ref in zip(half, full, strict=True):
+        large = c.case.startswith("large-")
+        assert c.duration == pytest.approx(ref.duration / 2), c.case
+        assert c.n_robots == (ref.n_robots // 2 if large else ref.n_robots), c.case
+        assert c.batch == (ref.batch // 2 if c.case == "batch" else ref.batch), c.case
+        assert (c.log_every, c.comms) == (ref.log_every, ref.comms), c.case
+
+
+def test_quick_cases_are_shorter_and_smaller():
+    full = {c.case: c for c in bench.case_specs(quick=False)}
     quick = {c.case: c for c in bench.case_specs(quick=True)}
-    assert quick["single"].duration == 10.0 and quick["batch"].batch == 200
-    assert quick["large-10k"].n_robots == 10_000
+    for name in ("single", "single+latency+loss", "batch"):
+        assert quick[name].duration < full[name].duration
+        assert (quick[name].n_robots, quick[name].comms) == (full[name].n_robots, full[name].comms)
+    assert quick["batch"].batch < full["batch"].batch
+    big = [c.n_robots for c in full.values() if c.case.startswith("large-")]
+    small = [c.n_robots for c in quick.values() if c.case.startswith("large-")]
+    assert len(big) == len(small) == 2 and max(small) < max(big)
 
 
 def test_case_selection_is_checked():

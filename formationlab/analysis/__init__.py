@@ -1,8 +1,9 @@
-"""Analysis: closed-form bounds per ring mode, a linear predictor of any setting, tuning."""
+"""Analysis: closed-form bounds per mode, a linear predictor of any setting, tuning."""
 
 from formationlab.analysis.predict import Prediction, predict
 from formationlab.analysis.stability import (
     ModeBounds,
+    closed_form,
     delay_margin,
     mode_gains,
     sampling_bound,
@@ -14,6 +15,7 @@ __all__ = [
     "ModeBounds",
     "Prediction",
     "TuneResult",
+    "closed_form",
     "delay_margin",
     "mode_gains",
     "predict",

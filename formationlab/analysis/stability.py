@@ -1,7 +1,8 @@
-"""Closed-form stability bounds of the coupled law, mode by mode (DESIGN §3.7).
+"""Closed-form stability bounds of PD formation laws, mode by mode.
 
 With scalar gains on a ring, the error dynamics split into N decoupled modes (the ring
-Laplacian's eigenvectors), each a double integrator under PD:
+Laplacian's eigenvectors), each a double integrator under PD (:func:`closed_form` applies the
+same to any law whose linearization is PD, on any undirected topology):
 
     ẍ = −k_p x − k_d ẋ,   k_p = k_g + k_f λ_k,   k_d = d_g + d_f λ_k,   λ_k = 2 − 2cos(2πk/N).
 
@@ -23,12 +24,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from formationlab.comms import ring_eigenvalues
 
-__all__ = ["ModeBounds", "delay_margin", "mode_gains", "sampling_bound", "stability_report"]
+if TYPE_CHECKING:
+    from formationlab.compiled import CompiledScenario
+
+__all__ = [
+    "ModeBounds",
+    "closed_form",
+    "delay_margin",
+    "mode_gains",
+    "sampling_bound",
+    "stability_report",
+]
 
 
 def mode_gains(kg: float, dg: float, kf: float, df: float, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -108,8 +120,49 @@ class ModeBounds:
 
 def stability_report(kg: float, dg: float, kf: float, df: float, n: int) -> ModeBounds:
     """Every mode's gains, roots and bounds for the coupled law with scalar gains on a ring."""
-    lam = ring_eigenvalues(n)
-    kp, kd = mode_gains(kg, dg, kf, df, n)
+    return _mode_bounds(ring_eigenvalues(n), kg, dg, kf, df)
+
+
+def closed_form(compiled: CompiledScenario) -> ModeBounds | None:
+    """The per-mode closed-form bounds of a compiled scenario, when they exist.
+
+    They exist for any law whose small-error linearization
+    (:class:`~formationlab.laws.base.LinearLaw`) is a PD law without a filter, with gains that
+    are multiples of I, on any undirected topology: the modes are then the Laplacian's
+    eigenvectors, ``k_p = own_p + nbr_p λ``, ``k_d = own_d + nbr_d λ``. None otherwise (the
+    linear predictor still applies).
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> bounds = closed_form(parse_scenario({"law": {"name": "saturated"}}).compile())
+    >>> round(bounds.sampling_limit[0], 4)                    # mode 0: k_d = 2, k_p = 1
+    1.0
+    >>> closed_form(parse_scenario({"law": {"name": "passivity"}}).compile()) is None
+    True
+    """
+    law = compiled.law
+    if law.linear is None:
+        return None
+    lin = law.linear(dict(compiled.gains))
+    if lin.filter_A is not None:
+        return None
+    mats = (lin.own_p, lin.own_d, lin.nbr_p, lin.nbr_d)
+    if not all(np.array_equal(m, m[0, 0] * np.eye(2)) for m in mats):
+        return None
+    if compiled.scenario.topology == "ring":
+        lam = ring_eigenvalues(compiled.n_robots)  # mode k is the k-th Fourier mode
+    else:
+        lap = compiled.topology.laplacian()
+        if not np.array_equal(lap, lap.T):
+            return None
+        lam = np.clip(np.linalg.eigvalsh(lap), 0.0, None)
+    kg, dg, kf, df = (float(m[0, 0]) for m in mats)
+    return _mode_bounds(lam, kg, dg, kf, df)
+
+
+def _mode_bounds(lam: np.ndarray, kg: float, dg: float, kf: float, df: float) -> ModeBounds:
+    kp, kd = kg + kf * lam, dg + df * lam
     roots = [np.roots([1.0, d, p]) for p, d in zip(kp, kd, strict=True)]
     return ModeBounds(
         eigenvalues=lam,

@@ -77,6 +77,9 @@ class GainSpec:
         ``"nonnegative"`` scalar ≥ 0.
     doc : str
         One line for the documentation.
+    tunable : bool
+        Whether gain tuning searches it by default (structural parameters, such as a filter
+        matrix or a saturation slope, are not).
     """
 
     name: str
@@ -84,6 +87,7 @@ class GainSpec:
     matrix: bool
     require: str
     doc: str
+    tunable: bool = True
 
 
 @dataclass(frozen=True)
@@ -131,6 +135,10 @@ class Law:
 
     def gain_names(self) -> list[str]:
         return [g.name for g in self.gains]
+
+    def tunable_gains(self) -> list[str]:
+        """The gains tuning searches by default (declared ``tunable``)."""
+        return [g.name for g in self.gains if g.tunable]
 
     def defaults(self) -> dict[str, Any]:
         """The default gains as plain data."""

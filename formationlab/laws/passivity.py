@@ -36,8 +36,8 @@ GAINS = (
     GainSpec("kg", 1.0, True, "pd", "K_G, stiffness towards the own slot [1/s²]"),
     GainSpec("d", 0.0, True, "psd", "D, damping of the own velocity error (0 = velocity-free)"),
     GainSpec("kf", 0.5, True, "psd", "K_F, stiffness towards the neighbours [1/s²]"),
-    GainSpec("A", -5.0, True, "hurwitz", "A, Hurwitz matrix of the error filter [1/s]"),
-    GainSpec("Q", 100.0, True, "pd", "Q > 0, right-hand side of AᵀP + PA = −Q"),
+    GainSpec("A", -5.0, True, "hurwitz", "A, Hurwitz matrix of the error filter [1/s]", False),
+    GainSpec("Q", 100.0, True, "pd", "Q > 0, right-hand side of AᵀP + PA = −Q", False),
 )
 
 

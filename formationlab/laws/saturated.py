@@ -20,7 +20,7 @@ GAINS = (
     GainSpec("kg", 1.0, False, "positive", "k_g, saturated pull to the own slot [m/s²]"),
     GainSpec("d", 2.0, False, "nonnegative", "d, saturated damping [m/s²]"),
     GainSpec("kf", 0.5, False, "nonnegative", "k_f, saturated neighbour coupling [m/s²]"),
-    GainSpec("k", 1.0, False, "positive", "k, slope of tanh [1/m, 1/(m/s)]"),
+    GainSpec("k", 1.0, False, "positive", "k, slope of tanh [1/m, 1/(m/s)]", False),
 )
 
 
