@@ -12,7 +12,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["Finite", "NonNegFloat", "Point", "PosFloat", "StrictBool", "StrictInt", "Strict"]
+__all__ = ["Finite", "NonNegFloat", "Point", "PosFloat", "Strict", "StrictBool", "StrictInt"]
 
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)]

@@ -25,6 +25,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from formationlab._schema import NonNegFloat, PosFloat, Strict
+from formationlab.errors import ConfigError
 from formationlab.layout import (
     N_SW_FLOAT,
     N_SW_INT,
@@ -42,7 +43,6 @@ from formationlab.layout import (
     SW_PAST,
     SW_TIME,
 )
-from formationlab.errors import ConfigError
 from formationlab.world import WorldGeometry
 
 __all__ = ["PlanArrays", "Switch", "Trigger", "compile_plan", "travel_direction"]

@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 import typing
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
@@ -27,6 +27,7 @@ from pydantic import (
     model_validator,
 )
 
+from formationlab._jsonschema import GainsSchema, ModelParamsSchema, TeamOrListSchema
 from formationlab._schema import Finite, NonNegFloat, PosFloat, StrictBool, StrictInt
 from formationlab._schema import Strict as _Strict
 from formationlab.errors import ConfigError, did_you_mean_hint
@@ -303,14 +304,16 @@ class Scenario(_Strict):
 
     name: str = Field("scenario", description="name of the run (default output folder)")
     description: str = Field("", description="one line shown by `formationlab scenarios`")
-    robots: list[Robot] = Field(
+    robots: Annotated[list[Robot], TeamOrListSchema(Robot, Team)] = Field(
         default_factory=lambda: [Robot() for _ in range(5)],
         description="the team, robot 1 first (or the count/overrides shorthand)",
     )
-    model: RobotModelSection = Field(
-        default_factory=lambda: RobotModelSection(), description="robot dynamics"
+    model: Annotated[
+        RobotModelSection, ModelParamsSchema(RobotModelSection.model_fields["name"].default)
+    ] = Field(default_factory=lambda: RobotModelSection(), description="robot dynamics")
+    law: Annotated[Law, GainsSchema(Law.model_fields["name"].default)] = Field(
+        default_factory=Law, description="control law and gains"
     )
-    law: Law = Field(default_factory=Law, description="control law and gains")
     topology: Literal["ring", "chain", "complete"] | list[list[StrictInt]] = Field(
         "ring", description="who talks to whom, or explicit 1-based neighbour lists"
     )
