@@ -456,7 +456,8 @@ def _set_path(data: dict, path: str, value: Any) -> None:
     last = keys[-1]
     if isinstance(node, list):
         node[_index(last, len(node), path)] = value
-    elif last in node or (path.startswith("law.") and len(keys) == 2):
+    elif last in node or (keys[0] in ("law", "model") and len(keys) == 2):
+        # a new law or model brings its own keys: its validation names any unknown one
         node[last] = value
     else:
         raise _unknown_path(path, last, node)

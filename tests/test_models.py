@@ -271,7 +271,8 @@ def check_limits_flag(model, params: dict, seed: int = 7) -> None:
         body = np.empty((n, 5))
         for i in range(n):
             model.view_kernel(par[i], state[i], body[i])
-        np.testing.assert_array_equal(model.saturation(par, body, u[:, U_F], u[:, U_TAU]), flag)
+        got = model.saturation(par, body, u[:, U_F], u[:, U_TAU], nu=nu)
+        np.testing.assert_array_equal(got, flag)
 
 
 GENERIC = {
@@ -622,7 +623,9 @@ def door(**model) -> tuple:
 def logged_saturation(scenario, result) -> np.ndarray:
     model = get_model(scenario.model.name)
     par = model.pack(scenario.robots, scenario.model.params(), scenario.limits)
-    return model.saturation(par, result.log[:, :, 0:5], result.column("F"), result.column("tau"))
+    nu = np.stack([result.column("nu_x"), result.column("nu_y")], axis=-1)
+    body = result.log[:, :, 0:5]
+    return model.saturation(par, body, result.column("F"), result.column("tau"), nu=nu)
 
 
 def test_unlimited_frictionless_diff_drive_team_is_the_unicycle_team():

@@ -99,9 +99,9 @@ class RobotModel:
         numpy ``dynamics(par, state (..., N, S), u (..., N, 2)) → ṡ``, the continuous model
         the compiled ``advance`` integrates (used by the fidelity tests).
     saturation : callable, optional
-        numpy ``saturation(par, body (..., N, 5), force, torque) → bool (..., N)``: which
-        logged inputs sit on a limit (recomputed from the log, so a loaded run reports the
-        same).
+        numpy ``saturation(par, body (..., N, 5), force, torque, nu=None) → bool (..., N)``:
+        which logged commands sit on a limit, recomputed from the log's body columns, F, τ and
+        the law's ν (so a loaded run reports the same).
     """
 
     name: str

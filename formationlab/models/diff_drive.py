@@ -254,7 +254,7 @@ def from_hand(
     return state
 
 
-def saturation(par: np.ndarray, body: np.ndarray, force, torque) -> np.ndarray:
+def saturation(par: np.ndarray, body: np.ndarray, force, torque, nu=None) -> np.ndarray:
     """Which logged commands ``(..., N)`` sit on a limit, from the log's body columns and F, τ.
 
     The wheel torques are ``τ_r, τ_l = rF/2 ± rτ/b`` exactly; a robot is saturated when

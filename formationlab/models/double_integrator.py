@@ -129,6 +129,16 @@ def view(par: np.ndarray, state: np.ndarray) -> np.ndarray:
     )
 
 
+def saturation(par: np.ndarray, body: np.ndarray, force, torque, nu=None) -> np.ndarray:
+    """Which logged commands ``(..., N)`` hit ``limits.force``: ``m |ν| > F_max`` (the logged F
+    is only the force along the travel, so the law's logged ν decides)."""
+    if nu is None:
+        raise ValueError("double_integrator.saturation needs the logged nu (…, N, 2)")
+    nu = np.asarray(nu, dtype=float)
+    m = par[:, P_M]
+    return np.hypot(m * nu[..., 0], m * nu[..., 1]) > par[:, P_FMAX]
+
+
 # --- the compiled functions of the model contract --------------------------------------------
 
 
@@ -209,7 +219,6 @@ DOUBLE_INTEGRATOR = register_model(
         hand=hand,
         from_hand=from_hand,
         dynamics=dynamics,
-        # the log's F (along the travel) and tau (0) do not determine |F|: no recomputation
-        saturation=None,
+        saturation=saturation,
     )
 )

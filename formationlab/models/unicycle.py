@@ -286,7 +286,7 @@ def _dynamics(par: np.ndarray, state: np.ndarray, u: np.ndarray) -> np.ndarray:
     return dynamics(state, u[..., 0], u[..., 1], par[:, P_M], par[:, P_J])
 
 
-def _saturation(par: np.ndarray, body: np.ndarray, force: np.ndarray, torque: np.ndarray):
+def _saturation(par: np.ndarray, body: np.ndarray, force, torque, nu=None) -> np.ndarray:
     return on_limit(force, par[:, P_FMAX]) | on_limit(torque, par[:, P_TMAX])
 
 
