@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +14,6 @@ from hypothesis import strategies as st
 from formationlab.errors import ConfigError, DuplicateNameError, UnknownNameError
 from formationlab.formations import (
     SHAPES,
-    ShapeSpec,
     min_robots,
     min_slot_separation,
     neighbour_distances,
@@ -376,24 +377,28 @@ def test_custom_needs_offsets_and_others_refuse_them():
 # ------------------------------------------------------------------------------------------
 
 
-def test_registry_holds_every_documented_shape():
-    assert set(shape_names()) == {
-        "line",
-        "column",
-        "diamond",
-        "wedge",
-        "vee",
-        "echelon_left",
-        "echelon_right",
-        "j",
-        "custom",
+def _documented_shapes() -> dict[str, tuple[int, str]]:
+    """``{shape: (min N, rule)}`` of the table in docs/formations.md."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "formations.md").read_text("utf-8")
+    return {
+        m[1]: (int(m[2]), m[3])
+        for m in re.finditer(r"^\| `(\w+)` \| (\d+) \| (.+?) \|", text, re.M)
     }
-    for name in shape_names():
+
+
+def test_every_registered_shape_is_documented_and_builds_from_its_min_n():
+    documented = _documented_shapes()
+    assert list(documented) == shape_names(), "run: python scripts/make_formation_docs.py"
+    for name, (min_n, rule) in documented.items():
         spec = SHAPES.get(name)
-        assert isinstance(spec, ShapeSpec)
-        assert spec.name == name
-        assert spec.description
-        assert min_robots(name) == spec.min_n
+        assert (spec.name, spec.min_n, spec.description) == (name, min_n, rule)
+        offsets = np.column_stack([np.arange(min_n + 1.0), np.zeros(min_n + 1)])
+        for n in (min_n, min_n + 1):
+            slots = shape_offsets(name, n, 2.0, offsets=offsets[:n] if name == "custom" else None)
+            assert slots.shape == (n, 2) and min_slot_separation(slots) > 0, (name, n)
+        if min_n > 1:
+            with pytest.raises(ConfigError, match=f"expected an integer ≥ {min_n}"):
+                shape_offsets(name, min_n - 1, 2.0, offsets=offsets[: min_n - 1])
 
 
 def test_registering_a_name_twice_raises():

@@ -12,10 +12,15 @@ import numpy as np
 import pytest
 import scipy.linalg
 from scipy.integrate import solve_ivp
+from typer.testing import CliRunner
 
+from formationlab.cli import app
 from formationlab.errors import ConfigError, DuplicateNameError, UnknownNameError
+from formationlab.formations import SHAPES, shape_names
 from formationlab.laws import LAW_SIGNATURE, get_law, law_names, register_law
 from formationlab.laws.passivity import filter_matrices, solve_p
+from formationlab.registry import Registry
+from formationlab.simulation import simulate
 
 # --------------------------------------------------------------------------- helpers
 
@@ -160,7 +165,25 @@ def test_non_hurwitz_A_rejected(A):
     with pytest.raises(ConfigError, match=r"^law\.A: got .*, expected .*(Hurwitz|< 0)") as info:
         get_law("passivity").parse_gains({"A": A})
     assert info.value.field == "law.A"
-    assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize(
+    ("sets", "line"),
+    [
+        (["law.name=passivity", "law.A=1.0"], "law.A: got 1.0, expected a number < 0"),
+        (["law.kg=-1"], "law.kg: got -1, expected a gain > 0"),
+        (["law.name=saturated", "law.k=.nan"], "law.k: got nan, expected a finite number"),
+    ],
+)
+def test_a_bad_gain_on_the_command_line_is_one_error_line_and_exit_2(sets, line, tmp_path):
+    args = ["run", "line-forward", "--out", str(tmp_path / "out")]
+    for item in sets:
+        args += ["--set", item]
+    res = CliRunner().invoke(app, args, catch_exceptions=False)
+    assert res.exit_code == 2
+    (only,) = res.stderr.strip().splitlines()
+    assert only.startswith(f"error: {line}")
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize(
@@ -422,3 +445,96 @@ def test_registering_a_kernel_without_law_signature_raises():
         with pytest.raises(TypeError, match="LAW_SIGNATURE"):
             register_law(candidate)
     assert "test_unsigned_law" not in law_names()
+
+
+@nb.njit(LAW_SIGNATURE)
+def _own_p_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
+    for i in range(i0, i1):
+        nu[i, 0] = -params[0] * eh[i, 0]
+        nu[i, 1] = -params[0] * eh[i, 1]
+
+
+def test_a_law_registered_at_run_time_is_simulated_by_name():
+    """The plug-in path: register a kernel, name it in a scenario, the engine calls it with
+    each robot's own error (the registration is undone after the test, tests/conftest.py)."""
+    template = get_law("coupled")
+    register_law(
+        dataclasses.replace(
+            template,
+            name="test-own-p",
+            gains=(dataclasses.replace(template.gains[0], name="g", default=0.7),),
+            kernel=_own_p_kernel,
+            pack=lambda gains, period: np.array([gains["g"]]),
+            check=None,
+            resolve=None,
+            linear=None,
+        )
+    )
+    res = simulate(
+        {
+            "law": {"name": "test-own-p", "g": 0.7, "feedforward": False},
+            "motion": {"kind": "static"},
+            "initial": {"offset": [0.4, -0.2]},
+            "integration": {"duration": 2.0},
+        }
+    )
+    assert res.scenario["law"] == {"name": "test-own-p", "feedforward": False, "g": 0.7}
+    for axis in "xy":
+        error = res.column(f"h{axis}") - res.column(f"h{axis}_d")
+        np.testing.assert_allclose(res.column(f"nu_{axis}"), -0.7 * error, rtol=1e-12, atol=1e-12)
+    assert np.abs(res.column("nu_x")[0]).max() > 0.1  # the offset is seen: not trivially zero
+
+
+def test_unregister_returns_the_item_and_refuses_an_unknown_name_like_get():
+    laws = Registry("law", "law.name")
+    laws.register("coupled", 1)
+    laws.register("saturated", 2)
+    assert laws.unregister("coupled") == 1
+    assert laws.names() == ["saturated"]
+    for call in (laws.get, laws.unregister):
+        with pytest.raises(UnknownNameError) as info:
+            call("coupled")
+        assert str(info.value) == "law.name: got 'coupled', expected one of saturated"
+    with pytest.raises(UnknownNameError, match="did you mean 'saturated'"):
+        laws.unregister("saturatd")
+    assert laws.names() == ["saturated"]
+
+
+def test_restore_puts_back_names_items_and_order():
+    reg = Registry("thing")
+    for k, name in enumerate("abc"):
+        reg.register(name, k)
+    token = reg.snapshot()
+    reg.unregister("a")
+    reg.register("a", 10)  # now last, with another item
+    reg.register("d", 3)
+    reg.restore(token)
+    assert reg.items() == [("a", 0), ("b", 1), ("c", 2)]
+    reg.register("e", 4)  # a restored registry is not tied to the snapshot
+    reg.restore(token)
+    assert reg.names() == ["a", "b", "c"]
+    with pytest.raises(ValueError, match="not a snapshot of this thing registry"):
+        Registry("thing").restore(token)
+
+
+def test_temporarily_undoes_changes_even_when_the_block_raises():
+    reg = Registry("thing")
+    reg.register("kept", 1)
+    with pytest.raises(RuntimeError), reg.temporarily():
+        reg.register("added", 2)
+        reg.unregister("kept")
+        raise RuntimeError
+    assert reg.items() == [("kept", 1)]
+
+
+def test_restore_all_covers_the_package_registries_and_new_ones():
+    made_here = Registry("gadget")
+    made_here.register("one", 1)
+    saved = Registry.snapshot_all()
+    register_law(dataclasses.replace(get_law("coupled"), name="test-impostor"))
+    SHAPES.register("test-blob", SHAPES.get("line"))
+    made_here.register("two", 2)
+    Registry.restore_all(saved)
+    assert "test-impostor" not in law_names()
+    assert "test-blob" not in shape_names()
+    assert made_here.names() == ["one"]

@@ -1,5 +1,5 @@
-"""Behaviour of formationlab.models.unicycle: the unicycle (Eq. 1), the hand point and its linearization
-(Eq. 2), and the compiled RK4 step the engine integrates with.
+"""Behaviour of formationlab.models.unicycle: the unicycle (Eq. 1), the hand point and its
+linearization (Eq. 2), and the compiled RK4 step the engine integrates with.
 
 The checks are not circular: ``hand_velocity`` and ``hand_acceleration`` are first shown to be
 the time derivatives of ``hand_point`` and ``hand_velocity`` along ``dynamics`` (finite

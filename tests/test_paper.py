@@ -70,12 +70,18 @@ def _distance_to(feature: shapely.Geometry, xy: np.ndarray) -> float:
 
 
 @pytest.mark.parametrize("name", list(_cases()))
-def test_switches_fire_at_the_asked_distances(planned, name):
+def test_switches_fire_at_the_paper_distances(planned, name):
     sc, res = planned[name]
     dt_c = sc.get("integration", {}).get("control_period", 0.01)
-    feature = DOOR_GAP if name.startswith("door") else OBSTACLE
-    far_x = paper.DOOR_X_M if name.startswith("door") else OX + HALF
-    for switch, fired in zip(sc["plan"], res.switch_times, strict=True):
+    door = name.startswith("door")
+    feature = DOOR_GAP if door else OBSTACLE
+    far_x = paper.DOOR_X_M if door else OX + HALF
+    distances = (
+        (paper.DOOR_APPROACH_M, paper.DOOR_DEPART_M)
+        if door
+        else (paper.OBSTACLE_APPROACH_M, paper.OBSTACLE_DEPART_M)
+    )
+    for switch, fired, distance in zip(sc["plan"], res.switch_times, distances, strict=True):
         trig = switch["trigger"]
         row = int(np.flatnonzero(np.isclose(res.t, fired, atol=1e-9))[0])
         robots = [r - 1 for r in trig["robots"]]
@@ -85,12 +91,12 @@ def test_switches_fire_at_the_asked_distances(planned, name):
         if trig["kind"] == "near":
             now = [_distance_to(feature, p) for p in xy]
             then = [_distance_to(feature, p) for p in before]
-            assert max(now) <= trig["distance"] < max(then)
-            assert trig["distance"] - max(now) <= travel
+            assert max(now) <= distance < max(then)
+            assert distance - max(now) <= travel
         else:
             now, then = xy[:, 0] - far_x, before[:, 0] - far_x
-            assert min(now) >= trig["distance"] > min(then)
-            assert min(now) - trig["distance"] <= travel
+            assert min(now) >= distance > min(then)
+            assert min(now) - distance <= travel
 
 
 def test_door_design_keeps_discs_off_the_posts_and_apart():
@@ -157,10 +163,15 @@ def test_behaviour_line_forward_is_the_shipped_line_forward():
     assert built == shipped
 
 
-def test_paper_constants():
-    assert pytest.approx(8.485281374, abs=1e-9) == paper.OBSTACLE_APPROACH_M
-    assert (paper.SPACING_M, paper.DOOR_APPROACH_M, paper.DOOR_DEPART_M) == (2.0, 6.0, 6.0)
-    assert (paper.OBSTACLE_SIZE_M, paper.OBSTACLE_DEPART_M) == (8.0, 4.0)
+@pytest.mark.parametrize("name", list(_cases()))
+def test_runs_start_from_the_paper_spacing(planned, name):
+    _, res = planned[name]
+    slots = res.log[0, :, 13:15]  # the desired hand points at t = 0
+    gaps = np.hypot(*(slots[1:3] - slots[0]).T)  # robots 2 and 3 flank the leader
+    np.testing.assert_allclose(gaps, paper.SPACING_M, rtol=1e-9)
+
+
+def test_ring_delay_bound_puts_a_mode_on_the_imaginary_axis():
     tau, omega, k = paper.ring_delay_bound(5)
     assert k == 2 and tau == pytest.approx(0.35665, abs=1e-5)
     lam = 2 - 2 * math.cos(2 * math.pi * k / 5)

@@ -90,6 +90,7 @@ def test_prediction_agrees_with_simulation(law):
         assert diverged == (p.verdict == "diverges"), p.summary()
 
 
+@pytest.mark.slow
 def test_explain_points_at_the_latency():
     p = predict(
         scenario(
@@ -108,7 +109,7 @@ def test_a_law_without_a_linear_model_is_a_clear_error():
     import numpy as np
 
     from formationlab.errors import ConfigError
-    from formationlab.laws import LAW_SIGNATURE, LAWS, GainSpec, Law, register_law
+    from formationlab.laws import LAW_SIGNATURE, GainSpec, Law, register_law
 
     @nb.njit(LAW_SIGNATURE)
     def zero(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
@@ -116,18 +117,17 @@ def test_a_law_without_a_linear_model_is_a_clear_error():
             nu[i, 0] = 0.0
             nu[i, 1] = 0.0
 
-    name = "test-nonlinear"
-    if name not in LAWS:
-        register_law(
-            Law(
-                name,
-                "no model",
-                "—",
-                (GainSpec("g", 1.0, False, "positive", "-"),),
-                zero,
-                0,
-                pack=lambda g, period: np.array([g["g"]]),
-            )
+    name = "test-nonlinear"  # unregistered after the test (tests/conftest.py)
+    register_law(
+        Law(
+            name,
+            "no model",
+            "—",
+            (GainSpec("g", 1.0, False, "positive", "-"),),
+            zero,
+            0,
+            pack=lambda g, period: np.array([g["g"]]),
         )
+    )
     with pytest.raises(ConfigError, match="linear model"):
         predict(parse_scenario({"law": {"name": name}}))

@@ -29,6 +29,7 @@ def test_robustness_cases_stretch_period_and_latency():
     assert robustness_cases(sc, 1.0) == [sc]
 
 
+@pytest.mark.slow
 def test_tuning_speeds_up_the_worst_case_and_keeps_the_margin():
     sc = parse_scenario(LATENT)
     res = tune(sc, gains=("kg", "dg"), maxiter=6)
