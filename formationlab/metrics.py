@@ -1,4 +1,4 @@
-"""Metrics of a logged formation run (DESIGN §6), defined once and used everywhere.
+"""Metrics of a logged formation run, defined once and used everywhere.
 
 Every function here is pure and works on the arrays the engine logs for one team of N robots:
 
@@ -222,7 +222,7 @@ def robot_errors(log: np.ndarray) -> np.ndarray:
 
 
 def formation_error(log: np.ndarray) -> np.ndarray:
-    """Team formation error ``e(t) = sqrt(mean_i ‖h_i − h_i^d‖²)`` (DESIGN §6).
+    """Team formation error ``e(t) = sqrt(mean_i ‖h_i − h_i^d‖²)``.
 
     Parameters
     ----------
@@ -246,7 +246,7 @@ def formation_error(log: np.ndarray) -> np.ndarray:
 
 
 def shape_error(log: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Shape error over the topology's edges ``sqrt(mean_edges ‖h̃_i − h̃_j‖²)`` (DESIGN §6).
+    """Shape error over the topology's edges ``sqrt(mean_edges ‖h̃_i − h̃_j‖²)``.
 
     A translation of the whole team leaves it at zero: it measures the shape, not the place.
 
@@ -749,7 +749,7 @@ def team_metrics(
     threshold: float = 1.0,
     method: Method = "auto",
 ) -> dict[str, Any]:
-    """Team metrics of one run (DESIGN §6), as a flat dict with units in the key names.
+    """Team metrics of one run, as a flat dict with units in the key names.
 
     Parameters
     ----------

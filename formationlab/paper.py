@@ -638,7 +638,7 @@ def ring_delay_bound(
 
     With feed-forward, the error of ring mode k (λ_k = 2 − 2cos(2πk/n), k_p = k_g + k_f λ_k,
     k_d = d_g + d_f λ_k) obeys ``ë(t) = −k_p e(t − τ) − k_d ė(t − τ)``, stable iff
-    ``τ < arctan(k_d ω/k_p)/ω`` with ``ω² = (k_d² + sqrt(k_d⁴ + 4k_p²))/2`` (DESIGN §3.7).
+    ``τ < arctan(k_d ω/k_p)/ω`` with ``ω² = (k_d² + sqrt(k_d⁴ + 4k_p²))/2`` (docs/analysis.md).
     Scalar gains, a ring of n ≥ 3 distinct neighbours.
 
     Returns

@@ -167,7 +167,7 @@ class Law(_Strict):
 
 
 class Comms(_Strict):
-    """Sampling, delays, losses and calculation order (DESIGN §3.7)."""
+    """Sampling, delays, losses and calculation order (docs/analysis.md shows what each does)."""
 
     order: Literal["synchronous", "sequential"] = Field(
         "synchronous", description="all robots from one snapshot, or one after the other"

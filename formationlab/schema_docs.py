@@ -166,6 +166,34 @@ def scenario_reference() -> str:
                 "| gain | default | kind | meaning |", "| --- | --- | --- | --- |"]  # fmt: skip
         for g in law.gains:
             kind = ("2×2 or scalar, " if g.matrix else "scalar, ") + g.require
+            kind += "" if g.tunable else ", not tuned by default"
             out.append(f"| `law.{g.name}` | `{g.default!r}` | {kind} | {g.doc} |")
         out.append("")
+    out += _model_reference()
     return "\n".join(out).rstrip() + "\n"
+
+
+def _model_reference() -> list[str]:
+    """Every registered robot model's own parameters (the ``model`` section)."""
+    from formationlab.models import MODELS
+
+    out = ["## Robot models", "",
+           "The `model` section names the robot dynamics (docs/models.md) and takes the "
+           "model's own parameters next to `name`; `robots` and `limits` apply to every model.",
+           ""]  # fmt: skip
+    for name, model in MODELS.items():
+        out += [f"### `{name}` — {model.description}", "",
+                f"State ({', '.join(model.state_columns)}), inputs {', '.join(model.inputs)}.",
+                ""]  # fmt: skip
+        fields = model.params.model_fields
+        if not fields:
+            out += ["No parameters of its own.", ""]
+            continue
+        out += ["| parameter | type | default | meaning |", "| --- | --- | --- | --- |"]
+        for key, info in fields.items():
+            out.append(
+                f"| `model.{key}` | {_type_name(info.annotation)} | {_default(info)} | "
+                f"{(info.description or '').replace('|', chr(92) + '|')} |"
+            )
+        out.append("")
+    return out

@@ -66,7 +66,7 @@ class GainSpec:
     Parameters
     ----------
     name : str
-        The symbol used in scenario files (DESIGN §3), e.g. ``"kg"``.
+        The symbol used in scenario files (the law's equation in docs/laws.md), e.g. ``"kg"``.
     default : float or list
         Default value (a scalar, or a 2×2 nested list).
     matrix : bool
