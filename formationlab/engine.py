@@ -246,15 +246,18 @@ def _trigger_met(s, t, pos, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
 
 
 @nb.njit(cache=True)
-def _integrate(i, st, rp, u, advance, dt, steps, step, hist, depth, trace, buffered, noise, noisy):
-    """Advance robot i over one control period with its inputs held (zero-order hold), and
-    record what its sensors report: every physics step with latency, else the final state."""
-    advance(rp[i], st[i], u[i], dt, steps, trace)
-    if buffered:
-        for q in range(steps):
-            _store_measurement(hist, (step + q + 1) % depth, i, trace[q], noise, noisy)
-    else:
-        _store_measurement(hist, 0, i, st[i], noise, noisy)
+def _integrate(i0, i1, st, rp, u, advance, dt, steps, step, hist, depth, trace, buffered, noise,
+               noisy):  # fmt: skip
+    """Advance robots i0…i1−1 over one control period with their inputs held (zero-order
+    hold), and record what their sensors report: every physics step with latency, else the
+    final state (robot by robot, so the noise stream does not depend on the blocks)."""
+    advance(rp, st, u, dt, steps, i0, i1, trace)
+    for i in range(i0, i1):
+        if buffered:
+            for q in range(steps):
+                _store_measurement(hist, (step + q + 1) % depth, i, trace[i, q], noise, noisy)
+        else:
+            _store_measurement(hist, 0, i, st[i], noise, noisy)
 
 
 @nb.njit(cache=True, inline="always")
@@ -272,7 +275,7 @@ def _store_measurement(hist, slot, i, state, noise, noisy):
 def _sample(
     j, at, now, noisy, feedforward, hist, depth, rp, hand, st, hand_now, ref_now, frames,
     frame_id, n_frame_steps, dt, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off, ref,
-    hv, err, meas,
+    hv_all, hv, err, meas,
 ):  # fmt: skip
     """Robot j's measurement at physics step ``at`` → its state meas[j] and errors err[j].
 
@@ -289,7 +292,9 @@ def _sample(
         slot = at % depth
         for c in range(st.shape[1]):
             meas[j, c] = hist[slot, j, c]
-        hand(rp[j], meas[j], hv)
+        hand(rp, meas, j, j + 1, hv_all)
+        for q in range(4):
+            hv[q] = hv_all[j, q]
     if at == now:
         for q in range(4):
             ref[q] = ref_now[j, q]
@@ -330,12 +335,13 @@ def _own_errors(i, own_err, eh, ev):
 
 
 @nb.njit(cache=True, inline="always")
-def _actuate(q, nu, ref_now, own_meas, rp, u, feedforward, actuate):
-    """Feed-forward, then the robot model's linearization at its measured state and limits."""
+def _actuate(i0, i1, nu, ref_now, own_meas, rp, u, feedforward, actuate):
+    """Feed-forward, then the robot model's linearization at the measured states and limits."""
     if feedforward:
-        nu[q, 0] += ref_now[q, 4]
-        nu[q, 1] += ref_now[q, 5]
-    actuate(rp[q], own_meas[q], nu[q, 0], nu[q, 1], u[q])
+        for q in range(i0, i1):
+            nu[q, 0] += ref_now[q, 4]
+            nu[q, 1] += ref_now[q, 5]
+    actuate(rp, own_meas, nu, u, i0, i1)
 
 
 @nb.njit(KERNEL_SIGNATURE, cache=True, parallel=True)
@@ -378,14 +384,15 @@ def _run_teams(
         n_fired = 0
 
         hist = np.empty((depth, n, n_state))
-        trace = np.empty((steps_per_tick if buffered else 0, n_state))
+        trace = np.empty((n, steps_per_tick if buffered else 0, n_state))
         cur = np.zeros(n, dtype=np.int64)  # physics step each robot has reached
         ref_now = np.empty((n, 6))
         hand_now = np.empty((n, 4))
         off = np.empty(6)
         ref = np.empty(6)
         hv = np.empty(4)
-        body = np.empty(5)
+        hv_all = np.empty((n, 4))
+        body = np.empty((n, 5))
         pos = np.empty((n, 2))
         own_err = np.empty((n, 4))
         own_meas = np.empty((n, n_state))
@@ -430,19 +437,20 @@ def _run_teams(
             err2 = 0.0
             logging = k % log_every == 0 and k // log_every < n_rows
             r = k // log_every
+            hand(rp, st, 0, n, hand_now)
+            if logging:
+                view(rp, st, 0, n, body)
             for i in range(n):
                 _offset_at(t, i, shapes_b, swi, swf, fire_b, n_fired, off)
                 _desired(row, c_psi, s_psi, off, ref)
                 for q in range(6):
                     ref_now[i, q] = ref[q]
-                hand(rp[i], st[i], hand_now[i])
                 ex = hand_now[i, 0] - ref[0]
                 ey = hand_now[i, 1] - ref[1]
                 err2 += ex * ex + ey * ey
                 if logging:
-                    view(rp[i], st[i], body)
                     for q in range(5):
-                        log[b, r, i, LOG_BODY + q] = body[q]
+                        log[b, r, i, LOG_BODY + q] = body[i, q]
                     for q in range(4):
                         log[b, r, i, LOG_HAND + q] = hand_now[i, q]
                     for q in range(6):
@@ -453,7 +461,8 @@ def _run_teams(
                     _sample(
                         i, max(step - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
                         hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                        shapes_b, swi, swf, fire_b, n_fired, off, ref, hv, own_err, own_meas,
+                        shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv, own_err,
+                        own_meas,
                     )  # fmt: skip
                     if lat_nbr == lat_own:
                         for q in range(4):
@@ -462,8 +471,8 @@ def _run_teams(
                         _sample(
                             i, max(step - lat_nbr, 0), step, noisy, feedforward, hist, depth,
                             rp, hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps,
-                            dt, shapes_b, swi, swf, fire_b, n_fired, off, ref, hv, nb_err,
-                            nb_meas,
+                            dt, shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv,
+                            nb_err, nb_meas,
                         )  # fmt: skip
             if logging:
                 status[b, ST_ROWS] = r + 1
@@ -481,7 +490,8 @@ def _run_teams(
                     _sample(
                         i, max(cur[i] - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
                         hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                        shapes_b, swi, swf, fire_b, n_fired, off, ref, hv, own_err, own_meas,
+                        shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv, own_err,
+                        own_meas,
                     )  # fmt: skip
                     for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
                         j = nbr_idx[edge]
@@ -490,17 +500,17 @@ def _run_teams(
                             _sample(
                                 j, at, step, noisy, feedforward, hist, depth, rp, hand, st,
                                 hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                                shapes_b, swi, swf, fire_b, n_fired, off, ref, hv, nb_err,
-                                nb_meas,
+                                shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv,
+                                nb_err, nb_meas,
                             )  # fmt: skip
                             nb_step[j] = at
                         _receive(edge, j, k, loss, nb_err, recv_h, recv_v)
                     _own_errors(i, own_err, eh, ev)
                     law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, i, i + 1)
-                    _actuate(i, nu, ref_now, own_meas, rp, u, feedforward, actuate)
+                    _actuate(i, i + 1, nu, ref_now, own_meas, rp, u, feedforward, actuate)
                     if k < n_ticks:
-                        _integrate(i, st, rp, u, advance, dt, steps_per_tick, step, hist,
-                                   depth, trace, buffered, noise, noisy)  # fmt: skip
+                        _integrate(i, i + 1, st, rp, u, advance, dt, steps_per_tick, step,
+                                   hist, depth, trace, buffered, noise, noisy)  # fmt: skip
                         cur[i] = step + steps_per_tick
             else:
                 # Every message was taken above, so robots can move as soon as their law ran;
@@ -512,11 +522,11 @@ def _run_teams(
                             _receive(edge, nbr_idx[edge], k, loss, nb_err, recv_h, recv_v)
                         _own_errors(i, own_err, eh, ev)
                     law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, c0, c1)
-                    for q in range(c0, c1):
-                        _actuate(q, nu, ref_now, own_meas, rp, u, feedforward, actuate)
-                        if k < n_ticks:
-                            _integrate(q, st, rp, u, advance, dt, steps_per_tick, step, hist,
-                                       depth, trace, buffered, noise, noisy)  # fmt: skip
+                    _actuate(c0, c1, nu, ref_now, own_meas, rp, u, feedforward, actuate)
+                    if k < n_ticks:
+                        _integrate(c0, c1, st, rp, u, advance, dt, steps_per_tick, step, hist,
+                                   depth, trace, buffered, noise, noisy)  # fmt: skip
+                        for q in range(c0, c1):
                             cur[q] = step + steps_per_tick
             if logging:
                 for i in range(n):

@@ -139,12 +139,12 @@ def test_linearization_exact_hypothesis(state, nu, m, J, L):
     # the only error is rounding in the cancellation of Lω² and vω (≤ 10·50² = 2.5e4)
     assert np.all(np.abs(ha - nu) <= 1e-9 * (np.abs(nu).max() + 1.0))
     # the compiled version the engine runs agrees
-    u = np.zeros(5)
-    par = np.array([m, J, L, np.inf, np.inf])
-    model.unicycle_actuate(par, s, nu[0], nu[1], u)
-    assert u[0] == pytest.approx(float(F), rel=1e-13, abs=1e-9)
-    assert u[1] == pytest.approx(float(tau), rel=1e-13, abs=1e-9)
-    assert u[4] == 0.0  # no limit, nothing saturated
+    u = np.zeros((1, 5))
+    par = np.array([[m, J, L, np.inf, np.inf]])
+    model.unicycle_actuate(par, s[None].copy(), nu[None].copy(), u, 0, 1)
+    assert u[0, 0] == pytest.approx(float(F), rel=1e-13, abs=1e-9)
+    assert u[0, 1] == pytest.approx(float(tau), rel=1e-13, abs=1e-9)
+    assert u[0, 4] == 0.0  # no limit, nothing saturated
 
 
 def test_robot_from_hand_inverts_hand_point():

@@ -70,23 +70,27 @@ def random_states(model, par, rng, speed: float = 2.0) -> np.ndarray:
 
 
 def actuate(model, par, state, nu) -> np.ndarray:
-    """The compiled actuate, robot by robot → (N, N_U)."""
+    """The compiled actuate over the whole team → (N, N_U)."""
     u = np.zeros((len(par), N_U))
-    for i in range(len(par)):
-        model.actuate_kernel(par[i], state[i], float(nu[i, 0]), float(nu[i, 1]), u[i])
+    nu = np.ascontiguousarray(nu, dtype=float)
+    model.actuate_kernel(np.ascontiguousarray(par), np.ascontiguousarray(state), nu, u, 0, len(par))
     return u
+
+
+def view(model, par, state) -> np.ndarray:
+    """The compiled view over the whole team → (N, 5)."""
+    body = np.empty((len(par), 5))
+    model.view_kernel(np.ascontiguousarray(par), np.ascontiguousarray(state), 0, len(par), body)
+    return body
 
 
 def advance(model, par, state, u, dt: float, steps: int, trace: bool = False):
     """The compiled advance from copies of the states → final states (and traces)."""
     n, size = state.shape
     out = state.copy()
-    traces = np.zeros((n, steps, size))
-    for i in range(n):
-        buf = np.empty((steps, size)) if trace else np.empty((0, size))
-        model.advance_kernel(par[i], out[i], u[i], dt, steps, buf)
-        if trace:
-            traces[i] = buf
+    traces = np.zeros((n, steps if trace else 0, size))
+    u = np.ascontiguousarray(u, dtype=float)
+    model.advance_kernel(np.ascontiguousarray(par), out, u, dt, steps, 0, n, traces)
     return (out, traces) if trace else out
 
 
@@ -239,8 +243,7 @@ def check_compiled_hand(model, params: dict, seed: int = 6) -> float:
     par = random_team(model, rng, 64, params)
     state = random_states(model, par, rng)
     got = np.empty((64, 4))
-    for i in range(64):
-        model.hand_kernel(par[i], state[i], got[i])
+    model.hand_kernel(par, state, 0, 64, got)
     err = relative_error(got, model.hand(par, state))
     assert err < 1e-14, err
     return err
@@ -268,9 +271,7 @@ def check_limits_flag(model, params: dict, seed: int = 7) -> None:
     assert (np.abs(u[:, U_TAU]) <= t_max * (1 + 1e-12)).all()
     assert not free[:, U_SATURATED].any()
     if model.saturation is not None:
-        body = np.empty((n, 5))
-        for i in range(n):
-            model.view_kernel(par[i], state[i], body[i])
+        body = view(model, par, state)
         got = model.saturation(par, body, u[:, U_F], u[:, U_TAU], nu=nu)
         np.testing.assert_array_equal(got, flag)
 
@@ -313,10 +314,7 @@ def test_view_of_a_unicycle_state_is_the_state(name):
     rng = np.random.default_rng(8)
     par = random_team(model, rng, 16)
     state = random_states(model, par, rng)
-    body = np.empty(5)
-    for i in range(16):
-        model.view_kernel(par[i], state[i], body)
-        np.testing.assert_array_equal(body, state[i])
+    np.testing.assert_array_equal(view(model, par, state), state)
 
 
 # --------------------------------------------------------------------------- diff_drive
@@ -359,8 +357,7 @@ def test_diff_drive_velocity_decay_matches_the_exact_solution():
     par = dd.pack([robot], params, Limits())
     s0 = np.array([0.0, 0.0, 0.4, 1.5, -1.0])
     u = np.array([0.3, 0.1, 0.0, 0.0, 0.0])
-    s = s0.copy()
-    dd.DIFF_DRIVE.advance_kernel(par[0], s, u, 1e-3, 2000, np.empty((0, 5)))
+    s = advance(dd.DIFF_DRIVE, par, s0[None], u[None], 1e-3, 2000)[0]
     r, b, t = 0.1, 0.5, 2.0
     kv, a = 2 * c / (r**2 * robot.m), (u[0] + u[1]) / (r * robot.m)
     kw, alpha = c * b**2 / (2 * r**2 * robot.J), 0.5 * b * (u[0] - u[1]) / (r * robot.J)
@@ -549,15 +546,13 @@ def test_double_integrator_inputs_are_m_nu_and_log_columns_follow_the_travel():
     np.testing.assert_array_equal(inputs_of(u)[0], [1.0, 2.0])
     assert u[0, U_F] == pytest.approx(-2.0, abs=1e-15)  # along the travel: (1, 2)·(0, −1)
     assert u[0, U_TAU] == 0.0
-    body = np.empty(5)
-    di.DOUBLE_INTEGRATOR.view_kernel(par[0], s[0], body)
+    body = view(di.DOUBLE_INTEGRATOR, par, s)[0]
     np.testing.assert_allclose(body, [1.0, 2.0, -np.pi / 2, 3.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(di.view(par, s)[0], body, atol=1e-15)
     rest = np.zeros((1, 4))
     u = actuate(di.DOUBLE_INTEGRATOR, par, rest, np.array([[0.5, 1.0]]))
     assert u[0, U_F] == 1.0  # at rest θ = 0: the x component
-    di.DOUBLE_INTEGRATOR.view_kernel(par[0], rest[0], body)
-    np.testing.assert_array_equal(body, [0.0, 0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(view(di.DOUBLE_INTEGRATOR, par, rest)[0], np.zeros(5))
 
 
 def test_double_integrator_force_limit_shortens_the_force_keeping_its_direction():

@@ -8,21 +8,27 @@ fixed signatures; the engine kernel receives those functions as first-class func
 the kernel is compiled and cached once for every model, and a new model plugs in by calling
 :func:`register_model` — the engine is not touched.
 
-The four compiled functions, per robot (``par`` its packed parameters, ``s`` its state):
+The four compiled functions work on robots ``i0 ≤ i < i1`` of one team (``par (N, P)`` the
+packed parameters, ``s (N, S)`` the states), so the engine makes one call per block of robots
+rather than one per robot:
 
-``hand(par, s, out)``
-    hand point and velocity → ``out[0:4] = hx, hy, hvx, hvy``;
-``actuate(par, s, nu_x, nu_y, u)``
-    the linearization at the (measured) state ``s`` with actuator limits →
-    ``u[U_IN0], u[U_IN1]`` the model's two native inputs (held for the control period),
-    ``u[U_F], u[U_TAU]`` the equivalent body force [N] and torque [N·m] that trajectory.parquet
-    logs as ``F, tau``, ``u[U_SATURATED]`` 1.0 when a limit cut the command, else 0.0;
-``advance(par, s, u, dt, steps, trace)``
+``hand(par, s, i0, i1, out)``
+    hand point and velocity → ``out[i, 0:4] = hx, hy, hvx, hvy``;
+``actuate(par, s, nu, u, i0, i1)``
+    the linearization at the (measured) states ``s`` of the law's outputs ``nu (N, 2)``, with
+    actuator limits → ``u[i, U_IN0], u[i, U_IN1]`` the model's two native inputs (held for the
+    control period), ``u[i, U_F], u[i, U_TAU]`` the equivalent body force [N] and torque [N·m]
+    that trajectory.parquet logs as ``F, tau``, ``u[i, U_SATURATED]`` 1.0 when a limit cut the
+    command, else 0.0;
+``advance(par, s, u, dt, steps, i0, i1, trace)``
     integrate ``steps`` physics steps of length ``dt`` with ``u`` held, in place; when
-    ``trace.shape[0] >= steps`` also write the state after step q into ``trace[q]`` (the engine
-    needs it for delayed measurements);
-``view(par, s, out)``
-    the five body columns of the log, ``out[0:5] = x, y, theta, v, omega``.
+    ``trace.shape[1] >= steps`` also write robot i's state after step q into ``trace[i, q]``
+    (the engine needs every step's state for delayed measurements);
+``view(par, s, i0, i1, out)``
+    the five body columns of the log, ``out[i, 0:5] = x, y, theta, v, omega``.
+
+A model usually writes each as a per-robot function (``@numba.njit(inline="always")``) and a
+short loop over ``i0 … i1`` compiled with the signature (see :mod:`~formationlab.models.unicycle`).
 """
 
 from __future__ import annotations
@@ -51,13 +57,14 @@ __all__ = [
     "register_model",
 ]
 
-_f8_1 = types.float64[::1]
 _f8_2 = types.float64[:, ::1]
+_f8_3 = types.float64[:, :, ::1]
+_i8 = types.int64
 
-HAND_SIGNATURE = types.void(_f8_1, _f8_1, _f8_1)
-ACTUATE_SIGNATURE = types.void(_f8_1, _f8_1, types.float64, types.float64, _f8_1)
-ADVANCE_SIGNATURE = types.void(_f8_1, _f8_1, _f8_1, types.float64, types.int64, _f8_2)
-VIEW_SIGNATURE = types.void(_f8_1, _f8_1, _f8_1)
+HAND_SIGNATURE = types.void(_f8_2, _f8_2, _i8, _i8, _f8_2)
+ACTUATE_SIGNATURE = types.void(_f8_2, _f8_2, _f8_2, _f8_2, _i8, _i8)
+ADVANCE_SIGNATURE = types.void(_f8_2, _f8_2, _f8_2, types.float64, _i8, _i8, _i8, _f8_3)
+VIEW_SIGNATURE = types.void(_f8_2, _f8_2, _i8, _i8, _f8_2)
 
 #: The scenario's ``noise`` fields a model maps its state columns to.
 NOISE_KINDS = ("position", "heading", "speed", "turn_rate", "none")

@@ -303,8 +303,8 @@ def _wheel_range(torque_max, speed_max, w):
     return -torque_max, torque_max
 
 
-@nb.njit(ACTUATE_SIGNATURE, cache=True)
-def diff_drive_actuate(par, s, nu_x, nu_y, u):
+@nb.njit(cache=True, inline="always")
+def _diff_drive_actuate_one(par, s, nu_x, nu_y, u):
     v = s[3]
     w = s[4]
     c = math.cos(s[2])
@@ -349,8 +349,14 @@ def diff_drive_actuate(par, s, nu_x, nu_y, u):
     u[U_SATURATED] = 1.0 if clipped else 0.0
 
 
-@nb.njit(ADVANCE_SIGNATURE, cache=True)
-def diff_drive_advance(par, s, u, dt, steps, trace):
+@nb.njit(ACTUATE_SIGNATURE, cache=True)
+def diff_drive_actuate(par, s, nu, u, i0, i1):
+    for i in range(i0, i1):
+        _diff_drive_actuate_one(par[i], s[i], nu[i, 0], nu[i, 1], u[i])
+
+
+@nb.njit(cache=True, inline="always")
+def _diff_drive_advance_one(par, s, u, dt, steps, trace):
     """Classical RK4 over the full state with the wheel torques held."""
     r = par[P_R]
     b = par[P_B]
@@ -415,6 +421,12 @@ def diff_drive_advance(par, s, u, dt, steps, trace):
     s[2] = th
     s[3] = v
     s[4] = w
+
+
+@nb.njit(ADVANCE_SIGNATURE, cache=True)
+def diff_drive_advance(par, s, u, dt, steps, i0, i1, trace):
+    for i in range(i0, i1):
+        _diff_drive_advance_one(par[i], s[i], u[i], dt, steps, trace[i])
 
 
 DIFF_DRIVE = register_model(

@@ -142,14 +142,20 @@ def saturation(par: np.ndarray, body: np.ndarray, force, torque, nu=None) -> np.
 # --- the compiled functions of the model contract --------------------------------------------
 
 
-@nb.njit(HAND_SIGNATURE, cache=True)
-def double_integrator_hand(par, s, out):
+@nb.njit(cache=True, inline="always")
+def _double_integrator_hand_one(par, s, out):
     for c in range(4):
         out[c] = s[c]
 
 
-@nb.njit(ACTUATE_SIGNATURE, cache=True)
-def double_integrator_actuate(par, s, nu_x, nu_y, u):
+@nb.njit(HAND_SIGNATURE, cache=True)
+def double_integrator_hand(par, s, i0, i1, out):
+    for i in range(i0, i1):
+        _double_integrator_hand_one(par[i], s[i], out[i])
+
+
+@nb.njit(cache=True, inline="always")
+def _double_integrator_actuate_one(par, s, nu_x, nu_y, u):
     m = par[P_M]
     fx = m * nu_x
     fy = m * nu_y
@@ -168,8 +174,14 @@ def double_integrator_actuate(par, s, nu_x, nu_y, u):
     u[U_SATURATED] = 1.0 if saturated else 0.0
 
 
-@nb.njit(ADVANCE_SIGNATURE, cache=True)
-def double_integrator_advance(par, s, u, dt, steps, trace):
+@nb.njit(ACTUATE_SIGNATURE, cache=True)
+def double_integrator_actuate(par, s, nu, u, i0, i1):
+    for i in range(i0, i1):
+        _double_integrator_actuate_one(par[i], s[i], nu[i, 0], nu[i, 1], u[i])
+
+
+@nb.njit(cache=True, inline="always")
+def _double_integrator_advance_one(par, s, u, dt, steps, trace):
     """Exact for a held force: ``x += dt (vx + dt ax / 2)``, ``vx += dt ax`` per step."""
     ax = u[U_IN0] / par[P_M]
     ay = u[U_IN1] / par[P_M]
@@ -194,13 +206,25 @@ def double_integrator_advance(par, s, u, dt, steps, trace):
     s[3] = vy
 
 
-@nb.njit(VIEW_SIGNATURE, cache=True)
-def double_integrator_view(par, s, out):
+@nb.njit(ADVANCE_SIGNATURE, cache=True)
+def double_integrator_advance(par, s, u, dt, steps, i0, i1, trace):
+    for i in range(i0, i1):
+        _double_integrator_advance_one(par[i], s[i], u[i], dt, steps, trace[i])
+
+
+@nb.njit(cache=True, inline="always")
+def _double_integrator_view_one(par, s, out):
     out[0] = s[0]
     out[1] = s[1]
     out[2] = math.atan2(s[3], s[2])
     out[3] = math.hypot(s[2], s[3])
     out[4] = 0.0
+
+
+@nb.njit(VIEW_SIGNATURE, cache=True)
+def double_integrator_view(par, s, i0, i1, out):
+    for i in range(i0, i1):
+        _double_integrator_view_one(par[i], s[i], out[i])
 
 
 DOUBLE_INTEGRATOR = register_model(

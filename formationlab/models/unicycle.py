@@ -181,8 +181,8 @@ P_FMAX = 3
 P_TMAX = 4
 
 
-@nb.njit(HAND_SIGNATURE, cache=True)
-def unicycle_hand(par, s, out):
+@nb.njit(cache=True, inline="always")
+def _unicycle_hand_one(par, s, out):
     L = par[P_L]
     c = math.cos(s[2])
     sn = math.sin(s[2])
@@ -192,8 +192,14 @@ def unicycle_hand(par, s, out):
     out[3] = s[3] * sn + L * s[4] * c
 
 
-@nb.njit(ACTUATE_SIGNATURE, cache=True)
-def unicycle_actuate(par, s, nu_x, nu_y, u):
+@nb.njit(HAND_SIGNATURE, cache=True)
+def unicycle_hand(par, s, i0, i1, out):
+    for i in range(i0, i1):
+        _unicycle_hand_one(par[i], s[i], out[i])
+
+
+@nb.njit(cache=True, inline="always")
+def _unicycle_actuate_one(par, s, nu_x, nu_y, u):
     v = s[3]
     w = s[4]
     c = math.cos(s[2])
@@ -210,8 +216,14 @@ def unicycle_actuate(par, s, nu_x, nu_y, u):
     u[U_SATURATED] = 1.0 if (u[U_IN0] != force or u[U_IN1] != torque) else 0.0
 
 
-@nb.njit(ADVANCE_SIGNATURE, cache=True)
-def unicycle_advance(par, s, u, dt, steps, trace):
+@nb.njit(ACTUATE_SIGNATURE, cache=True)
+def unicycle_actuate(par, s, nu, u, i0, i1):
+    for i in range(i0, i1):
+        _unicycle_actuate_one(par[i], s[i], nu[i, 0], nu[i, 1], u[i])
+
+
+@nb.njit(cache=True, inline="always")
+def _unicycle_advance_one(par, s, u, dt, steps, trace):
     acc = u[U_IN0] / par[P_M]
     alpha = u[U_IN1] / par[P_J]
     x = s[0]
@@ -235,10 +247,22 @@ def unicycle_advance(par, s, u, dt, steps, trace):
     s[4] = w
 
 
-@nb.njit(VIEW_SIGNATURE, cache=True)
-def unicycle_view(par, s, out):
+@nb.njit(ADVANCE_SIGNATURE, cache=True)
+def unicycle_advance(par, s, u, dt, steps, i0, i1, trace):
+    for i in range(i0, i1):
+        _unicycle_advance_one(par[i], s[i], u[i], dt, steps, trace[i])
+
+
+@nb.njit(cache=True, inline="always")
+def _unicycle_view_one(par, s, out):
     for c in range(5):
         out[c] = s[c]
+
+
+@nb.njit(VIEW_SIGNATURE, cache=True)
+def unicycle_view(par, s, i0, i1, out):
+    for i in range(i0, i1):
+        _unicycle_view_one(par[i], s[i], out[i])
 
 
 # --- the registered model -------------------------------------------------------------------
