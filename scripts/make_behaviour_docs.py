@@ -209,10 +209,10 @@ def render(results: dict[bool, tuple[dict, dict[str, float]]], when: str) -> str
         "",
         *gains_text(),
         "",
-        "Metrics (formationlab.metrics): formation error e(t) = sqrt(mean_i ‖h̃_i‖²); settling time = last "
-        "time e leaves the 0.05 m band (— if it never settles); heading swing = max "
-        "|θ_i − ψ| from the settling time on; min separation = closest gap between two robot "
-        "discs.",
+        "Metrics (formationlab.metrics): formation error e(t) = sqrt(mean_i ‖h̃_i‖²); "
+        "settling time = last time e leaves the 0.05 m band (— if it never settles); heading "
+        "swing = max |θ_i − ψ| from the settling time on; min separation = closest gap "
+        "between two robot discs.",
         "",
     ]
     sections = [
