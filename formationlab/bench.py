@@ -31,6 +31,10 @@ The cases, each with every law (see ``docs/benchmarks.md``):
 ``large-1k``, ``large-100k``
     one team of 1 000 (2 s simulated) and one of 100 000 (0.2 s), logging every 10 ticks; their
     ``ns_per_robot_step`` show how the cost per robot-step scales with the team size.
+``recompile``
+    what a live change costs: the built-in door crossing changed (a gain, the duration) or
+    compiled afresh, to new kernel inputs (``gain_change_ms``, ``duration_change_ms``,
+    ``fresh_compile_ms``, medians); the step fields are ``None``.
 ``startup``
     a fresh ``python -c "from formationlab.simulation import simulate; simulate(tiny)"``
     process (kernel cache on disk): ``wall_s`` is the time from spawning it to the first
@@ -75,7 +79,7 @@ def registered_laws() -> tuple[str, ...]:
 
 
 #: Names of the case families, in run order (``cases=`` of :func:`run_benchmarks`).
-CASES = ("single", "single+latency+loss", "batch", "large", "startup")
+CASES = ("single", "single+latency+loss", "batch", "large", "recompile", "startup")
 
 BASE_SCENARIO = "line-forward"
 LATENCY_LOSS = {"latency_own": 0.02, "latency_neighbour": 0.05, "loss": 0.2}
@@ -321,6 +325,50 @@ def _startup_row(repeats: int) -> dict[str, Any]:
     }
 
 
+def _recompile_row(repeats: int) -> dict[str, Any]:
+    """What the live simulator pays per change: a scenario change → new kernel inputs.
+
+    Medians over ``repeats`` changes of the built-in door crossing (60 s, plan, world): a gain
+    (``law.kg``; only the gains are rebuilt), the simulated time (``integration.duration``; the
+    time grid, reference and plan are rebuilt) and a fresh compilation of the same scenario.
+    """
+    import statistics
+
+    from formationlab.catalogue import get_scenario
+    from formationlab.compiled import compile_scenario
+    from formationlab.simulation import engine_inputs
+
+    base = get_scenario("door-crossing")
+    base.compile()
+
+    def median_ms(change: Callable[[int], Any]) -> float:
+        times = []
+        for k in range(repeats):
+            t0 = time.perf_counter()
+            engine_inputs([change(k)])
+            times.append(time.perf_counter() - t0)
+        return 1e3 * statistics.median(times)
+
+    return {
+        "case": "recompile",
+        "law": base.law.name,
+        "n_robots": base.n_robots,
+        "batch": 1,
+        "steps_per_s": None,
+        "robot_steps_per_s": None,
+        "ns_per_robot_step": None,
+        "gain_change_ms": median_ms(
+            lambda k: base.with_overrides({"law.kg": 1.0 + 0.01 * k}).compile()
+        ),
+        "duration_change_ms": median_ms(
+            lambda k: base.with_overrides({"integration.duration": 50.0 + 0.01 * k}).compile()
+        ),
+        "fresh_compile_ms": median_ms(lambda k: compile_scenario(base)),
+        "repeats": repeats,
+        "options": "door-crossing: with_overrides → compile → engine_inputs, median",
+    }
+
+
 def _bytecode_cached() -> bool:
     """Whether formationlab's own modules have compiled bytecode (``.pyc``) to start from."""
     import importlib.util
@@ -331,6 +379,12 @@ def _bytecode_cached() -> bool:
 
 
 def _progress_line(row: dict[str, Any]) -> str:
+    if row["case"] == "recompile":
+        return (
+            f"{row['case']:<20} a gain change → kernel inputs {row['gain_change_ms']:.2f} ms, "
+            f"a duration change {row['duration_change_ms']:.2f} ms, "
+            f"a fresh compile {row['fresh_compile_ms']:.2f} ms"
+        )
     if row["steps_per_s"] is None:
         return (
             f"{row['case']:<20} {row['wall_s']:.3f} s to the first result "
@@ -382,6 +436,8 @@ def run_benchmarks(
     for case in case_specs(quick, scale, cases):
         for law in registered_laws() if laws is None else laws:
             emit(_engine_row(case, law, budget_s, MAX_REPEATS))
+    if "recompile" in cases:
+        emit(_recompile_row(10 if quick else 30))
     if "startup" in cases:
         emit(_startup_row(startup_repeats or (2 if quick else 3)))
     return rows

@@ -36,7 +36,7 @@ def test_rows_have_the_json_keys_and_are_json(run):
 
 def test_one_row_per_case_and_law(run):
     rows, _ = run
-    engine = [r for r in rows if r["case"] != "startup"]
+    engine = [r for r in rows if r["case"] not in ("startup", "recompile")]
     pairs = [(r["case"], r["law"]) for r in engine]
     assert len(pairs) == len(set(pairs))
     cases = [c.case for c in bench.case_specs(quick=True, scale=0.01)]
@@ -44,12 +44,13 @@ def test_one_row_per_case_and_law(run):
     assert {"single", "single+latency+loss", "batch"} <= set(cases)
     assert sum(c.startswith("large-") for c in cases) == 2
     assert [r["case"] for r in rows].count("startup") == 1
+    assert [r["case"] for r in rows].count("recompile") == 1
 
 
 def test_engine_figures_are_consistent(run):
     rows, _ = run
     for row in rows:
-        if row["case"] == "startup":
+        if row["case"] in ("startup", "recompile"):
             continue
         for key in STEP_FIELDS:
             assert isinstance(row[key], float) and math.isfinite(row[key]) and row[key] > 0, key
@@ -68,7 +69,7 @@ def test_each_row_ran_its_case(run):
     rows, _ = run
     specs = {c.case: c for c in bench.case_specs(quick=True, scale=0.01)}
     for row in rows:
-        if row["case"] == "startup":
+        if row["case"] in ("startup", "recompile"):
             continue
         case = specs[row["case"]]
         assert (row["n_robots"], row["batch"], row["log_every"]) == (
@@ -82,7 +83,7 @@ def test_each_row_ran_its_case(run):
         )
         for key, value in case.comms.items():
             assert f"{key}={value:g}" in row["options"], row["case"]
-    assert any(specs[r["case"]].comms for r in rows if r["case"] != "startup")
+    assert any(specs[r["case"]].comms for r in rows if r["case"] in specs)
 
 
 def test_startup_row(run):
@@ -91,6 +92,15 @@ def test_startup_row(run):
     assert row["steps_per_s"] is None and row["robot_steps_per_s"] is None
     assert 0 < row["import_s"] < row["wall_s"] <= row["process_s"]
     assert row["first_run_s"] > 0
+
+
+def test_recompile_row_a_gain_change_costs_less_than_a_fresh_compile(run):
+    """The live simulator's path: a gain change reuses every piece but the gains."""
+    rows, _ = run
+    (row,) = [r for r in rows if r["case"] == "recompile"]
+    assert row["steps_per_s"] is None
+    assert 0 < row["gain_change_ms"] < row["fresh_compile_ms"]
+    assert 0 < row["duration_change_ms"] < row["fresh_compile_ms"]
 
 
 def test_progress_prints_one_line_per_row(run):
