@@ -1,13 +1,20 @@
 """The ``formationlab`` command line: a thin shell over scenarios, the simulator and results.
 
-Exit status: 0 success, 1 the run diverged or collided (its files are still written), 2 bad
-input (one line on stderr, no traceback, no output files).
+Exit status: 0 success, 1 a run diverged or collided (its files are still written) or
+``tune`` found no stable setting, 2 bad input (one line on stderr, no traceback, no output
+files).
+
+Output folders (``--out``) are checked, created and locked before any simulation, and written
+as one transaction (:mod:`formationlab.rundir`). ``--set`` keys take list items as ``walls.1``
+or ``walls[1]`` (1-based, as error messages print them).
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import time
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -17,6 +24,8 @@ from rich.console import Console
 from rich.table import Table
 
 from formationlab.errors import ConfigError, FormationLabError
+from formationlab.rundir import OutputFile, RunDir
+from formationlab.yamlio import YAMLSyntaxError, key_path, load_text
 
 app = typer.Typer(
     add_completion=False,
@@ -34,16 +43,19 @@ def _fail(exc: Exception) -> None:
 
 
 def parse_sets(items: list[str]) -> dict[str, Any]:
-    """``["law.kg=2", "comms.order=sequential"]`` → ``{"law.kg": 2, ...}`` (values are YAML)."""
+    """``["law.kg=2", "world.walls[1].doors[1].width=3"]`` → ``{"law.kg": 2,
+    "world.walls.1.doors.1.width": 3}``: values are YAML (:func:`formationlab.yamlio.load_text`),
+    list items 1-based as ``walls.1`` or ``walls[1]``."""
     out: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError("--set", item, "key.path=value")
+        path = key_path(key)
         try:
-            out[key.strip()] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise ConfigError(f"--set {key}", text, "a YAML value") from None
+            out[path] = load_text(text, source=f"--set {key.strip()}")
+        except YAMLSyntaxError:
+            raise ConfigError(f"--set {key.strip()}", text, "a YAML value") from None
     return out
 
 
@@ -66,7 +78,8 @@ def _metrics_table(team: dict[str, Any], title: str) -> Table:
 
 
 def _stages(enabled: bool):
-    """A transient rich progress display on stderr (nothing when disabled)."""
+    """A transient rich spinner with the current stage on stderr (nothing when disabled or when
+    stderr is not a terminal)."""
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     return Progress(
@@ -75,16 +88,98 @@ def _stages(enabled: bool):
         TimeElapsedColumn(),
         console=_err,
         transient=True,
-        disable=not enabled,
+        disable=not (enabled and _err.is_terminal),
     )
+
+
+#: Seconds between two plain progress lines when stderr is not a terminal.
+PLAIN_EVERY = 10.0
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0, round(seconds))
+    if seconds < 60:
+        return f"{seconds} s"
+    minutes, seconds = divmod(seconds, 60)
+    if minutes < 60:
+        return f"{minutes} min {seconds:02d} s"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes:02d} min"
+
+
+class _Counter:
+    """Progress of a long job, ``counter(done, total)``: on a terminal a transient rich bar
+    with done/total and the time left; otherwise a plain line such as ``compare: 12/40 runs,
+    ETA 3 s`` at most every :data:`PLAIN_EVERY` seconds, and a last line when any was printed.
+    """
+
+    def __init__(self, label: str, description: str, unit: str, enabled: bool = True):
+        self.label, self.description, self.unit = label, description, unit
+        self.enabled = enabled
+        self._bar: Any = None
+        self._task: Any = None
+        self._start = self._last = 0.0
+        self._printed = False
+        self._done = self._total = 0
+
+    def __enter__(self) -> _Counter:
+        self._start = self._last = time.monotonic()
+        if self.enabled and _err.is_terminal:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                SpinnerColumn,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self._bar = Progress(
+                SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                MofNCompleteColumn(), TextColumn(self.unit), TimeElapsedColumn(),
+                TextColumn("ETA"), TimeRemainingColumn(), console=_err, transient=True,
+            )  # fmt: skip
+            self._bar.start()
+            self._task = self._bar.add_task(self.description, total=None)
+        return self
+
+    def __call__(self, done: int, total: int) -> None:
+        self._done, self._total = done, total
+        if self._bar is not None:
+            self._bar.update(self._task, completed=done, total=total, refresh=True)
+            return
+        now = time.monotonic()
+        if not self.enabled or done <= 0 or done >= total or now - self._last < PLAIN_EVERY:
+            return
+        eta = (now - self._start) / done * (total - done)
+        self._line(f"{self.label}: {done}/{total} {self.unit}, ETA {_duration(eta)}")
+        self._last = now
+
+    def _line(self, text: str) -> None:
+        _err.print(text, markup=False, highlight=False, soft_wrap=True)
+        self._printed = True
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+        elif self._printed and exc[0] is None:
+            took = _duration(time.monotonic() - self._start)
+            self._line(f"{self.label}: {self._done}/{self._total} {self.unit} in {took}")
+
+
+def _write_error(exc: OSError, out: object) -> ConfigError:
+    """An OSError while writing the output, as the one-line error of --out."""
+    return ConfigError("--out", str(out), "a writable output path", exc.strerror or str(exc))
 
 
 @app.command()
 def run(
     scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
-    out: Annotated[Path | None, typer.Option("--out", help="output directory")] = None,
+    out: Annotated[str | None, typer.Option("--out", help="output directory")] = None,
     set_: Annotated[
-        list[str] | None, typer.Option("--set", help="override, e.g. --set law.kg=2")
+        list[str] | None,
+        typer.Option("--set", help="override, e.g. --set law.kg=2 or world.walls[1].length=5"),
     ] = None,
     animate: Annotated[
         str | None, typer.Option("--animate", help="also write animation.gif or .mp4: gif|mp4")
@@ -95,41 +190,46 @@ def run(
     """Run a scenario; write trajectory.parquet, metrics.json, scenario.yaml, plots, report.html."""
     from formationlab.simulation import simulate
 
+    directory: Any = out
     try:
         if animate not in (None, "gif", "mp4"):
             raise ConfigError("--animate", animate, "gif or mp4")
         sc = _load(scenario, set_)
-        with _stages(not quiet) as progress:
+        directory = Path("runs") / sc.name if out is None else out
+        m = sc.metrics
+        # the folder is checked, created and locked before the simulation runs
+        with RunDir(directory, field="--out") as folder, _stages(not quiet) as progress:
             task = progress.add_task(f"simulating {sc.name}", total=None)
             result = simulate(sc)
-            directory = out or Path("runs") / sc.name
-            m = sc.metrics
             progress.update(task, description="writing results")
-            result.save(directory, band=m.settle_band, threshold=m.stable_threshold)
-            report = None
+            staging = folder.path
+            result.write_files(staging, band=m.settle_band, threshold=m.stable_threshold)
             if plots:
                 from formationlab.viz.report import save_figures, write_report
 
                 progress.update(task, description="drawing plots")
-                images = save_figures(result, directory)
+                images = save_figures(result, staging)
                 if animate:
                     from formationlab.viz.animation import animate as make_animation
 
                     progress.update(task, description=f"rendering animation.{animate}")
                     images["animation"] = make_animation(
-                        result, directory / f"animation.{animate}", max_frames=120
+                        result, staging / f"animation.{animate}", max_frames=120
                     )
                 progress.update(task, description="writing report.html")
-                report = write_report(result, directory, images)
+                write_report(result, staging, images)
     except FormationLabError as exc:
         _fail(exc)
+        return
+    except OSError as exc:
+        _fail(_write_error(exc, directory))
         return
     team = result.metrics(band=m.settle_band, threshold=m.stable_threshold)["team"]
     if not quiet:
         _out.print(_metrics_table(team, f"{sc.name} — {sc.law.name} law"))
     _out.print(f"wrote {directory}", highlight=False)
-    if report is not None:
-        _out.print(f"report: {report}", highlight=False)
+    if plots:
+        _out.print(f"report: {Path(directory) / 'report.html'}", highlight=False)
     bad = team["diverged"] or team["collisions"] > 0 or team.get("world_collisions", 0) > 0
     raise typer.Exit(1 if bad else 0)
 
@@ -138,22 +238,33 @@ def run(
 def compare(
     scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
     vary: Annotated[list[str], typer.Option("--vary", help="key=v1,v2,… (repeat for a grid)")],
-    out: Annotated[Path | None, typer.Option("--out", help="output directory")] = None,
+    out: Annotated[str | None, typer.Option("--out", help="output directory")] = None,
     set_: Annotated[list[str] | None, typer.Option("--set", help="base override")] = None,
 ) -> None:
-    """Run a grid of settings as one batch; write compare.csv, overlaid plots, report.html."""
-    from formationlab.compare import compare as run_compare
-    from formationlab.compare import parse_vary
+    """Run a grid of settings as one batch; write compare.csv, overlaid plots, report.html.
 
+    Exits 1 when any run diverged or collided (the files are still written)."""
+    from formationlab.compare import compare as run_compare
+    from formationlab.compare import expand_grid, parse_vary
+
+    directory: Any = out
     try:
         sc = _load(scenario, set_)
         grid = parse_vary(vary)
-        with _stages(True) as progress:
-            progress.add_task(f"running {sc.name} × {len(vary)} varied keys", total=None)
-            comparison = run_compare(sc, grid)
-            directory = comparison.save(out or Path("runs") / f"{sc.name}-compare")
+        directory = Path("runs") / f"{sc.name}-compare" if out is None else out
+        runs = len(expand_grid(grid))
+        counter = _Counter("compare", f"running {sc.name}: {runs} settings", "runs")
+        with RunDir(directory, field="--out") as folder:
+            with counter:
+                comparison = run_compare(sc, grid, progress=counter)
+            with _stages(True) as progress:
+                progress.add_task("writing compare.csv, plots and report.html", total=None)
+                comparison.write_files(folder.path)
     except FormationLabError as exc:
         _fail(exc)
+        return
+    except OSError as exc:
+        _fail(_write_error(exc, directory))
         return
     table = Table(title=f"{sc.name}: {len(comparison.overrides)} runs", header_style="bold")
     for col in ("setting", "final_error_m", "settling_time_s", "max_error_m", "diverged"):
@@ -162,31 +273,41 @@ def compare(
         table.add_row(label, *(_cell(row[k]) for k in ("final_error_m", "settling_time_s",
                                                        "max_error_m", "diverged")))  # fmt: skip
     _out.print(table)
-    _out.print(f"report: {directory / 'report.html'}", highlight=False)
+    _out.print(f"report: {Path(directory) / 'report.html'}", highlight=False)
+    raise typer.Exit(1 if comparison.any_failed else 0)
 
 
 @app.command()
 def reproduce(
-    out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("runs/reproduce"),
+    out: Annotated[str, typer.Option("--out", help="output directory")] = "runs/reproduce",
     quick: Annotated[bool, typer.Option("--quick", help="shorter runs (a rough pass)")] = False,
 ) -> None:
     """Reproduce the paper's Results section: each claim next to what we measure."""
     from formationlab.reproduce import reproduce as run_reproduce
 
-    with _stages(True) as progress:
-        task = progress.add_task("reproducing the paper", total=None)
-        rep = run_reproduce(
-            duration_scale=0.5 if quick else 1.0,
-            progress=lambda text: progress.update(task, description=text),
-        )
-        rep.save(out)
+    try:
+        # the folder is checked, created and locked before the simulations run
+        with RunDir(out, field="--out") as folder, _stages(True) as progress:
+            task = progress.add_task("reproducing the paper", total=None)
+            rep = run_reproduce(
+                duration_scale=0.5 if quick else 1.0,
+                progress=lambda text: progress.update(task, description=text),
+            )
+            progress.update(task, description="writing results.csv, claims.csv, report.html")
+            rep.write_files(folder.path)
+    except FormationLabError as exc:
+        _fail(exc)
+        return
+    except OSError as exc:
+        _fail(_write_error(exc, out))
+        return
     table = Table(title="the paper's claims", header_style="bold", show_lines=True)
     for col in ("id", "claim", "verdict", "measured"):
         table.add_column(col, overflow="fold")
     for claim, finding in rep.findings:
         table.add_row(claim.id, claim.text, finding.verdict, finding.measured)
     _out.print(table)
-    _out.print(f"report: {out / 'report.html'}", highlight=False)
+    _out.print(f"report: {Path(out) / 'report.html'}", highlight=False)
 
 
 def _cell(value: Any) -> str:
@@ -201,7 +322,7 @@ def explain(
     set_: Annotated[list[str] | None, typer.Option("--set", help="override")] = None,
 ) -> None:
     """Predict (linear model) whether a setting converges, oscillates or diverges, and why."""
-    from formationlab.analysis import predict, stability_report
+    from formationlab.analysis import closed_form, predict
 
     try:
         sc = _load(scenario, set_)
@@ -210,14 +331,12 @@ def explain(
         _fail(exc)
         return
     typer.echo(prediction.explain())
-    law = sc.law.resolved()
-    scalar = all(isinstance(law.get(k), float) for k in ("kg", "dg", "kf", "df"))
-    if sc.law.name == "coupled" and scalar and sc.topology == "ring":
-        bounds = stability_report(law["kg"], law["dg"], law["kf"], law["df"], sc.n_robots)
-        latency = max(sc.comms.latency_own, sc.comms.latency_neighbour)
-        typer.echo(
-            "closed form (ring modes): " + bounds.explain(sc.integration.control_period, latency)
-        )
+    compiled = sc.compile()
+    bounds = closed_form(compiled)
+    if bounds is not None:
+        g = compiled.timing
+        latency = max(g.latency_own, g.latency_neighbour)
+        typer.echo("closed form (modes): " + bounds.explain(g.control_period, latency))
 
 
 @app.command()
@@ -226,29 +345,44 @@ def tune(
     set_: Annotated[list[str] | None, typer.Option("--set", help="override")] = None,
     gains: Annotated[str | None, typer.Option("--gains", help="e.g. kg,dg (default: all)")] = None,
     margin: Annotated[
-        float, typer.Option("--margin", help="robust to period and latency × this")
+        float, typer.Option("--margin", help="robust to period and latency × this, 1 to 10")
     ] = 1.5,
     low: Annotated[float, typer.Option("--min", help="lower bound of every gain")] = 0.05,
     high: Annotated[float, typer.Option("--max", help="upper bound of every gain")] = 10.0,
-    out: Annotated[Path | None, typer.Option("--out", help="write the tuned scenario")] = None,
+    out: Annotated[str | None, typer.Option("--out", help="write the tuned scenario")] = None,
 ) -> None:
-    """Tune the gains for the fastest robust convergence (linear model), checked by simulation."""
+    """Tune the gains for the fastest robust convergence (linear model), checked by simulation.
+
+    Exits 1 when no stable setting is found (the result is still printed and written)."""
+    from formationlab.analysis.tune import check_margin
     from formationlab.analysis.tune import tune as run_tune
 
     try:
+        margin = check_margin(margin, field="--margin")
+        if not 0 < low < high < float("inf"):
+            raise ConfigError("--min/--max", (low, high), "0 < --min < --max < ∞")
         sc = _load(scenario, set_)
         names = [g.strip() for g in gains.split(",")] if gains else None
-        with _stages(True) as progress:
-            progress.add_task(f"tuning {sc.name}", total=None)
-            result = run_tune(sc, gains=names, bounds=(low, high), margin=margin)
+        # the output file's folder is checked, created and locked before the search runs
+        target = OutputFile(out, field="--out") if out is not None else nullcontext()
+        with target as written:
+            with _Counter("tune", f"tuning {sc.name}", "steps") as counter:
+                result = run_tune(
+                    sc, gains=names, bounds=(low, high), margin=margin, progress=counter
+                )
+            if written is not None:
+                text = yaml.safe_dump(result.tuned.resolved(), sort_keys=False)
+                written.path.write_text(text, encoding="utf-8")
     except FormationLabError as exc:
         _fail(exc)
         return
+    except OSError as exc:
+        _fail(_write_error(exc, out))
+        return
     typer.echo(result.summary())
     if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(yaml.safe_dump(result.tuned.resolved(), sort_keys=False), encoding="utf-8")
         typer.echo(f"wrote {out}")
+    raise typer.Exit(0 if result.stable else 1)
 
 
 @app.command()

@@ -12,18 +12,21 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-from collections.abc import Sequence
+import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from formationlab.errors import ConfigError
 from formationlab.result import BatchResult
 from formationlab.scenario import Scenario
+from formationlab.yamlio import YAMLSyntaxError, key_path, load_text
 
-__all__ = ["Comparison", "compare", "expand_grid", "parse_vary"]
+__all__ = ["Comparison", "Progress", "compare", "expand_grid", "parse_vary", "run_batch"]
+
+#: ``progress(done, total)``: runs finished so far out of all of them.
+Progress = Callable[[int, int], None]
 
 
 def parse_vary(items: Sequence[str]) -> list[tuple[str, list[Any]]]:
@@ -34,11 +37,12 @@ def parse_vary(items: Sequence[str]) -> list[tuple[str, list[Any]]]:
         key = key.strip()
         if not sep or not key or not text.strip():
             raise ConfigError("--vary", item, "key.path=v1,v2,…")
+        key = key_path(key, field="--vary")
         values = []
         for part in text.split(","):
             try:
-                values.append(yaml.safe_load(part))
-            except yaml.YAMLError:
+                values.append(load_text(part, source=f"--vary {key}"))
+            except YAMLSyntaxError:
                 raise ConfigError(f"--vary {key}", part, "a YAML value") from None
         grid.append((key, values))
     keys = [k for k, _ in grid]
@@ -89,21 +93,50 @@ class Comparison:
             writer.writerow({k: "" if v is None else v for k, v in row.items()})
         return buffer.getvalue()
 
-    def save(self, directory: str | Path) -> Path:
-        """Write ``compare.csv``, overlaid plots and ``report.html`` into ``directory``."""
+    @property
+    def any_failed(self) -> bool:
+        """Whether a run diverged or collided (with a robot or the world): exit status 1."""
+        for row in self.rows():
+            if row["diverged"] or row["collisions"] or row.get("world_collisions"):
+                return True
+        return self.results.any_diverged
+
+    def save(self, directory: str | os.PathLike[str]) -> Path:
+        """Write ``compare.csv``, overlaid plots and ``report.html`` into ``directory``, as one
+        :class:`~formationlab.rundir.RunDir` transaction; return the (absolute) directory."""
+        from formationlab.rundir import RunDir
+
+        with RunDir(directory) as out:
+            self.write_files(out.path)
+        return out.target
+
+    def write_files(self, directory: str | os.PathLike[str]) -> None:
+        """Write the files into an existing folder as they are (no transaction)."""
         from formationlab.viz.report import write_compare_report
 
         directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
         (directory / "compare.csv").write_text(self.to_csv(), encoding="utf-8")
         write_compare_report(list(self.results), self.labels, self.rows(), directory)
-        return directory
 
 
-def compare(base: Scenario, grid: Sequence[tuple[str, list[Any]]]) -> Comparison:
-    """Run ``base`` once per combination of ``grid`` (one batch where the runs allow it)."""
-    from formationlab.simulation import simulate_batch
+def compare(
+    base: Scenario, grid: Sequence[tuple[str, list[Any]]], progress: Progress | None = None
+) -> Comparison:
+    """Run ``base`` once per combination of ``grid`` (one batch where the runs allow it).
 
+    ``progress(done, total)`` is called as runs finish (see :func:`run_batch`).
+    """
     overrides = expand_grid(grid)
     scenarios = [base.with_overrides(o) for o in overrides]
-    return Comparison(base, overrides, simulate_batch(scenarios))
+    return Comparison(base, overrides, run_batch(scenarios, progress))
+
+
+def run_batch(scenarios: Sequence[Any], progress: Progress | None = None) -> BatchResult:
+    """:func:`~formationlab.simulation.simulate_batch`, reporting ``progress(done, total)``
+    from the start (0 done) and after every kernel call."""
+    from formationlab.simulation import simulate_batch
+
+    scenarios = list(scenarios)
+    if progress is not None:
+        progress(0, len(scenarios))
+    return simulate_batch(scenarios, progress=progress)

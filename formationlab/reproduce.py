@@ -25,12 +25,10 @@ from pathlib import Path
 from typing import Any
 
 from formationlab.errors import ConfigError
+from formationlab.paper import BEHAVIOURS, LAWS
+from formationlab.paper import FORMATIONS as SHAPES
 
 __all__ = ["CLAIMS", "CONDITIONS", "Claim", "Finding", "Reproduction", "reproduce"]
-
-LAWS = ("coupled", "passivity", "saturated")
-SHAPES = ("line", "column", "diamond", "wedge")
-BEHAVIOURS = ("forward", "backward", "turn_left", "turn_right")
 
 #: Conditions the paper's Results section blames, as scenario overrides. The values sit inside
 #: the default coupled gains' closed-form bounds (T* ≈ 0.5 s, τ* ≈ 0.36 s for N = 5) but close
@@ -441,12 +439,20 @@ measured. <i>agrees</i>: the effect appears with the default, ideal settings;
 """
 
     def save(self, directory: str | Path) -> Path:
+        """Write ``results.csv``, ``claims.csv`` and ``report.html`` into ``directory`` as one
+        :class:`~formationlab.rundir.RunDir` transaction; return the (absolute) directory."""
+        from formationlab.rundir import RunDir
+
+        with RunDir(directory) as out:
+            self.write_files(out.path)
+        return out.target
+
+    def write_files(self, directory: str | Path) -> None:
+        """Write the files into an existing folder as they are (no transaction)."""
         directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
         (directory / "results.csv").write_text(self.results_csv(), encoding="utf-8")
         (directory / "claims.csv").write_text(self.claims_csv(), encoding="utf-8")
         (directory / "report.html").write_text(self.report_html(), encoding="utf-8")
-        return directory
 
 
 def _cases(conditions: dict[str, dict[str, Any]], duration_scale: float):

@@ -2,14 +2,17 @@
 
 :class:`SimulationResult` holds what the engine logged for one team plus the resolved
 scenario; :meth:`SimulationResult.save` writes the public files of DESIGN §5 into a directory
-and :meth:`SimulationResult.load` reads them back bit for bit. :class:`BatchResult` is a
-sequence of them (one per team of a batch).
+and :meth:`SimulationResult.load` reads them back: ``SimulationResult.load(d) == r`` after
+``r.save(d)``, and the loaded result's metrics are those of ``metrics.json``.
+:class:`BatchResult` is a sequence of them (one per team of a batch).
 
 Files written by ``save(DIR)`` (names and columns are a public interface):
 
 ``trajectory.parquet``
     Long format, one row per robot per logged sample, ordered by ``t`` then ``robot``, columns
-    :data:`TRAJECTORY_COLUMNS` (``robot`` int32 1-based, the rest float64). Zstd level 3, no
+    :data:`TRAJECTORY_COLUMNS` (``robot`` int32 1-based, the rest float64), then, for a run
+    with a world, :data:`CLEARANCE_COLUMN` (float64: the signed distance from the robot's disc
+    to the nearest wall or obstacle, negative inside one). Zstd level 3, no
     timestamps: the same data give a byte-identical file. The rest of the result is stored as
     JSON under the key ``formationlab`` of the file's key-value schema metadata::
 
@@ -28,9 +31,10 @@ Files written by ``save(DIR)`` (names and columns are a public interface):
 ``world.json``
     The world and plan (``world``), only when it is not None; indent 2, non-finite as ``null``.
 
-The world clearances (``clearance``) are not stored: their metrics are in ``metrics.json`` and
-they can be recomputed from ``world.json`` and the trajectory; ``load`` returns
-``clearance=None``.
+The folder is written as one transaction (:class:`formationlab.rundir.RunDir`): checked and
+locked first, staged inside the folder, swapped in at the end; a failure leaves the previous
+files. A folder written before the clearance column existed is loaded with its clearances
+recomputed from the scenario's world.
 """
 
 from __future__ import annotations
@@ -39,8 +43,6 @@ import copy
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,6 +64,7 @@ from formationlab.metrics import (
 )
 
 __all__ = [
+    "CLEARANCE_COLUMN",
     "FRAME_COLUMNS",
     "LOG_COLUMNS",
     "METADATA_KEY",
@@ -81,6 +84,9 @@ WORLD_FILE = "world.json"
 
 #: Columns of ``trajectory.parquet``, in order.
 TRAJECTORY_COLUMNS: tuple[str, ...] = ("t", "robot", *LOG_COLUMNS)
+
+#: Optional last column of ``trajectory.parquet``: the world clearance of each robot and row.
+CLEARANCE_COLUMN = "clearance"
 
 #: Key of the parquet schema metadata holding the non-tabular part of a result.
 METADATA_KEY = "formationlab"
@@ -147,13 +153,37 @@ def _float_array(name: str, value: Any, ndim: int) -> np.ndarray:
 
 
 def _same_array(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    """Same dtype, shape and values: exact (no tolerance, the sign of zeros counts), NaN equal
+    to NaN whatever its payload."""
     if a is None or b is None:
         return a is b
-    return (
-        a.dtype == b.dtype
-        and a.shape == b.shape
-        and np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
+    if a.dtype != b.dtype or a.shape != b.shape:
+        return False
+    if not np.issubdtype(a.dtype, np.floating):
+        return bool(np.array_equal(a, b))
+    nan_a, nan_b = np.isnan(a), np.isnan(b)
+    if not np.array_equal(nan_a, nan_b):
+        return False
+    keep = ~nan_a
+    return bool(
+        np.array_equal(a[keep], b[keep])
+        and np.array_equal(np.signbit(a[keep]), np.signbit(b[keep]))
     )
+
+
+def _same_data(a: Any, b: Any) -> bool:
+    """Plain data equal, with NaN equal to NaN (``nan != nan`` in Python)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return list(a) == list(b) and all(_same_data(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return (
+            type(a) is type(b)
+            and len(a) == len(b)
+            and all(_same_data(x, y) for x, y in zip(a, b, strict=True))
+        )
+    return type(a) is type(b) and a == b
 
 
 # --------------------------------------------------------------------------- result
@@ -184,11 +214,14 @@ class SimulationResult:
     scenario : dict
         The fully resolved scenario as plain YAML-able data.
     world : dict or None
-        GeoJSON-style world and plan, written as ``world.json``.
+        GeoJSON-style world and plan, written as ``world.json``; kept as plain JSON data
+        (tuples become lists, non-finite numbers None, as in the file).
     clearance : numpy.ndarray or None
-        ``(rows, N)`` robot-disc-to-world clearances (not saved, see the module docstring).
+        ``(rows, N)`` robot-disc-to-world clearances (the ``clearance`` column of the file).
 
-    Equality compares every field, arrays bit for bit (dtype, shape and bytes).
+    Equality compares every field: arrays exactly (dtype, shape, values and the sign of
+    zeros; NaN equals NaN), plain data with NaN equal to NaN. It holds for a round trip,
+    ``SimulationResult.load(r.save(d)) == r``.
 
     Examples
     --------
@@ -244,6 +277,10 @@ class SimulationResult:
         self.switch_times = [None if s is None else float(s) for s in self.switch_times]
         if not isinstance(self.scenario, dict):
             raise ConfigError("scenario", type(self.scenario).__name__, "a dict of plain data")
+        if self.world is not None:
+            if not isinstance(self.world, dict):
+                raise ConfigError("world", type(self.world).__name__, "a dict of plain data")
+            self.world = _to_json(self.world)
 
     @staticmethod
     def _checked_edges(edges: Any, n: int) -> np.ndarray:
@@ -352,7 +389,7 @@ class SimulationResult:
         arrays = ("t", "log", "frame", "radius", "edges", "clearance")
         plain = ("diverged", "diverged_at", "switch_times", "scenario", "world")
         return all(_same_array(getattr(self, k), getattr(other, k)) for k in arrays) and all(
-            getattr(self, k) == getattr(other, k) for k in plain
+            _same_data(getattr(self, k), getattr(other, k)) for k in plain
         )
 
     __hash__ = None  # type: ignore[assignment]  # mutable arrays inside
@@ -370,10 +407,11 @@ class SimulationResult:
     ) -> Path:
         """Write the result's files (module docstring) into ``directory``, all or nothing.
 
-        Everything is first written into a temporary directory beside the target (same file
-        system), then moved into place, so a failure leaves none of the new files behind.
-        The directory is created if needed; existing files of these names are replaced, and a
-        stale ``world.json`` is removed when ``world`` is None.
+        The folder is a :class:`~formationlab.rundir.RunDir` transaction: created if needed
+        and locked, the files staged inside it and then swapped in, so a failure leaves the
+        previous files as they were. Files formationlab writes that this result does not (a
+        stale ``world.json``, the report and plots of an earlier run) are removed; other files
+        are kept.
 
         Parameters
         ----------
@@ -387,32 +425,35 @@ class SimulationResult:
         pathlib.Path
             The (absolute) output directory.
         """
-        target = Path(directory).resolve()
-        if target.exists() and not target.is_dir():
-            raise ConfigError("directory", str(directory), "a directory (it is a file)")
+        from formationlab.rundir import RunDir
+
         metrics = self.metrics(band=band, threshold=threshold)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(
-            tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-        )
-        try:
-            _write_trajectory(self, staging / TRAJECTORY_FILE)
-            _write_scenario(self.scenario, staging / SCENARIO_FILE)
-            if self.world is not None:
-                _write_world(self.world, staging / WORLD_FILE)
-            _write_metrics(metrics, staging / METRICS_FILE)
-            target.mkdir(exist_ok=True)
-            for path in sorted(staging.iterdir()):
-                os.replace(path, target / path.name)
-            if self.world is None:
-                (target / WORLD_FILE).unlink(missing_ok=True)
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
-        return target
+        with RunDir(directory) as out:
+            self.write_files(out.path, metrics=metrics)
+        return out.target
+
+    def write_files(
+        self,
+        directory: str | os.PathLike[str],
+        *,
+        band: float = 0.05,
+        threshold: float = 1.0,
+        metrics: dict[str, Any] | None = None,
+    ) -> None:
+        """Write the result's files into an existing folder as they are, no transaction (for a
+        :class:`~formationlab.rundir.RunDir` that also holds plots and a report)."""
+        root = Path(directory)
+        if metrics is None:
+            metrics = self.metrics(band=band, threshold=threshold)
+        _write_trajectory(self, root / TRAJECTORY_FILE)
+        _write_scenario(self.scenario, root / SCENARIO_FILE)
+        if self.world is not None:
+            _write_world(self.world, root / WORLD_FILE)
+        _write_metrics(metrics, root / METRICS_FILE)
 
     @classmethod
     def load(cls, directory: str | os.PathLike[str]) -> SimulationResult:
-        """Read a result saved by :meth:`save` (arrays bit-identical, ``clearance=None``).
+        """Read a result saved by :meth:`save` (equal to the saved one, see the class).
 
         Parameters
         ----------
@@ -432,7 +473,10 @@ class SimulationResult:
         scenario = yaml.safe_load((root / SCENARIO_FILE).read_text(encoding="utf-8"))
         world_path = root / WORLD_FILE
         world = json.loads(world_path.read_text(encoding="utf-8")) if world_path.is_file() else None
-        return cls(**fields, scenario={} if scenario is None else scenario, world=world)
+        scenario = {} if scenario is None else scenario
+        if fields["clearance"] is None and world is not None:
+            fields["clearance"] = _recompute_clearance(scenario, fields["log"], fields["radius"])
+        return cls(**fields, scenario=scenario, world=world)
 
 
 # --------------------------------------------------------------------------- writers
@@ -457,6 +501,8 @@ def _trajectory_schema(result: SimulationResult) -> pa.Schema:
     text = json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False)
     fields = [pa.field("t", pa.float64(), nullable=False), pa.field("robot", pa.int32(), False)]
     fields += [pa.field(name, pa.float64(), nullable=False) for name in LOG_COLUMNS]
+    if result.clearance is not None:
+        fields.append(pa.field(CLEARANCE_COLUMN, pa.float64(), nullable=False))
     return pa.schema(fields, metadata={METADATA_KEY: text})
 
 
@@ -484,6 +530,9 @@ def _write_trajectory(result: SimulationResult, path: Path) -> None:
             columns += [
                 np.ascontiguousarray(block[:, :, k]).reshape(-1) for k in range(block.shape[2])
             ]
+            if result.clearance is not None:
+                gap = result.clearance[start : start + count]
+                columns.append(np.ascontiguousarray(gap).reshape(-1))
             table = pa.Table.from_arrays([pa.array(c) for c in columns], schema=schema)
             writer.write_table(table, row_group_size=count * n)
 
@@ -504,9 +553,12 @@ def _read_trajectory(path: Path) -> dict[str, Any]:
     import pyarrow.parquet as pq
 
     table = pq.read_table(path)
-    if tuple(table.column_names) != TRAJECTORY_COLUMNS:
+    names = tuple(table.column_names)
+    if names not in (TRAJECTORY_COLUMNS, (*TRAJECTORY_COLUMNS, CLEARANCE_COLUMN)):
         raise ConfigError(
-            str(path), table.column_names, "the columns " + ", ".join(TRAJECTORY_COLUMNS)
+            str(path),
+            table.column_names,
+            f"the columns {', '.join(TRAJECTORY_COLUMNS)} (and optionally {CLEARANCE_COLUMN})",
         )
     raw = (table.schema.metadata or {}).get(METADATA_KEY.encode())
     if raw is None:
@@ -525,6 +577,9 @@ def _read_trajectory(path: Path) -> dict[str, Any]:
         log[:, :, k] = table.column(name).to_numpy().reshape(rows, n)
     t = np.ascontiguousarray(table.column("t").to_numpy().reshape(rows, n)[:, 0])
     edges = np.asarray(meta["edges"], dtype=np.int64).reshape(-1, 2) - 1
+    gap = None
+    if CLEARANCE_COLUMN in names:
+        gap = np.ascontiguousarray(table.column(CLEARANCE_COLUMN).to_numpy().reshape(rows, n))
     return {
         "t": t,
         "log": log,
@@ -534,7 +589,25 @@ def _read_trajectory(path: Path) -> dict[str, Any]:
         "diverged": bool(meta["diverged"]),
         "diverged_at": _decode_float(meta["diverged_at"]),
         "switch_times": [_decode_float(s) for s in meta["switch_times"]],
+        "clearance": gap,
     }
+
+
+def _recompute_clearance(
+    scenario: dict[str, Any], log: np.ndarray, radius: np.ndarray
+) -> np.ndarray | None:
+    """Clearances of a folder saved without them, from its scenario's world (None if its
+    scenario is not a valid one, or has no world)."""
+    from formationlab.scenario import parse_scenario
+    from formationlab.world import clearance, compile_world
+
+    try:
+        geometry = compile_world(parse_scenario(scenario).world)
+    except ConfigError:
+        return None
+    if geometry.empty:
+        return None
+    return np.asarray(clearance(geometry, log[:, :, :2], radius), dtype=np.float64)
 
 
 def _decode_array(values: Any) -> np.ndarray:

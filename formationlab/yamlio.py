@@ -33,6 +33,7 @@ expected each key once in a mapping (the first is at line 1, column 7)
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +48,7 @@ __all__ = [
     "MAX_DEPTH",
     "InputError",
     "YAMLSyntaxError",
+    "key_path",
     "load_file",
     "load_text",
 ]
@@ -156,7 +158,7 @@ def decode(raw: bytes, source: str) -> str:
         byte = raw[exc.start]
         raise ConfigError(
             source,
-            _Text(f"the byte 0x{byte:02X} at {_place(raw, exc.start)}, which is not UTF-8"),
+            _Text(f"byte 0x{byte:02X} at {_place(raw, exc.start)} (not UTF-8)"),
             _UTF8,
             "Latin-1 or Windows-1252 text? save the file as UTF-8",
         ) from None
@@ -208,9 +210,9 @@ def load_text(text: str, *, source: str | None = None, allow_empty: bool = True)
     if data is None and not allow_empty:
         raise ConfigError(
             source or "document",
-            _Text("an empty document (nothing but blank lines, comments or null)"),
+            _Text("an empty document"),
             "a mapping of sections",
-            "write {} to use every default",
+            "it holds nothing but blank lines, comments or null: write {} to use every default",
         )
     return data
 
@@ -293,3 +295,25 @@ class _Checker:
         self.active.discard(key)
         self.sizes[key] = total
         return total
+
+
+_ITEM = re.compile(r"\[(\d+)\]")
+_KEY_PATH = "a key path like law.kg or world.walls[1].doors[1].width (items numbered from 1)"
+
+
+def key_path(text: str, field: str = "--set") -> str:
+    """A ``--set``/``--vary`` key in the dotted form the scenario uses.
+
+    Error messages print list items as ``walls[1]`` (1-based); ``--set`` accepts that form as
+    well as ``walls.1``, so a field can be copied from a message.
+
+    Examples
+    --------
+    >>> key_path("world.walls[1].doors[2].width"), key_path("robots.3.m"), key_path(" law.kg ")
+    ('world.walls.1.doors.2.width', 'robots.3.m', 'law.kg')
+    """
+    key = text.strip()
+    dotted = _ITEM.sub(r".\1", key)
+    if not key or "[" in dotted or "]" in dotted or not all(p.strip() for p in dotted.split(".")):
+        raise ConfigError(field, text, _KEY_PATH)
+    return dotted

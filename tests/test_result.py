@@ -142,7 +142,7 @@ def test_metrics_have_team_and_robots():
     assert r.metrics(band=10.0)["team"]["settling_time_s"] is not None
 
 
-def test_equality_is_bitwise():
+def test_equality_is_exact_and_nan_aware():
     a, b = make_result(), make_result()
     assert a == b
     b.log[0, 0, 0] = np.nextafter(b.log[0, 0, 0], np.inf)
@@ -150,6 +150,19 @@ def test_equality_is_bitwise():
     c = make_result()
     c.scenario["seed"] = 99
     assert a != c
+    # NaN equals NaN whatever its sign or payload; the sign of a zero counts
+    d, e = make_result(clearance=True), make_result(clearance=True)
+    d.frame[1, 1] = np.nan
+    e.frame[1, 1] = -np.nan
+    d.clearance[2, 0] = e.clearance[2, 0] = np.nan
+    d.scenario["alpha"] = e.scenario["alpha"] = float("nan")
+    assert d == e
+    e.frame[0, 0] = -0.0
+    d.frame[0, 0] = 0.0
+    assert d != e
+    f = make_result(clearance=True)
+    f.clearance = None
+    assert f != make_result(clearance=True)
 
 
 # --------------------------------------------------------------------------- files
@@ -312,12 +325,29 @@ def test_load_missing_directory(tmp_path):
         R.SimulationResult.load(tmp_path / "nothing")
 
 
-def test_clearance_is_not_stored(tmp_path):
+def test_clearance_is_stored_as_a_last_column_and_restored(tmp_path):
     r = make_result(clearance=True)
     out = r.save(tmp_path)
     saved = strict_json((out / "metrics.json").read_text())
     assert saved["team"]["min_clearance_m"] == pytest.approx(r.clearance.min())
-    assert R.SimulationResult.load(out).clearance is None
+    table = pq.read_table(out / "trajectory.parquet")
+    assert table.column_names == [*EXPECTED_COLUMNS, "clearance"]
+    assert table.schema.field("clearance").type == pa.float64()
+    np.testing.assert_array_equal(table.column("clearance").to_numpy(), r.clearance.reshape(-1))
+    back = R.SimulationResult.load(out)
+    assert back.clearance.tobytes() == r.clearance.tobytes()
+    assert back == r
+    assert back.metrics() == r.metrics()
+
+
+def test_world_is_kept_as_its_json_form():
+    r = make_result()
+    r2 = R.SimulationResult(
+        r.t, r.log, r.frame, r.radius, r.edges, False, None, [], {},
+        world={"bbox": (0.0, np.float64(1.5)), "n": np.int64(2), "far": math.inf},
+    )  # fmt: skip
+    assert r2.world == {"bbox": [0.0, 1.5], "n": 2, "far": None}
+    assert type(r2.world["n"]) is int
 
 
 @settings(max_examples=25, deadline=None)
@@ -328,7 +358,7 @@ def test_clearance_is_not_stored(tmp_path):
     specials=st.lists(st.sampled_from([np.nan, np.inf, -np.inf, -0.0, 1e308, 5e-324]), max_size=5),
 )
 def test_round_trip_property(rows, n, seed, specials):
-    r = make_result(rows=rows, n=n, seed=seed, world=seed % 2 == 0)
+    r = make_result(rows=rows, n=n, seed=seed, world=seed % 2 == 0, clearance=seed % 3 == 0)
     rng = np.random.default_rng(seed)
     for value in specials:
         r.log[tuple(rng.integers(0, s) for s in r.log.shape)] = value

@@ -20,7 +20,7 @@ True
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,7 +31,25 @@ from formationlab.errors import ConfigError
 from formationlab.laws import get_law
 from formationlab.scenario import Scenario
 
-__all__ = ["TuneResult", "robustness_cases", "tune"]
+__all__ = ["MARGIN_RANGE", "TuneResult", "check_margin", "robustness_cases", "tune"]
+
+#: Accepted robustness margins: 1 (none) to 10 (period and latency ten times longer).
+MARGIN_RANGE = (1.0, 10.0)
+
+
+def check_margin(margin: float, field: str = "margin") -> float:
+    """``margin`` as a float within :data:`MARGIN_RANGE`, or a ConfigError naming ``field``."""
+    low, high = MARGIN_RANGE
+    try:
+        value = float(margin)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not low <= value <= high:  # False for NaN too
+        raise ConfigError(
+            field, margin, f"a number from {low:g} (no margin) to {high:g}",
+            "the factor on control period and latency the tuned gains must stand",
+        )  # fmt: skip
+    return value
 
 
 def robustness_cases(scenario: Scenario, margin: float) -> list[Scenario]:
@@ -76,19 +94,40 @@ class TuneResult:
     margin: float
     before_settling_s: float | None = None
     after_settling_s: float | None = None
+    verified: bool = False
+
+    @property
+    def stable(self) -> bool:
+        """Whether a stable setting was found: the tuned worst case decays (rate < 0) and, when
+        it was simulated, the tuned run settles."""
+        if not self.after_rate < 0:
+            return False
+        return self.after_settling_s is not None or not self.verified
 
     def summary(self) -> str:
         def settle(x):
             return "did not settle" if x is None else f"{x:.3g} s"
 
         gains = ", ".join(f"{k} = {v:.4g}" for k, v in self.gains.items())
-        return (
+        text = (
             f"tuned {gains}\n"
             f"worst-case decay (margin ×{self.margin:g} on period and latency): "
-            f"{-self.before_rate:.3g}/s → {-self.after_rate:.3g}/s\n"
-            f"simulated settling time: {settle(self.before_settling_s)} → "
-            f"{settle(self.after_settling_s)}"
+            f"{-self.before_rate:.3g}/s → {-self.after_rate:.3g}/s"
         )
+        if self.verified:
+            text += (
+                f"\nsimulated settling time: {settle(self.before_settling_s)} → "
+                f"{settle(self.after_settling_s)}"
+            )
+        if not self.stable:
+            why = (
+                "the worst case does not decay"
+                if not self.after_rate < 0
+                else "the tuned run does not settle within the simulated time"
+            )
+            advice = "a smaller margin or other bounds" if self.margin > 1 else "other bounds"
+            text += f"\nno stable setting found: {why} (try {advice})"
+        return text
 
 
 def tune(
@@ -99,6 +138,7 @@ def tune(
     maxiter: int = 20,
     seed: int = 0,
     verify: bool = True,
+    progress: Callable[[int, int], None] | None = None,
 ) -> TuneResult:
     """Search the law's scalar gains for the fastest worst-case decay (see module docstring).
 
@@ -107,9 +147,11 @@ def tune(
     scenario : Scenario
     gains : names of the law's gains to tune (default: all its scalar stiffness/damping gains)
     bounds : (low, high) for every tuned gain
-    margin : robustness factor on control period and latency (1 = none)
+    margin : robustness factor on control period and latency, 1 (none) to 10
     maxiter, seed : differential-evolution settings
     verify : also simulate before and after and report the settling times
+    progress : called as ``progress(done, total)`` after each generation of the search and
+        after the simulated check (``total = maxiter + 1``, or ``maxiter`` without ``verify``)
     """
     import scipy.optimize
 
@@ -122,16 +164,34 @@ def tune(
     low, high = bounds
     if not 0 < low < high or not math.isfinite(high):
         raise ConfigError("bounds", bounds, "0 < low < high < ∞")
+    margin = check_margin(margin)
+    total = maxiter + (1 if verify else 0)
+    done = 0
+
+    def generation(*_: Any) -> None:
+        nonlocal done
+        done = min(done + 1, maxiter)
+        if progress is not None:
+            progress(done, total)
+
+    if progress is not None:
+        progress(0, total)
     cases = robustness_cases(scenario, margin)
-    start = np.log([min(max(law[n], low), high) for n in names])
+    box = (math.log(low), math.log(high))
+    # a start on a bound is moved a hair inside: scipy checks it after rescaling to [0, 1],
+    # where rounding can put a bound just outside
+    inset = 1e-9 * (box[1] - box[0])
+    start = np.clip(np.log([law[n] for n in names]), box[0] + inset, box[1] - inset)
 
     def objective(x: np.ndarray) -> float:
         return _worst_rate(cases, names, np.exp(x))
 
     found = scipy.optimize.differential_evolution(
-        objective, [(math.log(low), math.log(high))] * len(names), x0=start, seed=seed,
-        maxiter=maxiter, popsize=8, tol=1e-6, polish=False, init="sobol",
+        objective, [box] * len(names), x0=start, seed=seed,
+        maxiter=maxiter, popsize=8, tol=1e-6, polish=False, init="sobol", callback=generation,
     )  # fmt: skip
+    if progress is not None:
+        progress(maxiter, total)  # the search may converge before maxiter generations
     best = np.exp(found.x)
     before = _worst_rate(cases, names, np.array([law[n] for n in names]))
     after = float(found.fun)
@@ -147,11 +207,13 @@ def tune(
         res = simulate_batch([scenario, tuned])
         settle_before = res[0].metrics(band=band)["team"]["settling_time_s"]
         settle_after = res[1].metrics(band=band)["team"]["settling_time_s"]
-    return TuneResult(scenario, tuned, values, before, after, margin, settle_before, settle_after)
+        if progress is not None:
+            progress(total, total)
+    return TuneResult(
+        scenario, tuned, values, before, after, margin, settle_before, settle_after, verify
+    )
 
 
 def _default_gains(law_name: str, law: dict[str, Any]) -> list[str]:
-    preferred = {"coupled": ["kg", "dg", "kf", "df"], "passivity": ["kg", "kf", "d"],
-                 "saturated": ["kg", "d", "kf"]}  # fmt: skip
-    names = preferred.get(law_name, [k for k, v in law.items() if isinstance(v, float)])
-    return [n for n in names if isinstance(law.get(n), float)]
+    """The law's declared tunable gains that are scalars in this scenario."""
+    return [n for n in get_law(law_name).tunable_gains() if isinstance(law.get(n), float)]

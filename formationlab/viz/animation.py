@@ -30,6 +30,7 @@ from PIL import Image
 from formationlab.errors import ConfigError, FormationLabError
 from formationlab.metrics import LOG_COLUMNS, formation_error
 from formationlab.result import SimulationResult
+from formationlab.rundir import atomic_path
 from formationlab.viz._common import (
     FORMATION_COLOR,
     LABEL_ROBOTS,
@@ -271,37 +272,38 @@ def _write_gif(scene: _Scene, rows: np.ndarray, fps: float, path: Path) -> None:
         image = Image.fromarray(scene.render())
         frames.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
     duration = max(20, round(1000.0 / fps / 10) * 10)  # GIF delays are in 1/100 s
-    tmp = path.with_name(f".{path.name}.tmp")
-    frames[0].save(
-        tmp, format="GIF", save_all=True, append_images=frames[1:], duration=duration, loop=0,
-        optimize=False, disposal=1,
-    )  # fmt: skip
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:  # a killed run leaves no half-written file
+        frames[0].save(
+            tmp, format="GIF", save_all=True, append_images=frames[1:], duration=duration,
+            loop=0, optimize=False, disposal=1,
+        )  # fmt: skip
 
 
 def _write_mp4(scene: _Scene, rows: np.ndarray, fps: float, path: Path, ffmpeg: str) -> None:
     scene.update(int(rows[0]))
     first = scene.render()
     h, w = first.shape[:2]
-    tmp = path.with_name(f".{path.name}.tmp.mp4")
-    cmd = [
-        ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-        "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-",
-        "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2:color=white", "-c:v", "libx264",
-        "-pix_fmt", "yuv420p", "-movflags", "+faststart", str(tmp),
-    ]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert proc.stdin is not None
-    try:
-        proc.stdin.write(first.tobytes())
-        for row in rows[1:]:
-            scene.update(int(row))
-            proc.stdin.write(scene.render().tobytes())
-        proc.stdin.close()
-    except BrokenPipeError:
-        pass
-    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-    if proc.wait() != 0:
-        tmp.unlink(missing_ok=True)
-        raise AnimationError(f"ffmpeg failed writing {path}: {err.strip()[:300]}")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:  # a killed or failed ffmpeg leaves no half-written file
+        cmd = [
+            ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+            "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-",
+            "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2:color=white", "-c:v", "libx264",
+            "-pix_fmt", "yuv420p", "-movflags", "+faststart", str(tmp),
+        ]  # fmt: skip
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+        assert proc.stdin is not None
+        try:
+            proc.stdin.write(first.tobytes())
+            for row in rows[1:]:
+                scene.update(int(row))
+                proc.stdin.write(scene.render().tobytes())
+            proc.stdin.close()
+        except BrokenPipeError:
+            pass
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+        if proc.wait() != 0:
+            raise AnimationError(f"ffmpeg failed writing {path}: {err.strip()[:300]}")

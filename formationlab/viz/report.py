@@ -24,6 +24,7 @@ import yaml
 from matplotlib.figure import Figure
 
 from formationlab.result import SimulationResult
+from formationlab.rundir import atomic_path
 from formationlab.viz._common import (
     check_results,
     law_name,
@@ -255,7 +256,15 @@ def _page(title: str, body: str) -> str:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=_DPI, metadata={"Software": None})
+    # written beside and renamed: a killed run leaves no half-written PNG
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=_DPI, metadata={"Software": None})
+    return path
+
+
+def _write_text(path: Path, text: str) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
     return path
 
 
@@ -523,10 +532,8 @@ def write_report(
         '<p class="desc">Every default filled in: running it again gives the same result.</p>',
         _yaml_block(result.scenario, "scenario-yaml"), "</section>",
     ])  # fmt: skip
-    path = out / REPORT_FILE
-    path.write_text(_page(f"{scenario_name(result)} — formationlab report", body),
-                    encoding="utf-8")  # fmt: skip
-    return path
+    return _write_text(out / REPORT_FILE,
+                       _page(f"{scenario_name(result)} — formationlab report", body))  # fmt: skip
 
 
 # --------------------------------------------------------------------------- compare report
@@ -620,7 +627,5 @@ def write_compare_report(
         "</section>",
         "<section><h2>What differs</h2>", diff_html, "</section>",
     ])  # fmt: skip
-    path = out / REPORT_FILE
-    path.write_text(_page(f"Comparison: {', '.join(names)} — formationlab", body),
-                    encoding="utf-8")  # fmt: skip
-    return path
+    return _write_text(out / REPORT_FILE,
+                       _page(f"Comparison: {', '.join(names)} — formationlab", body))  # fmt: skip
