@@ -168,11 +168,19 @@ def test_overlapping_slots_are_refused_at_validation():
 
 
 def test_a_run_too_large_for_memory_is_refused_with_what_would_fit():
-    message = _error({"integration": {"duration": 1e5}, "robots": {"count": 200}})
-    assert message.startswith("integration.duration: got 100000.0, expected a run that fits")
+    """Refused before anything is allocated, with a log_every that does fit (checked by the
+    same estimate: building that 1.4 GB reference here would only slow the suite down)."""
+    from formationlab.compiled import Timing, available_memory, memory_estimate
+
+    data = {"integration": {"duration": 2e4}, "robots": {"count": 2000}}
+    message = _error(data)
+    assert message.startswith("integration.duration: got 20000.0, expected a run that fits")
     assert "integration.log_every ≥ " in message
     every = int(message.split("integration.log_every ≥ ")[1].split()[0])
-    parse_scenario({"integration": {"duration": 1e5, "log_every": every}, "robots": {"count": 200}})
+    budget = available_memory() // 2
+    assert memory_estimate(2000, Timing(0.001, 0.01, 10, 2_000_000, every, 0, 0)) <= budget
+    halved = Timing(0.001, 0.01, 10, 2_000_000, max(1, every // 2), 0, 0)
+    assert memory_estimate(2000, halved) > budget // 2
     huge = _error({"integration": {"duration": 1e9}})
     assert "the reference alone is too large" in huge
 
