@@ -196,14 +196,13 @@ def run(
             raise ConfigError("--animate", animate, "gif or mp4")
         sc = _load(scenario, set_)
         directory = Path("runs") / sc.name if out is None else out
-        m = sc.metrics
         # the folder is checked, created and locked before the simulation runs
         with RunDir(directory, field="--out") as folder, _stages(not quiet) as progress:
             task = progress.add_task(f"simulating {sc.name}", total=None)
             result = simulate(sc)
             progress.update(task, description="writing results")
             staging = folder.path
-            result.write_files(staging, band=m.settle_band, threshold=m.stable_threshold)
+            result.write_files(staging)
             if plots:
                 from formationlab.viz.report import save_figures, write_report
 
@@ -224,7 +223,7 @@ def run(
     except OSError as exc:
         _fail(_write_error(exc, directory))
         return
-    team = result.metrics(band=m.settle_band, threshold=m.stable_threshold)["team"]
+    team = result.metrics()["team"]
     if not quiet:
         _out.print(_metrics_table(team, f"{sc.name} — {sc.law.name} law"))
     _out.print(f"wrote {directory}", highlight=False)

@@ -77,10 +77,9 @@ class Comparison:
 
     def rows(self) -> list[dict[str, Any]]:
         """One row per run: the varied values, then the team metrics."""
-        m = self.base.metrics
         out = []
         for over, res in zip(self.overrides, self.results, strict=True):
-            team = res.metrics(band=m.settle_band, threshold=m.stable_threshold)["team"]
+            team = res.metrics()["team"]  # each run with its own thresholds
             out.append({**over, **team})
         return out
 

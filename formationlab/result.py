@@ -54,6 +54,7 @@ import yaml
 if TYPE_CHECKING:
     import pyarrow as pa
 
+from formationlab.compiled import Thresholds
 from formationlab.errors import ConfigError, UnknownNameError
 from formationlab.metrics import (
     FRAME_COLUMNS,
@@ -345,32 +346,84 @@ class SimulationResult:
 
         return plot(self, kind, **kwargs)
 
-    def metrics(self, band: float = 0.05, threshold: float = 1.0) -> dict[str, Any]:
+    @property
+    def thresholds(self) -> Thresholds:
+        """The run's own thresholds: its scenario's ``metrics`` section (defaults if absent)."""
+        given = self.scenario.get("metrics") or {}
+        default = Thresholds()
+        return Thresholds(
+            settle_band=float(given.get("settle_band", default.settle_band)),
+            stable_threshold=float(given.get("stable_threshold", default.stable_threshold)),
+            divergence_threshold=float(
+                given.get("divergence_threshold", default.divergence_threshold)
+            ),
+        )
+
+    def saturated(self) -> np.ndarray | None:
+        """``(rows, N)`` True where a robot's logged command sat on an actuator limit, by its
+        robot model's ``saturation`` (recomputed from the log, so a loaded run says the same);
+        None when the model cannot tell or the scenario does not name the robots."""
+        from formationlab.models import get_model
+        from formationlab.scenario import Limits, Robot, RobotModelSection
+
+        sc = self.scenario
+        robots = sc.get("robots")
+        if not isinstance(robots, list) or len(robots) != self.n_robots:
+            return None
+        section = RobotModelSection.model_validate(sc.get("model") or {})
+        model = get_model(section.name)
+        if model.saturation is None:
+            return None
+        par = model.pack(
+            [Robot.model_validate(r) for r in robots],
+            section.params(),
+            Limits.model_validate(sc.get("limits") or {}),
+        )
+        nu = np.stack([self.column("nu_x"), self.column("nu_y")], axis=-1)
+        return np.asarray(
+            model.saturation(par, self.log[:, :, :5], self.column("F"), self.column("tau"), nu=nu),
+            dtype=bool,
+        )
+
+    def metrics(self, band: float | None = None, threshold: float | None = None) -> dict[str, Any]:
         """Team and per-robot metrics (:mod:`formationlab.metrics`).
 
         Parameters
         ----------
-        band : float, default 0.05
-            Settling band in metres.
-        threshold : float, default 1.0
-            Divergence threshold of the stable distance in metres.
+        band : float, optional
+            Settling band in metres (default: the run's ``thresholds.settle_band``).
+        threshold : float, optional
+            Divergence threshold of the stable distance in metres (default: the run's
+            ``thresholds.stable_threshold``).
 
         Returns
         -------
         dict
-            ``{"team": team_metrics(...), "robots": robot_metrics(...)}``.
+            ``{"team": team_metrics(...), "robots": robot_metrics(...)}``, each with
+            ``saturated_fraction``: the share of logged ticks whose command an actuator limit
+            cut (None when the robot model cannot tell).
         """
+        own = self.thresholds
+        band = own.settle_band if band is None else band
+        threshold = own.stable_threshold if threshold is None else threshold
         key = (float(band), float(threshold))
         if key not in self._metrics:
-            self._metrics[key] = {
-                "team": self.team_metrics(band, threshold),
-                "robots": robot_metrics(self.t, self.log, self.frame, band=band),
-            }
+            robots = robot_metrics(self.t, self.log, self.frame, band=band)
+            saturated = self.saturated()
+            for k, row in enumerate(robots):
+                row["saturated_fraction"] = (
+                    None if saturated is None else float(saturated[:, k].mean())
+                )
+            self._metrics[key] = {"team": self.team_metrics(band, threshold), "robots": robots}
         return copy.deepcopy(self._metrics[key])
 
-    def team_metrics(self, band: float = 0.05, threshold: float = 1.0) -> dict[str, Any]:
+    def team_metrics(
+        self, band: float | None = None, threshold: float | None = None
+    ) -> dict[str, Any]:
         """Team metrics only (:func:`formationlab.metrics.team_metrics`); see :meth:`metrics`."""
-        return team_metrics(
+        own = self.thresholds
+        saturated = self.saturated()
+        team = team_metrics(
             self.t,
             self.log,
             self.frame,
@@ -379,9 +432,11 @@ class SimulationResult:
             diverged=self.diverged,
             diverged_at=self.diverged_at,
             clearance=self.clearance,
-            band=band,
-            threshold=threshold,
+            band=own.settle_band if band is None else band,
+            threshold=own.stable_threshold if threshold is None else threshold,
         )
+        team["saturated_fraction"] = None if saturated is None else float(saturated.mean())
+        return team
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, SimulationResult):
@@ -403,7 +458,11 @@ class SimulationResult:
     # ----------------------------------------------------------------------- files
 
     def save(
-        self, directory: str | os.PathLike[str], *, band: float = 0.05, threshold: float = 1.0
+        self,
+        directory: str | os.PathLike[str],
+        *,
+        band: float | None = None,
+        threshold: float | None = None,
     ) -> Path:
         """Write the result's files (module docstring) into ``directory``, all or nothing.
 
@@ -417,8 +476,8 @@ class SimulationResult:
         ----------
         directory : path-like
             Output directory.
-        band, threshold : float
-            Passed to :meth:`metrics` for ``metrics.json``.
+        band, threshold : float, optional
+            Passed to :meth:`metrics` for ``metrics.json`` (default: the run's thresholds).
 
         Returns
         -------
@@ -436,8 +495,8 @@ class SimulationResult:
         self,
         directory: str | os.PathLike[str],
         *,
-        band: float = 0.05,
-        threshold: float = 1.0,
+        band: float | None = None,
+        threshold: float | None = None,
         metrics: dict[str, Any] | None = None,
     ) -> None:
         """Write the result's files into an existing folder as they are, no transaction (for a

@@ -190,12 +190,27 @@ def test_tune_out_is_checked_before_tuning(tmp_path, no_work, case):
     one_line_error(res, "--out", "expected a file path", "is a directory")
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="mode bits do not stop root (see /proc, /sys cases)")
-def test_read_only_folder_is_refused_for_a_normal_user(tmp_path, no_work):
+#: As root, mode bits do not stop writes; without the capabilities that override them (util-linux
+#: ``setpriv``, part of every Debian system) root meets them like a normal user.
+AS_NORMAL_USER = (
+    ["setpriv", "--bounding-set=-dac_override,-dac_read_search"] if os.geteuid() == 0 else []
+)
+
+
+def test_read_only_folder_is_refused_for_a_normal_user(tmp_path):
     locked = tmp_path / "ro"
-    locked.mkdir(mode=0o555)
-    res = invoke("run", "line-forward", "--out", str(locked / "out"), "-q")
-    one_line_error(res, "--out", "Permission denied")
+    locked.mkdir()
+    locked.chmod(0o555)
+    proc = subprocess.run(
+        [*AS_NORMAL_USER, sys.executable, "-m", "formationlab", "run", "line-forward", "-q",
+         "--out", str(locked / "out")],
+        capture_output=True, text=True, cwd=tmp_path, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "--out" in lines[0] and "Permission denied" in lines[0], lines[0]
+    assert list(locked.iterdir()) == []
 
 
 def test_killed_run_leaves_no_visible_file_and_the_next_run_cleans_up(tmp_path):

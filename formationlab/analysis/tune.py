@@ -203,10 +203,9 @@ def tune(
     if verify:
         from formationlab.simulation import simulate_batch
 
-        band = scenario.metrics.settle_band
         res = simulate_batch([scenario, tuned])
-        settle_before = res[0].metrics(band=band)["team"]["settling_time_s"]
-        settle_after = res[1].metrics(band=band)["team"]["settling_time_s"]
+        settle_before = res[0].metrics()["team"]["settling_time_s"]
+        settle_after = res[1].metrics()["team"]["settling_time_s"]
         if progress is not None:
             progress(total, total)
     return TuneResult(

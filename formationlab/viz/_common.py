@@ -72,18 +72,12 @@ def run_title(result: SimulationResult) -> str:
 
 
 def settle_band(result: SimulationResult) -> float:
-    metrics = result.scenario.get("metrics") or {}
-    return float(metrics.get("settle_band", 0.05))
-
-
-def stable_threshold(result: SimulationResult) -> float:
-    metrics = result.scenario.get("metrics") or {}
-    return float(metrics.get("stable_threshold", 1.0))
+    return result.thresholds.settle_band
 
 
 def result_metrics(result: SimulationResult) -> dict[str, Any]:
-    """``result.metrics()`` with the scenario's own band and threshold."""
-    return result.metrics(band=settle_band(result), threshold=stable_threshold(result))
+    """``result.metrics()`` (with the run's own thresholds)."""
+    return result.metrics()
 
 
 def check_results(results: Sequence[SimulationResult], labels: Sequence[str] | None) -> list[str]:
