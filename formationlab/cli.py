@@ -248,14 +248,17 @@ def compare(
 
     directory: Any = out
     try:
-        sc = _load(scenario, set_)
+        sc = _load(scenario, None)
+        fixed = parse_sets(set_ or [])
+        sc.with_overrides(fixed)  # a bad --set is refused before the grid is read
         grid = parse_vary(vary)
         directory = Path("runs") / f"{sc.name}-compare" if out is None else out
         runs = len(expand_grid(grid))
         counter = _Counter("compare", f"running {sc.name}: {runs} settings", "runs")
         with RunDir(directory, field="--out") as folder:
             with counter:
-                comparison = run_compare(sc, grid, progress=counter)
+                # --set reaches every row, also the rows that change the law
+                comparison = run_compare(sc, grid, progress=counter, fixed=fixed)
             with _stages(True) as progress:
                 progress.add_task("writing compare.csv, plots and report.html", total=None)
                 comparison.write_files(folder.path)

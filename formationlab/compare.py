@@ -119,15 +119,40 @@ class Comparison:
 
 
 def compare(
-    base: Scenario, grid: Sequence[tuple[str, list[Any]]], progress: Progress | None = None
+    base: Scenario,
+    grid: Sequence[tuple[str, list[Any]]],
+    progress: Progress | None = None,
+    fixed: dict[str, Any] | None = None,
 ) -> Comparison:
     """Run ``base`` once per combination of ``grid`` (one batch where the runs allow it).
 
+    ``fixed`` overrides (the CLI's ``--set``) go into every run together with its grid values,
+    in one change: a row that switches ``law.name`` starts from that law's defaults and still
+    takes the fixed gains — or, for a gain that law does not have, the comparison is refused
+    (a ConfigError naming the row's law and the gain) before anything runs.
     ``progress(done, total)`` is called as runs finish (see :func:`run_batch`).
+
+    Examples
+    --------
+    >>> from formationlab.catalogue import get_scenario
+    >>> base = get_scenario("line-forward").with_overrides({"integration.duration": 2.0})
+    >>> grid = parse_vary(["law.name=coupled,saturated"])
+    >>> cmp = compare(base, grid, fixed={"law.kg": 3.0})
+    >>> [r.scenario["law"]["kg"] for r in cmp.results]
+    [3.0, 3.0]
     """
+    fixed = dict(fixed or {})
     overrides = expand_grid(grid)
-    scenarios = [base.with_overrides(o) for o in overrides]
-    return Comparison(base, overrides, run_batch(scenarios, progress))
+    scenarios = []
+    for o in overrides:
+        try:
+            scenarios.append(base.with_overrides({**fixed, **o}))
+        except ConfigError as exc:
+            where = f"in the run {_label(o)}"
+            hint = f"{exc.hint}; {where}" if exc.hint else where
+            raise ConfigError(exc.field, exc.value, exc.expected, hint) from None
+    shown = base.with_overrides(fixed) if fixed else base
+    return Comparison(shown, overrides, run_batch(scenarios, progress))
 
 
 def run_batch(scenarios: Sequence[Any], progress: Progress | None = None) -> BatchResult:

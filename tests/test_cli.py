@@ -166,3 +166,29 @@ def test_reproduce_has_a_row_for_every_claim(tmp_path):
     html = (tmp_path / "report.html").read_text()
     for claim in CLAIMS:
         assert f"<td>{claim.id}</td>" in html
+
+
+def test_compare_set_overrides_reach_every_row_also_a_new_law(tmp_path):
+    """`--set law.kg=3 --set law.kf=2 --vary law.name=coupled,saturated`: the saturated row
+    keeps the fixed gains (it used to fall back silently to the saturated defaults)."""
+    from formationlab.catalogue import get_scenario
+    from formationlab.compare import compare, parse_vary
+
+    base = get_scenario("line-forward").with_overrides({"integration.duration": 2.0})
+    grid = parse_vary(["law.name=coupled,saturated"])
+    cmp = compare(base, grid, fixed={"law.kg": 3.0, "law.kf": 2.0})
+    laws = [r.scenario["law"] for r in cmp.results]
+    assert [law["name"] for law in laws] == ["coupled", "saturated"]
+    assert all(law["kg"] == 3.0 and law["kf"] == 2.0 for law in laws)
+    # a fixed gain a row's law does not have: refused, naming the row, nothing written
+    out = tmp_path / "cmp"
+    res = CliRunner().invoke(
+        app,
+        ["compare", "line-forward", "--set", "law.dg=3", "--vary", "law.name=coupled,saturated",
+         "--out", str(out)],
+    )  # fmt: skip
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "law.dg: got 'dg'" in lines[0]
+    assert "in the run law.name=saturated" in lines[0]
+    assert not out.exists()

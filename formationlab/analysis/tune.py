@@ -72,13 +72,12 @@ def robustness_cases(scenario: Scenario, margin: float) -> list[Scenario]:
 
 
 def _worst_rate(cases: list[Scenario], names: Sequence[str], values: np.ndarray) -> float:
-    """Largest (slowest, or growing) dominant rate over the cases, for these gain values."""
-    law = get_law(cases[0].law.name)
-    given = {k: v for k, v in cases[0].law.resolved().items() if k not in ("name", "feedforward")}
-    given.update({n: float(v) for n, v in zip(names, values, strict=True)})
-    for derived in law.derived:
-        given.pop(derived, None)
-    gains = law.parse_gains(given)
+    """Largest (slowest, or growing) dominant rate over the cases, for these gain values.
+
+    The candidate replaces the named gains of the compiled (already validated) gains; it needs
+    no validation of its own: the search bounds keep every tuned gain > 0.
+    """
+    gains = {**cases[0].compile().gains, **dict(zip(names, map(float, values), strict=True))}
     return max(predict(sc, gains).rate for sc in cases)
 
 
