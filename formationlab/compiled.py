@@ -40,6 +40,7 @@ from formationlab.errors import ConfigError
 from formationlab.formations import shape_offsets
 from formationlab.laws import Law, get_law
 from formationlab.layout import (
+    FR_PSI,
     N_FRAME,
     N_LOG,
     N_TEAM_FLOAT,
@@ -374,7 +375,7 @@ def _initial_piece(sc: Scenario, model, robot_par, shapes, frame, draws) -> dict
         hand_noise, heading_noise, _ = draws
         target = desired_hand(frame[0], shapes[0])
         hand = target[:, :2] + np.asarray(ini.offset) + ini.position_noise * hand_noise
-        heading = frame[0, 6] + ini.heading_noise * heading_noise
+        heading = frame[0, FR_PSI] + ini.heading_noise * heading_noise
         velocity = target[:, 2:4] if ini.match_velocity else None
         state = model.from_hand(robot_par, hand, velocity, heading)
     state.setflags(write=False)

@@ -20,8 +20,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from formationlab.columns import FRAME_COLUMNS, LOG_COLUMNS
 from formationlab.errors import ConfigError, UnknownNameError
+from formationlab.layout import FRAME_COLUMNS, LOG_COLUMNS
 
 __all__ = [
     "DENSE_MAX_ROBOTS",

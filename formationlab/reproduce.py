@@ -125,7 +125,7 @@ def late_measures(res) -> dict[str, Any]:
         return {"late_max_error_m": None, "late_max_shape_error_m": None, "swing_rad": None,
                 "robot_late_error_m": []}  # fmt: skip
     log = res.log[late]
-    from formationlab.columns import LOG_COLUMNS
+    from formationlab.layout import LOG_COLUMNS
 
     c = {name: k for k, name in enumerate(LOG_COLUMNS)}
     err = np.hypot(log[..., c["hx"]] - log[..., c["hx_d"]], log[..., c["hy"]] - log[..., c["hy_d"]])

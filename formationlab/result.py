@@ -56,6 +56,7 @@ if TYPE_CHECKING:
 
 from formationlab.compiled import Thresholds
 from formationlab.errors import ConfigError, UnknownNameError
+from formationlab.layout import LOG_BODY
 from formationlab.metrics import (
     FRAME_COLUMNS,
     LOG_COLUMNS,
@@ -186,6 +187,9 @@ def _same_data(a: Any, b: Any) -> bool:
         )
     return type(a) is type(b) and a == b
 
+
+#: The log's body columns x, y, theta, v, omega.
+BODY = slice(LOG_BODY, LOG_BODY + 5)
 
 # --------------------------------------------------------------------------- result
 
@@ -381,7 +385,9 @@ class SimulationResult:
         )
         nu = np.stack([self.column("nu_x"), self.column("nu_y")], axis=-1)
         return np.asarray(
-            model.saturation(par, self.log[:, :, :5], self.column("F"), self.column("tau"), nu=nu),
+            model.saturation(
+                par, self.log[:, :, BODY], self.column("F"), self.column("tau"), nu=nu
+            ),
             dtype=bool,
         )
 
@@ -666,7 +672,7 @@ def _recompute_clearance(
         return None
     if geometry.empty:
         return None
-    return np.asarray(clearance(geometry, log[:, :, :2], radius), dtype=np.float64)
+    return np.asarray(clearance(geometry, log[:, :, BODY][:, :, :2], radius), dtype=np.float64)
 
 
 def _decode_array(values: Any) -> np.ndarray:

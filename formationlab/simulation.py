@@ -17,7 +17,7 @@ import numpy as np
 
 from formationlab.compiled import CompiledScenario, check_memory, desired_hand
 from formationlab.engine import EngineInputs, run_engine
-from formationlab.layout import TI_FRAME
+from formationlab.layout import LOG_BODY, TI_FRAME
 from formationlab.result import BatchResult, SimulationResult
 from formationlab.scenario import Scenario, load_scenario, parse_scenario
 from formationlab.world import clearance, to_geojson
@@ -121,7 +121,7 @@ def _run_group(teams: list[CompiledScenario]) -> list[SimulationResult]:
         world = None
         gap = None
         if not team.geometry.empty or n_switch:
-            gap = clearance(team.geometry, log[:, :, :2], radius)
+            gap = clearance(team.geometry, log[:, :, LOG_BODY : LOG_BODY + 2], radius)
             world = to_geojson(team.scenario.world, team.geometry, radius)
             world["plan"] = [
                 {**sw.model_dump(mode="json"), "fired_at_s": fired[j]}

@@ -45,8 +45,8 @@ import numpy as np
 
 import formationlab
 from formationlab.catalogue import get_scenario
-from formationlab.columns import FRAME_COLUMNS, LOG_COLUMNS
 from formationlab.laws import law_names
+from formationlab.layout import FRAME_COLUMNS, LOG_COLUMNS
 from formationlab.result import SimulationResult
 from formationlab.simulation import simulate
 

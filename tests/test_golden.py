@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from formationlab.columns import FRAME_COLUMNS, LOG_COLUMNS
 from formationlab.laws import get_law, law_names
+from formationlab.layout import FRAME_COLUMNS, LOG_COLUMNS
 from formationlab.result import SimulationResult
 from formationlab.simulation import simulate
 

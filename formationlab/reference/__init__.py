@@ -84,7 +84,7 @@ Examples
 ((101, 9), True)
 """
 
-from formationlab.columns import FRAME_COLUMNS
+from formationlab.layout import FRAME_COLUMNS
 from formationlab.reference.base import (
     PRIMITIVES,
     Parameter,

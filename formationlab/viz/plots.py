@@ -34,6 +34,7 @@ from matplotlib.ticker import FuncFormatter, MultipleLocator
 
 from formationlab.errors import ConfigError, UnknownNameError
 from formationlab.metrics import (
+    FRAME_COLUMNS,
     LOG_COLUMNS,
     formation_error,
     robot_errors,
@@ -78,7 +79,7 @@ __all__ = [
 ]
 
 _X, _Y, _TH = (LOG_COLUMNS.index(c) for c in ("x", "y", "theta"))
-_PSI = 6  # FRAME_COLUMNS.index("psi")
+_PSI = FRAME_COLUMNS.index("psi")
 
 
 def _title(result: SimulationResult) -> str:
