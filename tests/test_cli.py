@@ -21,8 +21,20 @@ def invoke(*args: str):
     return CliRunner().invoke(app, list(args), catch_exceptions=False)
 
 
-def test_corpus_is_large_enough():
-    assert len(BAD) >= 30
+def test_corpus_reaches_every_section_of_the_schema():
+    """Every top-level section a user writes has a bad file whose error names it (what
+    'large enough' means for this corpus), and every file says what it expects."""
+    from formationlab.scenario import Scenario
+
+    expected = [p.read_text(encoding="utf-8").splitlines()[0] for p in BAD]
+    assert all(line.startswith("# expect: ") for line in expected)
+    named = {
+        line.removeprefix("# expect: ").split(".")[0].split("[")[0].strip() for line in expected
+    }
+    sections = {"robots", "law", "topology", "formation", "initial", "comms", "integration",
+                "world", "plan", "seed"}  # fmt: skip
+    assert sections <= set(Scenario.model_fields)
+    assert sections <= named, sections - named
 
 
 @pytest.mark.parametrize("path", BAD, ids=[p.stem for p in BAD])

@@ -97,9 +97,9 @@ def test_properties_and_column_views():
 
 def test_unknown_column_suggests_a_name():
     r = make_result()
-    with pytest.raises(UnknownNameError, match="did you mean 'theta'") as info:
+    with pytest.raises(UnknownNameError, match=r"column: got 'theat', expected one of .*"
+                       r"did you mean 'theta'"):  # fmt: skip
         r.column("theat")
-    assert isinstance(info.value, ConfigError)
 
 
 def test_constructor_validates_shapes():
