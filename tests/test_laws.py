@@ -357,7 +357,8 @@ def test_passivity_without_damping_ignores_every_velocity():
 def test_registered_law_defaults_parse_and_pack(name):
     law = get_law(name)
     gains = law.parse_gains({})
-    assert set(gains) == set(law.gain_names())
+    # every declared gain, and the derived values (solved once) the law declares
+    assert set(gains) - set(law.derived) == set(law.gain_names())
     for period in (1e-3, 0.01, 0.5):
         vec = law.pack(gains, period)
         assert vec.ndim == 1 and vec.dtype == np.float64 and vec.size > 0

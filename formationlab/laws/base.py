@@ -127,7 +127,7 @@ class Law:
     state_size: int
     pack: Callable[[dict, float], np.ndarray]
     initial_state: Callable[[dict, np.ndarray], np.ndarray] | None = None
-    check: Callable[[dict, str], None] | None = None
+    check: Callable[[dict, str], dict | None] | None = None
     resolve: Callable[[dict], dict] | None = None
     nu_bound: Callable[[dict, int], float] | None = None
     linear: Callable[[dict], LinearLaw] | None = None
@@ -159,7 +159,8 @@ class Law:
             value = given.get(spec.name, spec.default)
             out[spec.name] = _parse_gain(spec, value, f"{prefix}.{spec.name}")
         if self.check is not None:
-            self.check(out, prefix)
+            # a check may derive values (the passivity P): computed once, kept with the gains
+            out.update(self.check(out, prefix) or {})
         return out
 
     def resolved(self, gains: dict[str, Any]) -> dict[str, Any]:

@@ -94,13 +94,18 @@ def passivity_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
         state[i, 1] = p[18] * x0 + p[19] * x1 + p[22] * hx + p[23] * hy
 
 
-def _check(gains: dict, prefix: str) -> None:
-    solve_p(gains["A"], gains["Q"])
+def _check(gains: dict, prefix: str) -> dict:
+    """A Hurwitz, Q > 0 and the P they give: solved once, kept with the gains as ``P``."""
+    return {"P": solve_p(gains["A"], gains["Q"])}
+
+
+def _p(gains: dict) -> np.ndarray:
+    return gains["P"] if "P" in gains else solve_p(gains["A"], gains["Q"])
 
 
 def _pack(gains: dict, control_period: float) -> np.ndarray:
     A = as_matrix(gains["A"])
-    P = solve_p(A, gains["Q"])
+    P = _p(gains)
     phi, gamma = filter_matrices(A, control_period)
     blocks = [as_matrix(gains["kg"]) + P, as_matrix(gains["d"]), as_matrix(gains["kf"]), P @ A]
     return np.concatenate([b.ravel() for b in [*blocks, phi, gamma]])
@@ -112,12 +117,12 @@ def _initial_state(gains: dict, position_error: np.ndarray) -> np.ndarray:
 
 
 def _resolve(gains: dict) -> dict:
-    return {"P": solve_p(gains["A"], gains["Q"])}
+    return {"P": _p(gains)}
 
 
 def _linear(gains: dict) -> LinearLaw:
     A = as_matrix(gains["A"])
-    P = solve_p(A, gains["Q"])
+    P = _p(gains)
     kg, d, kf = (as_matrix(gains[k]) for k in ("kg", "d", "kf"))
     return LinearLaw(kg + P, d, kf, np.zeros((2, 2)), filter_A=A, filter_out=P @ A)
 
