@@ -423,20 +423,27 @@ def _check_shapes(sc: Scenario, model, robot_par, shapes, radius) -> dict[str, A
     The discs are where the robots sit when their hand points hold the slots and they head the
     formation's way (for the unicycle: each slot shifted back by the robot's L).
     """
+    from scipy.spatial import cKDTree  # lazy: keeps start-up short
+
     heading = np.zeros(len(radius))
     for k, offsets in enumerate(shapes):
         centres = model.from_hand(robot_par, offsets, None, heading)[:, :2]
-        gaps = np.hypot(*(centres[:, None, :] - centres[None, :, :]).transpose(2, 0, 1))
-        reach = radius[:, None] + radius[None, :]
-        np.fill_diagonal(gaps, np.inf)
-        i, j = np.unravel_index(np.argmin(gaps - reach), gaps.shape)
-        if gaps[i, j] < reach[i, j]:
+        # only pairs closer than the largest reach can overlap: O(N log N) for any team size
+        pairs = cKDTree(centres).query_pairs(2.0 * float(radius.max()), output_type="ndarray")
+        if not len(pairs):
+            continue
+        i, j = pairs[:, 0], pairs[:, 1]
+        gaps = np.hypot(*(centres[i] - centres[j]).T)
+        reach = radius[i] + radius[j]
+        worst = int(np.argmin(gaps - reach))
+        if gaps[worst] < reach[worst]:
+            a, b = sorted((int(i[worst]), int(j[worst])))
             where = "formation" if k == 0 else f"plan[{k}].formation"
             spacing = sc.formations()[k].spacing
             raise ConfigError(
                 f"{where}.spacing", spacing,
-                f"slots at least the robots' diameters apart: robots {i + 1} and {j + 1} sit "
-                f"{gaps[i, j]:.3g} m apart but their discs need {reach[i, j]:.3g} m",
+                f"slots at least the robots' diameters apart: robots {a + 1} and {b + 1} sit "
+                f"{gaps[worst]:.3g} m apart but their discs need {reach[worst]:.3g} m",
             )  # fmt: skip
     return {}
 

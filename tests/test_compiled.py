@@ -212,3 +212,13 @@ def test_a_new_law_takes_the_other_law_overrides_of_the_same_change():
 def test_a_result_carries_its_thresholds():
     sc = parse_scenario({"metrics": {"settle_band": 0.2}, "integration": {"duration": 2.0}})
     assert sc.compile().thresholds.settle_band == 0.2
+
+
+def test_a_large_team_compiles_without_pairwise_arrays():
+    """The overlap check looks only at close pairs (a k-d tree): 30 000 robots compile in a
+    moment, where an all-pairs array would need 14 GB."""
+    sc = parse_scenario({"robots": {"count": 30_000}, "integration": {"duration": 0.05}})
+    assert sc.compile().state0.shape == (30_000, 5)
+    with pytest.raises(ScenarioError, match="robots 1 and 2 sit 0.5 m apart"):
+        parse_scenario({"robots": {"count": 30_000}, "formation": {"spacing": 0.5},
+                        "integration": {"duration": 0.05}})  # fmt: skip
