@@ -432,6 +432,7 @@ def _check_shapes(sc: Scenario, model, robot_par, shapes, radius) -> dict[str, A
         pairs = cKDTree(centres).query_pairs(2.0 * float(radius.max()), output_type="ndarray")
         if not len(pairs):
             continue
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # ties: name the lowest numbers
         i, j = pairs[:, 0], pairs[:, 1]
         gaps = np.hypot(*(centres[i] - centres[j]).T)
         reach = radius[i] + radius[j]

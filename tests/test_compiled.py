@@ -219,6 +219,6 @@ def test_a_large_team_compiles_without_pairwise_arrays():
     moment, where an all-pairs array would need 14 GB."""
     sc = parse_scenario({"robots": {"count": 30_000}, "integration": {"duration": 0.05}})
     assert sc.compile().state0.shape == (30_000, 5)
-    with pytest.raises(ScenarioError, match="robots 1 and 2 sit 0.5 m apart"):
+    with pytest.raises(ScenarioError, match=r"robots 1 and 2 sit 0\.5 m apart"):
         parse_scenario({"robots": {"count": 30_000}, "formation": {"spacing": 0.5},
                         "integration": {"duration": 0.05}})  # fmt: skip
