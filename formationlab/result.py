@@ -1,9 +1,10 @@
 """Results of a simulation: the logged arrays of one team, their metrics and their files.
 
 :class:`SimulationResult` holds what the engine logged for one team plus the resolved
-scenario; :meth:`SimulationResult.save` writes the public files of DESIGN §5 into a directory
-and :meth:`SimulationResult.load` reads them back: ``SimulationResult.load(d) == r`` after
-``r.save(d)``, and the loaded result's metrics are those of ``metrics.json``.
+scenario; :meth:`SimulationResult.save` writes the public files (the README's "Files of a
+run") into a directory and :meth:`SimulationResult.load` reads them back:
+``SimulationResult.load(d) == r`` after ``r.save(d)``, and the loaded result's metrics are
+those of ``metrics.json``.
 :class:`BatchResult` is a sequence of them (one per team of a batch).
 
 Files written by ``save(DIR)`` (names and columns are a public interface):

@@ -1,5 +1,5 @@
 """Behaviour of the simulation core (engine + simulate): convergence, the closed-form decay rate
-and stability bounds of DESIGN §3.7, determinism, invariances, update order, comms effects,
+and stability bounds (docs/analysis.md), determinism, invariances, update order, comms effects,
 limits, noise and divergence as a result.
 
 Every case runs a real scenario through :func:`formationlab.simulation.simulate` /

@@ -73,7 +73,7 @@ def test_hand_velocity_is_time_derivative_of_hand_point():
     hv = model.hand_velocity(s, L)
     assert hv.shape == (n, 2)
     np.testing.assert_allclose(hv, fd, rtol=0, atol=1e-8)
-    # the formula of DESIGN §3.2, written out
+    # the formula of the paper's Eq. 2 (docs/models.md), written out
     th, v, w = s[:, 2], s[:, 3], s[:, 4]
     want = np.stack([v * np.cos(th) - L * w * np.sin(th), v * np.sin(th) + L * w * np.cos(th)], -1)
     np.testing.assert_allclose(hv, want, rtol=0, atol=1e-12)
@@ -110,7 +110,7 @@ def test_linearizing_inputs_give_hand_acceleration_nu():
     ha = model.hand_acceleration(s, F, tau, m, J, L)
     err = np.abs(ha - nu).max(axis=1)
     assert np.all(err <= 1e-9 * (np.abs(nu).max(axis=1) + 1.0))
-    # and the inputs are the closed form of DESIGN §3.2 (not just any solution)
+    # and the inputs are the closed form of Eq. 2 (not just any solution)
     th, v, w = s[:, 2], s[:, 3], s[:, 4]
     c, sn = np.cos(th), np.sin(th)
     np.testing.assert_allclose(F, m * (nu[:, 0] * c + nu[:, 1] * sn + L * w**2), rtol=1e-12)

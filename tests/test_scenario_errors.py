@@ -1,6 +1,6 @@
 """Bad scenarios fail with the project's own exceptions, whose messages name the field, the
 value received and what was expected; and the resolved scenario is a faithful round trip with
-the fixed keys of DESIGN §5.
+the fixed keys other tools read (docs/scenarios.md).
 """
 
 from __future__ import annotations

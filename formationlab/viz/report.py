@@ -524,7 +524,7 @@ def write_report(
         '<section id="figures">', figures, "</section>",
         '<section><h2>Team metrics</h2>',
         f'<p class="desc">Settling band {band:g} m; errors are of the hand points '
-        "(DESIGN §6).</p>",
+        "(formationlab.metrics).</p>",
         _team_table(team), "</section>",
         "<section><h2>Per-robot metrics</h2>", _robot_table(robots), "</section>",
         "<section><h2>Formation plan</h2>", _plan_table(result), "</section>",
