@@ -49,6 +49,7 @@ from formationlab.layout import (
     LOG_HAND,
     LOG_NU,
     LOG_TAU,
+    MAX_STATE,
     N_LOG,
     N_STATUS,
     N_U,
@@ -87,8 +88,19 @@ from formationlab.models.base import (
     HAND_SIGNATURE,
     VIEW_SIGNATURE,
 )
+from formationlab.rng import LOSS, NOISE, normal, uniform
 
-__all__ = ["KERNEL_SIGNATURE", "EngineInputs", "EngineOutputs", "desired_rows", "run_engine"]
+__all__ = [
+    "KERNEL_SIGNATURE",
+    "EngineCarry",
+    "EngineInputs",
+    "EngineOutputs",
+    "desired_rows",
+    "history_depth",
+    "log_rows",
+    "run_engine",
+    "start_carry",
+]
 
 _f8_2 = types.float64[:, ::1]
 _f8_3 = types.float64[:, :, ::1]
@@ -120,11 +132,18 @@ KERNEL_SIGNATURE = types.void(
     _f8_2,  # team_float (B, N_TEAM_FLOAT)
     types.float64,  # dt
     types.int64,  # steps per tick
-    types.int64,  # n_ticks
+    types.int64,  # n_ticks of the whole run (the last tick logs but does not integrate)
     types.int64,  # log_every
-    _f8_4,  # log (B, rows, N, N_LOG)
-    _f8_2,  # status (B, N_STATUS)
-    _f8_2,  # fire_time (B, S)
+    types.int64,  # k0: the first control tick to run
+    types.int64,  # k1: run ticks k0 ≤ k < k1 (k1 ≤ n_ticks + 1)
+    types.int64,  # step0: the physics step of tick k0
+    types.int64,  # r0: the global log row of log[:, 0]
+    _f8_4,  # log (B, rows, N, N_LOG), rows r0 … r0 + rows − 1
+    _f8_4,  # carried: measurement history (B, depth, N, S), a ring over physics steps
+    _f8_3,  # carried: received position errors (B, E, 2), held when a message is lost
+    _f8_3,  # carried: received velocity errors (B, E, 2)
+    _f8_2,  # carried: status (B, N_STATUS)
+    _f8_2,  # carried: fire_time (B, S), NaN for a switch that has not fired
 )
 
 
@@ -247,28 +266,30 @@ def _trigger_met(s, t, pos, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
 
 @nb.njit(cache=True)
 def _integrate(i0, i1, st, rp, u, advance, dt, steps, step, hist, depth, trace, buffered, noise,
-               noisy):  # fmt: skip
+               noisy, seed):  # fmt: skip
     """Advance robots i0…i1−1 over one control period with their inputs held (zero-order
     hold), and record what their sensors report: every physics step with latency, else the
-    final state (robot by robot, so the noise stream does not depend on the blocks)."""
+    final state."""
     advance(rp, st, u, dt, steps, i0, i1, trace)
     for i in range(i0, i1):
         if buffered:
             for q in range(steps):
-                _store_measurement(hist, (step + q + 1) % depth, i, trace[i, q], noise, noisy)
+                at = step + q + 1
+                _store_measurement(hist, at % depth, i, trace[i, q], noise, noisy, seed, at)
         else:
-            _store_measurement(hist, 0, i, st[i], noise, noisy)
+            _store_measurement(hist, 0, i, st[i], noise, noisy, seed, step + steps)
 
 
 @nb.njit(cache=True, inline="always")
-def _store_measurement(hist, slot, i, state, noise, noisy):
-    """What robot i's sensors report: the true state plus Gaussian noise (seeded)."""
+def _store_measurement(hist, slot, i, state, noise, noisy, seed, at):
+    """What robot i's sensors report at physics step ``at``: the true state plus Gaussian
+    noise, a pure function of (seed, at, i, column) (:mod:`formationlab.rng`)."""
     for c in range(state.shape[0]):
         hist[slot, i, c] = state[c]
     if noisy:
         for c in range(state.shape[0]):
             if noise[c] > 0.0:
-                hist[slot, i, c] += noise[c] * np.random.standard_normal()  # noqa: NPY002 (numba's per-thread generator)
+                hist[slot, i, c] += noise[c] * normal(seed, NOISE, at, i * MAX_STATE + c)
 
 
 @nb.njit(cache=True, inline="always")
@@ -317,9 +338,10 @@ _BLOCK = 256
 
 
 @nb.njit(cache=True, inline="always")
-def _receive(edge, j, k, loss, nb_err, recv_h, recv_v):
-    """Robot j's message over ``edge`` arrives, unless lost (then the last one is kept)."""
-    if k == 0 or loss <= 0.0 or np.random.random() >= loss:  # noqa: NPY002
+def _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed):
+    """Robot j's message over ``edge`` at tick k arrives, unless lost (then the last one is
+    kept); whether it is lost is a pure function of (seed, k, edge)."""
+    if k == 0 or loss <= 0.0 or uniform(seed, LOSS, k, edge) >= loss:
         recv_h[edge, 0] = nb_err[j, 0]
         recv_h[edge, 1] = nb_err[j, 1]
         recv_v[edge, 0] = nb_err[j, 2]
@@ -348,18 +370,20 @@ def _actuate(i0, i1, nu, ref_now, own_meas, rp, u, feedforward, actuate):
 def _run_teams(
     state, robot_par, hand, actuate, advance, view, law, law_params, law_state, nbr_ptr,
     nbr_idx, frames, shapes, sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
-    dt, steps_per_tick, n_ticks, log_every, log, status, fire_time,
+    dt, steps_per_tick, n_ticks, log_every, k0, k1, step0, r0, log, hist_all, recv_h_all,
+    recv_v_all, status, fire_time,
 ):  # fmt: skip
     n_teams = state.shape[0]
     n = state.shape[1]
     n_state = state.shape[2]
-    n_edges = nbr_idx.shape[0]
     n_rows = log.shape[1]
     n_frame_steps = frames.shape[1] - 1
+    depth = hist_all.shape[1]
+    buffered = depth > 1  # every physics step is kept (some latency somewhere in the run)
     for b in nb.prange(n_teams):
-        # numba's generator is per thread; seeding it per team makes a team's stream
-        # independent of which thread runs it.
-        np.random.seed(team_int[b, TI_SEED])  # noqa: NPY002
+        if status[b, ST_DIVERGED] > 0.0:
+            continue  # stopped in an earlier chunk
+        seed = np.uint64(team_int[b, TI_SEED])
         feedforward = team_int[b, TI_FEEDFORWARD] != 0
         lat_own = team_int[b, TI_LAT_OWN]
         lat_nbr = team_int[b, TI_LAT_NBR]
@@ -370,8 +394,6 @@ def _run_teams(
         threshold = team_float[b, TF_DIVERGENCE]
         noise = team_float[b, TF_NOISE : TF_NOISE + n_state].copy()
         noisy = noise.max() > 0.0
-        buffered = lat_own > 0 or lat_nbr > 0
-        depth = max(lat_own, lat_nbr) + steps_per_tick + 1 if buffered else 1
         params = law_params[b]
         st = state[b]
         rp = robot_par[b]
@@ -380,12 +402,15 @@ def _run_teams(
         swi = sw_int[b]
         swf = sw_float[b]
         fire_b = fire_time[b]
-        fire_b[:] = np.nan
         n_fired = 0
+        while n_fired < fire_b.shape[0] and not np.isnan(fire_b[n_fired]):
+            n_fired += 1
 
-        hist = np.empty((depth, n, n_state))
+        hist = hist_all[b]
+        recv_h = recv_h_all[b]
+        recv_v = recv_v_all[b]
         trace = np.empty((n, steps_per_tick if buffered else 0, n_state))
-        cur = np.zeros(n, dtype=np.int64)  # physics step each robot has reached
+        cur = np.full(n, step0, dtype=np.int64)  # physics step each robot has reached
         ref_now = np.empty((n, 6))
         hand_now = np.empty((n, 4))
         off = np.empty(6)
@@ -401,19 +426,14 @@ def _run_teams(
         nb_step = np.empty(n, dtype=np.int64)
         eh = np.empty((n, 2))
         ev = np.empty((n, 2))
-        recv_h = np.empty((n_edges, 2))
-        recv_v = np.empty((n_edges, 2))
         nu = np.empty((n, 2))
         u = np.zeros((n, N_U))
-        for i in range(n):
-            _store_measurement(hist, 0, i, st[i], noise, noisy)
+        if k0 == 0:
+            for i in range(n):
+                _store_measurement(hist, 0, i, st[i], noise, noisy, seed, 0)
 
-        status[b, ST_ROWS] = 0.0
-        status[b, ST_DIVERGED] = 0.0
-        status[b, ST_DIVERGED_AT] = np.nan
-        status[b, ST_TICKS] = 0.0
-        for k in range(n_ticks + 1):
-            step = k * steps_per_tick
+        for k in range(k0, k1):
+            step = step0 + (k - k0) * steps_per_tick
             t = step * dt
             row = frames[frame_id, min(step, n_frame_steps)]
             c_psi = math.cos(row[FR_PSI])
@@ -435,8 +455,8 @@ def _run_teams(
 
             # 2. references, true hand points, divergence, log of the state
             err2 = 0.0
-            logging = k % log_every == 0 and k // log_every < n_rows
-            r = k // log_every
+            r = k // log_every - r0  # this chunk's row of tick k
+            logging = k % log_every == 0 and 0 <= r < n_rows
             hand(rp, st, 0, n, hand_now)
             if logging:
                 view(rp, st, 0, n, body)
@@ -475,7 +495,7 @@ def _run_teams(
                             nb_err, nb_meas,
                         )  # fmt: skip
             if logging:
-                status[b, ST_ROWS] = r + 1
+                status[b, ST_ROWS] = r0 + r + 1  # rows of the whole run so far
             e = math.sqrt(err2 / n)
             if not e <= threshold:  # also catches NaN
                 status[b, ST_DIVERGED] = 1.0
@@ -504,13 +524,13 @@ def _run_teams(
                                 nb_err, nb_meas,
                             )  # fmt: skip
                             nb_step[j] = at
-                        _receive(edge, j, k, loss, nb_err, recv_h, recv_v)
+                        _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed)
                     _own_errors(i, own_err, eh, ev)
                     law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, i, i + 1)
                     _actuate(i, i + 1, nu, ref_now, own_meas, rp, u, feedforward, actuate)
                     if k < n_ticks:
                         _integrate(i, i + 1, st, rp, u, advance, dt, steps_per_tick, step,
-                                   hist, depth, trace, buffered, noise, noisy)  # fmt: skip
+                                   hist, depth, trace, buffered, noise, noisy, seed)  # fmt: skip
                         cur[i] = step + steps_per_tick
             else:
                 # Every message was taken above, so robots can move as soon as their law ran;
@@ -519,13 +539,13 @@ def _run_teams(
                     c1 = min(n, c0 + _BLOCK)
                     for i in range(c0, c1):
                         for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
-                            _receive(edge, nbr_idx[edge], k, loss, nb_err, recv_h, recv_v)
+                            _receive(edge, nbr_idx[edge], k, loss, nb_err, recv_h, recv_v, seed)
                         _own_errors(i, own_err, eh, ev)
                     law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, c0, c1)
                     _actuate(c0, c1, nu, ref_now, own_meas, rp, u, feedforward, actuate)
                     if k < n_ticks:
                         _integrate(c0, c1, st, rp, u, advance, dt, steps_per_tick, step, hist,
-                                   depth, trace, buffered, noise, noisy)  # fmt: skip
+                                   depth, trace, buffered, noise, noisy, seed)  # fmt: skip
                         for q in range(c0, c1):
                             cur[q] = step + steps_per_tick
             if logging:
@@ -573,7 +593,10 @@ class EngineInputs:
 
 @dataclass
 class EngineOutputs:
-    """Final state, logs and per-team status of one kernel run."""
+    """Final state, logs and per-team status of one kernel run (or of one chunk of a run).
+
+    ``carry`` is everything a resumed run needs (:func:`run_engine` with ``carry=``).
+    """
 
     state: np.ndarray
     law_state: np.ndarray
@@ -582,25 +605,109 @@ class EngineOutputs:
     diverged: np.ndarray
     diverged_at: np.ndarray
     fire_time: np.ndarray
+    carry: EngineCarry | None = None
+
+
+@dataclass
+class EngineCarry:
+    """What a batch of teams carries from one control tick to the next, to resume a run.
+
+    ``tick`` is the next control tick to run and ``step`` its physics step; ``state``,
+    ``law_state`` the robots' and laws' states; ``history`` the ring of measurements
+    ``(B, depth, N, S)`` (indexed by physics step modulo ``depth``); ``recv_h``, ``recv_v``
+    the errors each edge last delivered (held when a message is lost); ``status`` the
+    per-team status (rows logged so far, diverged and when); ``fire_time`` each planned
+    switch's firing time (NaN: not yet). Random numbers are pure functions of the seed and
+    the step, tick, robot or edge they are for, so nothing about them needs carrying.
+    """
+
+    tick: int
+    step: int
+    state: np.ndarray
+    law_state: np.ndarray
+    history: np.ndarray
+    recv_h: np.ndarray
+    recv_v: np.ndarray
+    status: np.ndarray
+    fire_time: np.ndarray
+
+    def copy(self) -> EngineCarry:
+        return EngineCarry(
+            self.tick, self.step, *(a.copy() for a in (
+                self.state, self.law_state, self.history, self.recv_h, self.recv_v,
+                self.status, self.fire_time,
+            ))
+        )  # fmt: skip
+
+
+def history_depth(latency_steps: int, steps_per_tick: int) -> int:
+    """Slots of the measurement ring: 1 without latency (only the latest measurement), else
+    enough for the largest delay plus one control period."""
+    return latency_steps + steps_per_tick + 1 if latency_steps > 0 else 1
 
 
 def _c(a: np.ndarray, dtype) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=dtype)
 
 
-def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutputs:
-    """Run the kernel on a batch; inputs are copied, never modified.
+def start_carry(inp: EngineInputs, depth: int | None = None) -> EngineCarry:
+    """The carry of a run that has not started (tick 0).
 
-    ``log`` may be a preallocated ``(B, rows, N, N_LOG)`` float64 array (e.g. to reuse memory
-    in benchmarks); rows a team did not reach stay NaN.
+    ``depth`` (default: from the inputs' latencies) must cover every chunk's latency and
+    control period when they change during the run.
     """
     state = _c(inp.state, np.float64).copy()
-    law_state = _c(inp.law_state, np.float64).copy()
-    n_teams, n = state.shape[:2]
-    if log is None:
-        log = np.full((n_teams, inp.n_rows, n, N_LOG), np.nan)
+    n_teams, n, size = state.shape
+    if depth is None:
+        lat = int(max(inp.team_int[:, TI_LAT_OWN].max(), inp.team_int[:, TI_LAT_NBR].max()))
+        depth = history_depth(lat, inp.steps_per_tick)
+    n_edges = len(inp.nbr_idx)
     status = np.zeros((n_teams, N_STATUS))
-    fire = np.full((n_teams, inp.sw_int.shape[1]), np.nan)
+    status[:, ST_DIVERGED_AT] = np.nan
+    return EngineCarry(
+        tick=0,
+        step=0,
+        state=state,
+        law_state=_c(inp.law_state, np.float64).copy(),
+        history=np.zeros((n_teams, depth, n, size)),
+        recv_h=np.zeros((n_teams, n_edges, 2)),
+        recv_v=np.zeros((n_teams, n_edges, 2)),
+        status=status,
+        fire_time=np.full((n_teams, inp.sw_int.shape[1]), np.nan),
+    )
+
+
+def log_rows(first_tick: int, end_tick: int, log_every: int) -> tuple[int, int]:
+    """Global log rows ``(r0, r1)`` of the ticks ``first_tick ≤ k < end_tick``."""
+    r0 = -(-first_tick // log_every)
+    r1 = -(-end_tick // log_every)
+    return r0, max(r0, r1)
+
+
+def run_engine(
+    inp: EngineInputs,
+    log: np.ndarray | None = None,
+    *,
+    carry: EngineCarry | None = None,
+    ticks: int | None = None,
+) -> EngineOutputs:
+    """Run the kernel on a batch; inputs are copied, never modified.
+
+    Without ``carry`` the run starts at tick 0; with it, it resumes where ``carry`` stands
+    (which may come from a run with other parameters: a change between chunks). ``ticks``
+    limits the run to that many control ticks (default: to the end, tick ``n_ticks``
+    included). The result's ``carry`` continues it; running a run in chunks gives the same
+    numbers as running it at once, bit for bit. ``log`` may be a preallocated
+    ``(B, rows, N, N_LOG)`` float64 array for the chunk's rows (e.g. to reuse memory in
+    benchmarks); rows a team did not reach stay NaN.
+    """
+    carry = start_carry(inp) if carry is None else carry.copy()
+    n_teams, n = carry.state.shape[:2]
+    k0 = carry.tick
+    k1 = inp.n_ticks + 1 if ticks is None else min(inp.n_ticks + 1, k0 + int(ticks))
+    r0, r1 = log_rows(k0, k1, inp.log_every)
+    if log is None:
+        log = np.full((n_teams, r1 - r0, n, N_LOG), np.nan)
     model = inp.model
     # A team runs on one thread: more threads than teams only spin (and cost ~8 ms per call
     # when another process holds the other core).
@@ -608,7 +715,7 @@ def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutput
     nb.set_num_threads(max(1, min(threads, n_teams)))
     try:
         _run_teams(
-            state,
+            carry.state,
             _c(inp.robot_par, np.float64),
             model.hand_kernel,
             model.actuate_kernel,
@@ -616,7 +723,7 @@ def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutput
             model.view_kernel,
             inp.law,
             _c(inp.law_params, np.float64),
-            law_state,
+            carry.law_state,
             _c(inp.nbr_ptr, np.int64),
             _c(inp.nbr_idx, np.int64),
             _c(inp.frames, np.float64),
@@ -631,18 +738,29 @@ def run_engine(inp: EngineInputs, log: np.ndarray | None = None) -> EngineOutput
             int(inp.steps_per_tick),
             int(inp.n_ticks),
             int(inp.log_every),
+            int(k0),
+            int(k1),
+            int(carry.step),
+            int(r0),
             log,
-            status,
-            fire,
+            carry.history,
+            carry.recv_h,
+            carry.recv_v,
+            carry.status,
+            carry.fire_time,
         )
     finally:
         nb.set_num_threads(threads)
+    carry.step += (k1 - k0) * inp.steps_per_tick
+    carry.tick = k1
+    status = carry.status
     return EngineOutputs(
-        state=state,
-        law_state=law_state,
+        state=carry.state.copy(),
+        law_state=carry.law_state.copy(),
         log=log,
         rows=status[:, ST_ROWS].astype(np.int64),
         diverged=status[:, ST_DIVERGED] > 0,
-        diverged_at=status[:, ST_DIVERGED_AT],
-        fire_time=fire,
+        diverged_at=status[:, ST_DIVERGED_AT].copy(),
+        fire_time=carry.fire_time.copy(),
+        carry=carry,
     )
