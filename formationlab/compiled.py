@@ -222,6 +222,8 @@ class CompiledScenario:
     law_state0: np.ndarray  # (N, max(1, law state size)) initial law states
     team_int: np.ndarray  # (N_TEAM_INT,)
     team_float: np.ndarray  # (N_TEAM_FLOAT,)
+    #: the scenario's timed events: (at [s], the compiled scenario in force from then on)
+    segments: tuple[tuple[float, CompiledScenario], ...]
     keys: Mapping[str, Any] = field(repr=False)
 
     @property
@@ -471,6 +473,70 @@ def _check_team(sc: Scenario) -> dict[str, Any]:
     return {}
 
 
+#: What an event may change: fields the kernel reads at every tick, without new array shapes.
+RUNTIME_SECTIONS = ("law", "comms", "noise", "limits", "model", "formation")
+RUNTIME_FIELDS = ("integration.control_period", "metrics.divergence_threshold")
+_FIXED_NAMES = ("law.name", "model.name")
+_ROBOT_RUNTIME = ("m", "J", "L")
+
+
+def event_field_error(path: str, k: int) -> ConfigError | None:
+    """Why ``path`` cannot be set by event ``k`` (1-based), or None when it can."""
+    from formationlab.scenario import normalise_path
+
+    norm = normalise_path(path)
+    parts = norm.split(".")
+    where = f"events[{k}].set"
+    if norm in _FIXED_NAMES:
+        return ConfigError(
+            where, path, "a run-time field", "the law or robot model cannot change mid-run"
+        )
+    if parts[0] in RUNTIME_SECTIONS or norm in RUNTIME_FIELDS:
+        return None
+    if parts[0] == "robots" and len(parts) in (2, 3) and parts[-1] in _ROBOT_RUNTIME:
+        return None
+    return ConfigError(
+        where, path,
+        "a run-time field: law gains, comms.*, noise.*, limits.*, model parameters, "
+        "formation.*, robots' m/J/L, integration.control_period, metrics.divergence_threshold",
+        "the number of robots, the topology, dt, the motion, world, plan, initial state and "
+        "seed are fixed for a run",
+    )  # fmt: skip
+
+
+def _events_piece(sc: Scenario) -> dict[str, Any]:
+    """The scenario in force after each event (events in time order, ties in list order)."""
+    if not sc.events:
+        return {"segments": ()}
+    from formationlab.scenario import parse_scenario
+
+    order = sorted(range(len(sc.events)), key=lambda k: (sc.events[k].at, k))
+    for k in order:
+        for path in sc.events[k].set:
+            error = event_field_error(path, k + 1)
+            if error is not None:
+                raise error
+    data = sc.resolved()
+    data["events"] = []
+    data["law"].pop("P", None)
+    base = parse_scenario(data)
+    changes: dict[str, Any] = {}
+    segments = []
+    previous = base
+    for k in order:
+        changes.update(sc.events[k].set)
+        try:
+            now = previous.with_overrides(changes)
+        except ConfigError as exc:
+            raise ConfigError(
+                f"events[{k + 1}].set", exc.value, exc.expected,
+                f"{exc.field}" + (f": {exc.hint}" if exc.hint else ""),
+            ) from None  # fmt: skip
+        segments.append((float(sc.events[k].at), now.compile()))
+        previous = now
+    return {"segments": tuple(segments)}
+
+
 def _topology_piece(sc: Scenario) -> dict[str, Any]:
     return {"topology": build_topology(sc.topology, sc.n_robots)}
 
@@ -499,6 +565,7 @@ _PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, 
         ("law.feedforward", "comms", "plan", "noise", "metrics"),
         ("model", "timing", "draws"),
     ),
+    (_events_piece, ("events",), ()),
 )
 
 

@@ -20,7 +20,8 @@ Files written by ``save(DIR)`` (names and columns are a public interface):
         {"format": "formationlab.trajectory", "version": 1, "n_robots": N, "n_rows": rows,
          "frame_columns": [...], "frame": [[...9 floats...] per row], "radius": [N floats],
          "edges": [[i, j], ...]  (1-based robots, like the robot column),
-         "diverged": bool, "diverged_at": float | null, "switch_times": [float | null, ...]}
+         "diverged": bool, "diverged_at": float | null, "switch_times": [float | null, ...],
+         "event_times": [float | null, ...]}  (the key may be absent: no events)
 
     Floats are written with Python's shortest round-trip repr (exact); NaN and infinities,
     which JSON cannot hold, as the strings ``"nan"``, ``"inf"``, ``"-inf"``.
@@ -224,6 +225,9 @@ class SimulationResult:
         (tuples become lists, non-finite numbers None, as in the file).
     clearance : numpy.ndarray or None
         ``(rows, N)`` robot-disc-to-world clearances (the ``clearance`` column of the file).
+    event_times : list of float or None
+        The time each of the scenario's timed events (in time order) acted, None for one that
+        did not (past the end, or after the team diverged).
 
     Equality compares every field: arrays exactly (dtype, shape, values and the sign of
     zeros; NaN equals NaN), plain data with NaN equal to NaN. It holds for a round trip,
@@ -252,6 +256,7 @@ class SimulationResult:
     scenario: dict[str, Any]
     world: dict[str, Any] | None = None
     clearance: np.ndarray | None = None
+    event_times: list[float | None] = field(default_factory=list)
     # metrics per (band, threshold): a run's files, report and summary table all need them
     _metrics: dict[tuple[float, float], dict[str, Any]] = field(
         default_factory=dict, init=False, repr=False, compare=False
@@ -281,6 +286,7 @@ class SimulationResult:
         self.diverged = bool(self.diverged)
         self.diverged_at = None if self.diverged_at is None else float(self.diverged_at)
         self.switch_times = [None if s is None else float(s) for s in self.switch_times]
+        self.event_times = [None if s is None else float(s) for s in self.event_times]
         if not isinstance(self.scenario, dict):
             raise ConfigError("scenario", type(self.scenario).__name__, "a dict of plain data")
         if self.world is not None:
@@ -449,7 +455,7 @@ class SimulationResult:
         if not isinstance(other, SimulationResult):
             return NotImplemented
         arrays = ("t", "log", "frame", "radius", "edges", "clearance")
-        plain = ("diverged", "diverged_at", "switch_times", "scenario", "world")
+        plain = ("diverged", "diverged_at", "switch_times", "event_times", "scenario", "world")
         return all(_same_array(getattr(self, k), getattr(other, k)) for k in arrays) and all(
             _same_data(getattr(self, k), getattr(other, k)) for k in plain
         )
@@ -563,6 +569,7 @@ def _trajectory_schema(result: SimulationResult) -> pa.Schema:
         "diverged": result.diverged,
         "diverged_at": None if result.diverged_at is None else _encode_float(result.diverged_at),
         "switch_times": [None if s is None else _encode_float(s) for s in result.switch_times],
+        "event_times": [None if s is None else _encode_float(s) for s in result.event_times],
     }
     text = json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False)
     fields = [pa.field("t", pa.float64(), nullable=False), pa.field("robot", pa.int32(), False)]
@@ -655,6 +662,7 @@ def _read_trajectory(path: Path) -> dict[str, Any]:
         "diverged": bool(meta["diverged"]),
         "diverged_at": _decode_float(meta["diverged_at"]),
         "switch_times": [_decode_float(s) for s in meta["switch_times"]],
+        "event_times": [_decode_float(s) for s in meta.get("event_times", [])],
         "clearance": gap,
     }
 

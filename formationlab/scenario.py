@@ -282,6 +282,22 @@ class Initial(_Strict):
     )
 
 
+class Event(_Strict):
+    """A change of the running simulation: at the first control tick with ``t ≥ at``, set the
+    fields of ``set`` (dotted paths, as ``--set`` takes them) to the values given.
+
+    Run-time fields only: the law's gains and ``law.feedforward``, ``comms.*``, ``noise.*``,
+    ``limits.*``, the robots' ``m, J, L``, the robot model's parameters, ``formation.*`` (the
+    slots change at once) and ``integration.control_period`` and
+    ``metrics.divergence_threshold``. A field that would change array shapes or the time grid
+    (the number of robots, the topology, ``dt``), the law or model itself, or what is fixed at
+    the start (motion, world, plan, initial state, seed) is refused.
+    """
+
+    at: NonNegFloat = Field(description="time [s]; the change acts at the first tick with t ≥ at")
+    set: dict[str, Any] = Field(description="dotted path → value, e.g. {law.kf: 2.0}")
+
+
 class Metrics(_Strict):
     """Thresholds used by the engine and the metrics."""
 
@@ -326,6 +342,9 @@ class Scenario(_Strict):
     integration: Integration = Field(default_factory=Integration, description="time grid")
     world: World = Field(default_factory=World, description="walls, doors, obstacles")
     plan: list[Switch] = Field(default_factory=list, description="formation switches")
+    events: list[Event] = Field(
+        default_factory=list, description="timed changes of run-time fields (parameters)"
+    )
     metrics: Metrics = Field(default_factory=Metrics, description="thresholds")
     seed: StrictInt = Field(0, ge=0, description="seed of every random draw")
 

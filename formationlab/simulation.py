@@ -8,6 +8,8 @@ input order. Everything a scenario derives is built once, by :mod:`formationlab.
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -16,7 +18,13 @@ from typing import Any
 import numpy as np
 
 from formationlab.compiled import CompiledScenario, check_memory, desired_hand
-from formationlab.engine import EngineInputs, run_engine
+from formationlab.engine import (
+    EngineInputs,
+    history_depth,
+    log_rows,
+    run_engine,
+    start_carry,
+)
 from formationlab.layout import LOG_BODY, TI_FRAME
 from formationlab.result import BatchResult, SimulationResult
 from formationlab.scenario import Scenario, load_scenario, parse_scenario
@@ -107,42 +115,105 @@ def _run_group(teams: list[CompiledScenario]) -> list[SimulationResult]:
     inputs = engine_inputs(teams)
     out = run_engine(inputs)
     g = teams[0].timing
-    frames = inputs.frames
     frame_ids = inputs.team_int[:, TI_FRAME]
     row_steps = np.arange(inputs.n_rows) * g.log_every * g.steps_per_tick
-    results = []
-    for k, team in enumerate(teams):
-        rows = max(int(out.rows[k]), 1)
-        diverged = bool(out.diverged[k])
-        log = out.log[k, :rows]
-        radius = team.radius
-        n_switch = len(team.scenario.plan)
-        fired = [None if np.isnan(x) else float(x) for x in out.fire_time[k, :n_switch]]
-        world = None
-        gap = None
-        if not team.geometry.empty or n_switch:
-            gap = clearance(team.geometry, log[:, :, LOG_BODY : LOG_BODY + 2], radius)
-            world = to_geojson(team.scenario.world, team.geometry, radius)
-            world["plan"] = [
-                {**sw.model_dump(mode="json"), "fired_at_s": fired[j]}
-                for j, sw in enumerate(team.scenario.plan)
-            ]
-        results.append(
-            SimulationResult(
-                t=row_steps[:rows] * g.dt,
-                log=log,
-                frame=frames[frame_ids[k], np.minimum(row_steps[:rows], frames.shape[1] - 1)],
-                radius=radius,
-                edges=team.topology.edges(),
-                diverged=diverged,
-                diverged_at=float(out.diverged_at[k]) if diverged else None,
-                switch_times=fired,
-                scenario=team.scenario.resolved(),
-                world=world,
-                clearance=None if team.geometry.empty else gap,
-            )
+    return [
+        _result(team, out.log[k], inputs.frames[frame_ids[k]], row_steps, out, k, [])
+        for k, team in enumerate(teams)
+    ]
+
+
+def _result(
+    team: CompiledScenario,
+    log: np.ndarray,
+    frame: np.ndarray,
+    row_steps: np.ndarray,
+    out: Any,
+    k: int,
+    event_times: list[float | None],
+) -> SimulationResult:
+    """Team k of a kernel run as a SimulationResult (``row_steps``: the physics step of each
+    log row, ``frame``: the team's frame table)."""
+    g = team.timing
+    rows = max(int(out.rows[k]), 1)
+    diverged = bool(out.diverged[k])
+    log = log[:rows]
+    radius = team.radius
+    n_switch = len(team.scenario.plan)
+    fired = [None if np.isnan(x) else float(x) for x in out.fire_time[k, :n_switch]]
+    world = None
+    gap = None
+    if not team.geometry.empty or n_switch:
+        gap = clearance(team.geometry, log[:, :, LOG_BODY : LOG_BODY + 2], radius)
+        world = to_geojson(team.scenario.world, team.geometry, radius)
+        world["plan"] = [
+            {**sw.model_dump(mode="json"), "fired_at_s": fired[j]}
+            for j, sw in enumerate(team.scenario.plan)
+        ]
+    return SimulationResult(
+        t=row_steps[:rows] * g.dt,
+        log=log,
+        frame=frame[np.minimum(row_steps[:rows], frame.shape[0] - 1)],
+        radius=radius,
+        edges=team.topology.edges(),
+        diverged=diverged,
+        diverged_at=float(out.diverged_at[k]) if diverged else None,
+        switch_times=fired,
+        event_times=event_times,
+        scenario=team.scenario.resolved(),
+        world=world,
+        clearance=None if team.geometry.empty else gap,
+    )
+
+
+def _tick_at(time: float, tick: int, step: int, steps_per_tick: int, dt: float) -> int:
+    """The first control tick at or after ``tick`` whose time is ≥ ``time`` (ticks of
+    ``steps_per_tick`` physics steps from ``step``; a time that is a tick's, to rounding, is
+    that tick)."""
+    wanted = time / dt - 1e-9 * max(1.0, time / dt)
+    return tick + max(0, math.ceil((wanted - step) / steps_per_tick))
+
+
+def _run_with_events(team: CompiledScenario) -> SimulationResult:
+    """One team whose timed events change its parameters: the run in chunks, one per event,
+    each from the engine's carry with the compiled scenario then in force."""
+    segments = [(0.0, team), *team.segments]
+    g = team.timing
+    dt = g.dt
+    # the schedule: the tick and physics step each segment starts at, and the last tick
+    starts, tick, step = [(0, 0)], 0, 0
+    for (_, current), (at, _) in itertools.pairwise(segments):
+        fire = _tick_at(at, tick, step, current.timing.steps_per_tick, dt)
+        step += (fire - tick) * current.timing.steps_per_tick
+        tick = fire
+        starts.append((tick, step))
+    last = segments[-1][1].timing.steps_per_tick
+    n_ticks = max(tick, tick + math.ceil((g.n_steps - step) / last))
+    latency = max(max(c.timing.latency_own_steps, c.timing.latency_neighbour_steps)
+                  for _, c in segments)  # fmt: skip
+    depth = history_depth(latency, max(c.timing.steps_per_tick for _, c in segments))
+    base = engine_inputs([team])
+    carry = start_carry(base, depth=depth)
+    logs, row_steps, out = [], [], None
+    for i, (_, current) in enumerate(segments):
+        end = min(starts[i + 1][0] if i + 1 < len(segments) else n_ticks + 1, n_ticks + 1)
+        if end <= carry.tick:
+            continue  # two events at one tick, or an event past the end
+        inp = dataclasses.replace(engine_inputs([current]), frames=base.frames, n_ticks=n_ticks)
+        k0, s0 = carry.tick, carry.step
+        out = run_engine(inp, carry=carry, ticks=end - k0)
+        carry = out.carry
+        r0, r1 = log_rows(k0, end, g.log_every)
+        logs.append(out.log[0])
+        row_steps.append(
+            s0 + (np.arange(r0, r1) * g.log_every - k0) * current.timing.steps_per_tick
         )
-    return results
+    stopped = float(out.diverged_at[0]) if out.diverged[0] else math.inf
+    event_times = [s * dt if k <= n_ticks and s * dt <= stopped else None for k, s in starts[1:]]
+    return _result(
+        team, np.concatenate(logs, axis=0), base.frames[0], np.concatenate(row_steps), out, 0,
+        event_times,
+    )  # fmt: skip
 
 
 def _unique_frames(tables: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -201,7 +272,16 @@ def simulate_batch(
     total = len(teams)
     results: list[SimulationResult | None] = [None] * total
     done = 0
+    for k, team in enumerate(teams):
+        if team.segments:  # timed events: a run of its own, in chunks
+            results[k] = _run_with_events(team)
+            done += 1
+            if progress is not None:
+                progress(done, total)
     for members in groups.values():
+        members = [k for k in members if not teams[k].segments]
+        if not members:
+            continue
         first = teams[members[0]]
         check_memory(first.n_robots, first.timing, first.timing.log_every, batch=len(members))
         size = len(members) if progress is None else max(4, math.ceil(len(members) / 10))

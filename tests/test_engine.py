@@ -422,7 +422,7 @@ def test_relabelling_around_the_ring_permutes_the_trajectories(law, n, shift, se
     slots = 3.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)
     robots = [
         {"m": float(rng.uniform(5, 15)), "J": float(rng.uniform(0.5, 2)),
-         "L": float(rng.uniform(0.3, 0.7) * rng.choice([-1, 1])), "radius": 0.02}
+         "L": float(rng.uniform(0.3, 0.7) * rng.choice([-1, 1])), "radius": 1e-3}
         for _ in range(n)
     ]  # fmt: skip
     states = np.zeros((n, 5))
