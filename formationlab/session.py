@@ -1,0 +1,358 @@
+"""A live simulation session: what the dashboard drives, with no web code in it.
+
+A :class:`Session` holds one team running in the resumable engine: it advances a few control
+ticks at a time (:meth:`Session.advance`), takes parameter changes while it runs
+(:meth:`Session.set`: they act at the next control tick and are recorded as the scenario's
+timed events), says at once what the linear model predicts for the setting in force
+(:meth:`Session.verdict`), keeps up to four pinned runs for comparison (:meth:`Session.pin`)
+and saves the scenario with every change made (:meth:`Session.scenario_data`), so that
+``formationlab run saved.yaml`` reproduces the session's trajectory bit for bit.
+
+A change of a field that is fixed for a run (the number of robots, the motion, the world, …)
+cannot act mid-run: :meth:`Session.set` then restarts the session from t = 0 with the change
+applied, and says so (``Change.restarted``).
+
+Examples
+--------
+>>> s = Session("line-forward")
+>>> float(s.advance(100).t[-1])               # ticks 0 … 99 of 10 ms
+0.99
+>>> change = s.set("law.kf", 1.0)
+>>> change.restarted, change.at, s.verdict().verdict
+(False, 1.0, 'converges')
+>>> s.scenario_data()["events"]
+[{'at': 1.0, 'set': {'law.kf': 1.0}}]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formationlab.compiled import CompiledScenario, event_field_error
+from formationlab.engine import EngineCarry, history_depth, log_rows, run_engine, start_carry
+from formationlab.errors import ConfigError
+from formationlab.layout import N_LOG, ST_DIVERGED
+from formationlab.scenario import Scenario, normalise_path, parse_scenario
+
+__all__ = ["MAX_PINS", "Change", "Chunk", "Control", "Pin", "Session", "controls"]
+
+#: Pinned runs kept for comparison.
+MAX_PINS = 4
+
+#: How far back a live session keeps every measurement [s]: a latency plus a control period up
+#: to this long can be set while the session runs (a file's events have no such limit).
+HISTORY_S = 2.5
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """The log rows one :meth:`Session.advance` produced: ``t (rows,)``, ``log (rows, N,
+    19)``, ``frame (rows, 9)`` (the formation frame at those rows)."""
+
+    t: np.ndarray
+    log: np.ndarray
+    frame: np.ndarray
+
+
+@dataclass(frozen=True)
+class Change:
+    """What :meth:`Session.set` did: the field, its new value, the time it acts from, and
+    whether the session had to restart (a field fixed for a run)."""
+
+    path: str
+    value: Any
+    at: float
+    restarted: bool
+
+
+@dataclass(frozen=True)
+class Pin:
+    """A run kept for comparison: its label and its logged times and log so far."""
+
+    label: str
+    t: np.ndarray
+    log: np.ndarray
+
+
+class Session:
+    """One team running live (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario, dict, path or built-in name
+        What to run; its own timed events, if any, are dropped (the session records its own).
+    """
+
+    def __init__(self, scenario: Scenario | dict | str | Path):
+        from formationlab.simulation import to_scenario
+
+        self.pins: list[Pin] = []
+        self._load(to_scenario(scenario))
+
+    # ----------------------------------------------------------------------- state
+
+    def _load(self, scenario: Scenario) -> None:
+        from formationlab.simulation import engine_inputs
+
+        data = scenario.resolved()
+        data["events"] = []
+        data["law"].pop("P", None)
+        self._base: CompiledScenario = parse_scenario(data).compile()
+        self._current = self._base
+        self._events: list[dict[str, Any]] = []
+        self._frames = engine_inputs([self._base]).frames
+        self._inputs = self._inputs_for(self._base, 0, 0)
+        # Every step's measurement is kept (a ring of HISTORY_S), so that a latency set later
+        # reads what an uninterrupted run with that event would read: counter-based noise
+        # makes the kept ring and a run's own ring hold the same numbers.
+        g = self._base.timing
+        self._capacity = max(self._need(self._base), round(HISTORY_S / g.dt) + 1)
+        self._carry: EngineCarry = start_carry(self._inputs, depth=self._capacity)
+        self._logs: list[np.ndarray] = []
+        self._row_steps: list[np.ndarray] = []
+        self._out: Any = None
+
+    @staticmethod
+    def _need(compiled: CompiledScenario) -> int:
+        """Ring slots the setting needs: its largest latency plus a control period."""
+        g = compiled.timing
+        return history_depth(max(g.latency_own_steps, g.latency_neighbour_steps), g.steps_per_tick)
+
+    def _inputs_for(self, compiled: CompiledScenario, tick: int, step: int) -> Any:
+        """Kernel inputs of ``compiled`` on the base reference, ending where the run ends."""
+        from formationlab.simulation import engine_inputs
+
+        per = compiled.timing.steps_per_tick
+        n_ticks = tick + max(0, -(-(self._base.timing.n_steps - step) // per))
+        return dataclasses.replace(engine_inputs([compiled]), frames=self._frames, n_ticks=n_ticks)
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario in force now (the base with every change so far)."""
+        return self._current.scenario
+
+    @property
+    def tick(self) -> int:
+        """The next control tick to run."""
+        return self._carry.tick
+
+    @property
+    def time(self) -> float:
+        """Simulated time of the next control tick [s]."""
+        return self._carry.step * self._base.timing.dt
+
+    @property
+    def finished(self) -> bool:
+        """The run reached its duration, or the team diverged."""
+        return self._carry.tick > self._inputs.n_ticks or self.diverged
+
+    @property
+    def diverged(self) -> bool:
+        return bool(self._carry.status[0, ST_DIVERGED] > 0)
+
+    # ----------------------------------------------------------------------- running
+
+    def advance(self, ticks: int = 1) -> Chunk:
+        """Run ``ticks`` control ticks (fewer at the end of the run) and return their rows."""
+        if not isinstance(ticks, int) or isinstance(ticks, bool) or ticks < 1:
+            raise ConfigError("ticks", ticks, "a whole number ≥ 1")
+        g = self._base.timing
+        if self.finished:
+            empty = np.empty((0, self._base.n_robots, N_LOG))
+            return Chunk(np.empty(0), empty, np.empty((0, self._frames.shape[-1])))
+        k0, s0 = self._carry.tick, self._carry.step
+        out = run_engine(self._inputs, carry=self._carry, ticks=ticks)
+        self._out, self._carry = out, out.carry
+        r0, r1 = log_rows(k0, self._carry.tick, g.log_every)
+        rows = max(0, min(r1, int(out.rows[0])) - r0)
+        steps = s0 + (np.arange(r0, r0 + rows) * g.log_every - k0) * self._inputs.steps_per_tick
+        log = out.log[0, :rows]
+        self._logs.append(log)
+        self._row_steps.append(steps)
+        frame = self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
+        return Chunk(steps * g.dt, log, frame)
+
+    def reset(self) -> None:
+        """Back to t = 0 with the scenario as loaded (the changes and the run are dropped)."""
+        self._load(self._base.scenario)
+
+    # ----------------------------------------------------------------------- changes
+
+    def set(self, path: str, value: Any) -> Change:
+        """Change one field; it acts at the next control tick.
+
+        A run-time field (a gain, comms, noise, limits, the formation, …) joins the running
+        simulation and is recorded as a timed event. Any other field restarts the session
+        from t = 0 with the change (``Change.restarted``). A bad value raises the scenario's
+        ConfigError and changes nothing.
+        """
+        norm = normalise_path(path)
+        at = self.time
+        if event_field_error(norm, len(self._events) + 1) is not None:
+            data = self._current.scenario.resolved()
+            data["events"] = []
+            data["law"].pop("P", None)
+            restarted = parse_scenario(data).with_overrides({norm: value})
+            self._load(restarted)
+            return Change(norm, value, 0.0, True)
+        new = self._current.scenario.with_overrides({norm: value}).compile()
+        if self._need(new) > self._capacity:
+            raise ConfigError(
+                norm, value,
+                f"a latency plus control period up to {HISTORY_S:g} s in a live session",
+                "set it in the scenario file instead (or as an event)",
+            )  # fmt: skip
+        self._current = new
+        self._inputs = self._inputs_for(new, self._carry.tick, self._carry.step)
+        if self._events and self._events[-1]["at"] == at:
+            self._events[-1]["set"][norm] = value  # two changes at one tick: one event
+        else:
+            self._events.append({"at": at, "set": {norm: value}})
+        return Change(norm, value, at, False)
+
+    def verdict(self) -> Any:
+        """The linear model's prediction for the setting in force
+        (:func:`formationlab.analysis.predict`: verdict, decay rate, which factor is to blame)."""
+        from formationlab.analysis import predict
+
+        return predict(self._current.scenario)
+
+    # ----------------------------------------------------------------------- results
+
+    def result(self) -> Any:
+        """The run so far as a :class:`~formationlab.result.SimulationResult`."""
+        from formationlab.simulation import _result
+
+        if self._out is None:
+            raise ConfigError("session", "not started", "at least one advance() first")
+        log = np.concatenate(self._logs, axis=0)
+        steps = np.concatenate(self._row_steps)
+        team = parse_scenario(self.scenario_data()).compile()
+        times = [e["at"] for e in self._events]
+        return _result(team, log, self._frames[0], steps, self._out, 0, times)
+
+    def scenario_data(self) -> dict[str, Any]:
+        """The session as a scenario: the loaded one with every change as a timed event
+        (``formationlab run`` of it reproduces the session's trajectory)."""
+        data = self._base.scenario.resolved()
+        data["law"].pop("P", None)
+        data["events"] = [{"at": e["at"], "set": dict(e["set"])} for e in self._events]
+        return data
+
+    def pin(self, label: str | None = None) -> Pin:
+        """Keep the run so far for comparison (the oldest pin goes beyond :data:`MAX_PINS`)."""
+        if not self._logs:
+            raise ConfigError("pin", "nothing run yet", "at least one advance() first")
+        g = self._base.timing
+        pin = Pin(
+            label or f"run {len(self.pins) + 1}",
+            np.concatenate(self._row_steps) * g.dt,
+            np.concatenate(self._logs, axis=0),
+        )
+        self.pins = [*self.pins, pin][-MAX_PINS:]
+        return pin
+
+
+@dataclass(frozen=True)
+class Control:
+    """One parameter a user can change: its dotted path, kind (``number``, ``choice`` or
+    ``bool``), current value, the choices or lower bound, its documentation, and whether a
+    change acts on the running simulation (``live``) or restarts it."""
+
+    path: str
+    kind: str
+    value: Any
+    doc: str
+    live: bool
+    choices: tuple[Any, ...] = ()
+    minimum: float | None = None
+    exclusive_minimum: bool = False
+
+
+#: The scenario sections whose fields are offered as controls (generated from the schema).
+CONTROL_SECTIONS = ("formation", "motion", "comms", "noise", "limits", "integration", "metrics")
+
+
+def controls(scenario: Scenario) -> list[Control]:
+    """The controls of ``scenario``, generated from the schema and the registries: the law and
+    its declared gains, the robot model and its parameters, and the scalar fields of
+    :data:`CONTROL_SECTIONS` — never a hand-written list per law.
+
+    Examples
+    --------
+    >>> from formationlab.catalogue import get_scenario
+    >>> paths = [c.path for c in controls(get_scenario("door-crossing"))]
+    >>> [p for p in paths if p.startswith("law.")]
+    ['law.name', 'law.feedforward', 'law.kg', 'law.dg', 'law.kf', 'law.df']
+    """
+    from formationlab.formations import shape_names
+    from formationlab.laws import get_law, law_names
+    from formationlab.models import get_model, model_names
+
+    out = [
+        Control("law.name", "choice", scenario.law.name, "the control law", False,
+                tuple(law_names())),
+        Control("law.feedforward", "bool", scenario.law.feedforward,
+                "add ḧ^d and damp the error velocity", True),
+    ]  # fmt: skip
+    gains = scenario.law.gains()
+    for spec in get_law(scenario.law.name).gains:
+        value = gains[spec.name]
+        if isinstance(value, np.ndarray):
+            continue  # a full 2×2 matrix is edited in the YAML, not with a slider
+        bound = _GAIN_BOUNDS[spec.require]
+        out.append(Control(f"law.{spec.name}", "number", float(value), spec.doc, True, (),
+                           *bound))  # fmt: skip
+    out.append(Control("model.name", "choice", scenario.model.name, "the robot model", False,
+                       tuple(model_names())))  # fmt: skip
+    params = scenario.model.params()
+    for key, info in get_model(scenario.model.name).params.model_fields.items():
+        out += _field_controls(f"model.{key}", info, getattr(params, key))
+    for section in CONTROL_SECTIONS:
+        model = getattr(scenario, section)
+        for key, info in type(model).model_fields.items():
+            path = f"{section}.{key}"
+            if path == "formation.shape":
+                out.append(Control(path, "choice", model.shape, info.description or "", True,
+                                   tuple(shape_names())))  # fmt: skip
+                continue
+            out += _field_controls(path, info, getattr(model, key))
+    return out
+
+
+_GAIN_BOUNDS = {
+    "pd": (0.0, True), "positive": (0.0, True), "psd": (0.0, False),
+    "nonnegative": (0.0, False), "hurwitz": (None, False),
+}  # fmt: skip
+
+
+def _field_controls(path: str, info: Any, value: Any) -> list[Control]:
+    """A control for one scalar schema field (nothing for lists, tuples, mappings)."""
+    import typing
+
+    live = event_field_error(path, 1) is None
+    doc = info.description or ""
+    annotation, metadata = info.annotation, list(info.metadata)
+    if typing.get_origin(annotation) is typing.Literal:
+        return [Control(path, "choice", value, doc, live, typing.get_args(annotation))]
+    options = [a for a in typing.get_args(annotation) if a is not type(None)] or [annotation]
+    base = options[0] if len(options) == 1 else annotation
+    if typing.get_origin(base) is typing.Annotated:  # an optional number with its own bounds
+        base, *inner = typing.get_args(base)
+        metadata += [m for field in inner for m in getattr(field, "metadata", [field])]
+    if base is bool:
+        return [Control(path, "bool", value, doc, live)]
+    if base not in (int, float):
+        return []
+    minimum, exclusive = None, False
+    for meta in metadata:
+        if getattr(meta, "gt", None) is not None:
+            minimum, exclusive = float(meta.gt), True
+        elif getattr(meta, "ge", None) is not None:
+            minimum, exclusive = float(meta.ge), False
+    return [Control(path, "number", value, doc, live, (), minimum, exclusive)]

@@ -1,0 +1,148 @@
+"""The live session the dashboard drives (no web code): advancing in any steps equals one run,
+changes act at the next tick and are recorded as events, saving reproduces the session on the
+command line bit for bit, a change that cannot act mid-run restarts cleanly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+import formationlab as fl
+from formationlab.cli import app
+from formationlab.session import MAX_PINS, Session
+
+LIVE = {"integration.duration": 12.0, "comms.latency_neighbour": 0.04, "comms.loss": 0.1,
+        "noise.position": 0.003}  # fmt: skip
+
+
+def door() -> fl.Scenario:
+    return fl.get_scenario("door-crossing").with_overrides(LIVE)
+
+
+def test_advancing_in_steps_equals_one_run():
+    sc = door()
+    session = Session(sc)
+    for ticks in (1, 1, 7, 50, 333, 10_000):
+        session.advance(ticks)
+    assert session.finished
+    np.testing.assert_array_equal(session.result().log, fl.simulate(sc).log)
+
+
+@pytest.mark.parametrize("law", fl.law_names())
+def test_a_changed_gain_reaches_the_kernel_at_the_next_tick(law):
+    sc = door().with_overrides({"law.name": law})
+    plain, session = Session(sc), Session(sc)
+    plain.advance(400)
+    session.advance(400)
+    gain = fl.get_law(law).tunable_gains()[-1]
+    change = session.set(f"law.{gain}", 2.5 * sc.law.gains()[gain])
+    assert not change.restarted and change.at == pytest.approx(4.0)
+    a, b = plain.advance(3), session.advance(3)
+    np.testing.assert_array_equal(a.log[0, :, :5], b.log[0, :, :5])  # the state at t = 4 s
+    assert not np.array_equal(a.log[0, :, 7:9], b.log[0, :, 7:9])  # ν computed with the new gain
+
+
+def test_save_then_the_command_line_reproduces_the_session(tmp_path):
+    session = Session(door())
+    session.advance(250)
+    session.set("law.kf", 1.5)
+    session.set("comms.latency_own", 0.05)  # same tick: one event
+    session.advance(300)
+    session.set("formation.spacing", 1.8)
+    session.set("integration.control_period", 0.02)
+    session.advance(10_000)
+    data = session.scenario_data()
+    assert [e["at"] for e in data["events"]] == [pytest.approx(2.5), pytest.approx(5.5)]
+    path = tmp_path / "saved.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    res = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path / "run"), "-q",
+                                   "--no-plots"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    again = fl.SimulationResult.load(tmp_path / "run")
+    mine = session.result()
+    np.testing.assert_array_equal(again.log, mine.log)
+    np.testing.assert_array_equal(again.t, mine.t)
+    assert again.event_times == mine.event_times
+
+
+def test_a_field_fixed_for_a_run_restarts_the_session_with_it():
+    session = Session(door())
+    session.advance(100)
+    session.set("law.kf", 0.9)
+    change = session.set("robots.count", 6)
+    assert change.restarted and session.tick == 0 and session.scenario.n_robots == 6
+    assert session.scenario.law.gains()["kf"] == 0.9  # the changes made so far are kept
+    assert session.scenario_data()["events"] == []
+    assert session.advance(5).log.shape[1] == 6
+
+
+def test_a_bad_value_changes_nothing():
+    session = Session(door())
+    session.advance(10)
+    before = session.scenario_data()
+    with pytest.raises(fl.ConfigError, match="a gain > 0"):
+        session.set("law.kg", -1.0)
+    with pytest.raises(fl.ConfigError, match="did you mean 'kf'"):
+        session.set("law.kff", 1.0)
+    with pytest.raises(fl.ConfigError, match="in a live session"):
+        session.set("comms.latency_own", 5.0)
+    assert session.scenario_data() == before
+
+
+def test_the_verdict_follows_the_setting():
+    session = Session(fl.get_scenario("line-forward"))
+    assert session.verdict().verdict == "converges"
+    session.set("comms.latency_own", 0.5)
+    session.set("comms.latency_neighbour", 0.5)
+    assert session.verdict().verdict == "diverges"
+
+
+def test_pins_keep_the_last_four_runs():
+    session = Session(fl.get_scenario("line-forward"))
+    for k in range(MAX_PINS + 2):
+        session.advance(10)
+        session.pin(f"p{k}")
+    assert [p.label for p in session.pins] == [f"p{k}" for k in range(2, MAX_PINS + 2)]
+    assert session.pins[-1].log.shape[0] == 60
+
+
+def test_reset_goes_back_to_the_start():
+    session = Session(door())
+    first = session.advance(50)
+    session.set("law.kf", 2.0)
+    session.reset()
+    assert session.tick == 0 and session.scenario_data()["events"] == []
+    np.testing.assert_array_equal(session.advance(50).log, first.log)
+
+
+@pytest.mark.parametrize("law", fl.law_names())
+def test_every_law_s_gains_appear_as_controls_and_a_control_change_runs(law):
+    from formationlab.session import controls
+
+    sc = fl.get_scenario("line-forward").with_overrides({"law.name": law})
+    found = {c.path: c for c in controls(sc)}
+    law_def = fl.get_law(law)
+    scalar = [g.name for g in law_def.gains if not hasattr(sc.law.gains()[g.name], "shape")]
+    assert {f"law.{g}" for g in scalar} <= set(found)
+    for name in scalar:
+        control = found[f"law.{name}"]
+        assert control.kind == "number" and control.live and control.doc
+    # every live numeric control can be set to a valid value of its own and the session runs
+    session = Session(sc)
+    session.advance(5)
+    for control in found.values():
+        if control.kind == "number" and control.live and control.value is not None:
+            session.set(control.path, control.value * 1.1 if control.value else 0.01)
+    assert session.advance(20).log.size != 0
+    assert found["law.name"].choices == tuple(fl.law_names()) and not found["law.name"].live
+
+
+def test_controls_follow_the_robot_model():
+    from formationlab.session import controls
+
+    sc = fl.get_scenario("line-forward").with_overrides({"model.name": "diff_drive"})
+    paths = {c.path for c in controls(sc)}
+    assert {"model.wheel_radius", "model.track", "model.wheel_torque_max"} <= paths
+    assert "model.wheel_radius" not in {c.path for c in controls(fl.get_scenario("line-forward"))}
