@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MPLBACKEND := Agg
 
-.PHONY: demo test lint bench venv clean docs
+.PHONY: demo test lint bench venv clean docs dashboard browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,8 +25,18 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-test: lint
+# the browser tests need Debian's chromium and chromedriver (installed here when run as root)
+browser:
+	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
+	  { [ "$$(id -u)" = 0 ] && apt-get update -q && \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver; } || \
+	  { echo "install chromium and chromium-driver (Debian) for the browser tests"; exit 1; }
+
+test: lint browser
 	$(BIN)/python -m pytest -q -n 2
+
+dashboard: $(STAMP)
+	$(BIN)/formationlab dashboard door-crossing
 
 bench: $(STAMP)
 	$(BIN)/formationlab bench

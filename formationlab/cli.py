@@ -436,6 +436,52 @@ def bench(
         _out.print(format_table(rows))
 
 
+@app.command()
+def dashboard(
+    scenario: Annotated[
+        str, typer.Argument(help="built-in scenario name or YAML file to open first")
+    ] = "door-crossing",
+    host: Annotated[str, typer.Option("--host", help="address to listen on")] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", help="port (0: any free one)")] = 5006,
+    autoplay: Annotated[bool, typer.Option("--autoplay", help="play when a page opens")] = False,
+    no_browser: Annotated[bool, typer.Option("--no-browser", help="do not open a browser")] = False,
+    workdir: Annotated[
+        Path | None, typer.Option("--workdir", help="the only folder pages write (downloads)")
+    ] = None,
+) -> None:
+    """Serve the live simulator in the browser: watch the team, change any parameter."""
+    try:
+        from formationlab.dashboard import is_loopback, serve
+    except ImportError as exc:
+        _fail(
+            ConfigError(
+                "dashboard", exc.name, "Panel installed", "pip install formationlab[dashboard]"
+            )
+        )
+        return
+    if not 0 <= port <= 65535:
+        _fail(ConfigError("--port", port, "a port number from 0 to 65535"))
+        return
+    if not is_loopback(host):
+        _err.print(
+            f"warning: listening on {host}: anyone who can reach this machine on that network "
+            "can open and drive the simulator",
+            markup=False, highlight=False,
+        )  # fmt: skip
+
+    def ready(url: str) -> None:
+        _out.print(f"formationlab dashboard: {url}", markup=False, highlight=False)
+        sys.stdout.flush()
+
+    try:
+        serve(scenario, host=host, port=port, autoplay=autoplay, show=not no_browser,
+              workdir=workdir, ready=ready)  # fmt: skip
+    except FormationLabError as exc:
+        _fail(exc)
+    except OSError as exc:
+        _fail(ConfigError("--port", port, "a free port", exc.strerror))
+
+
 def main() -> None:
     """Entry point of the ``formationlab`` script."""
     try:

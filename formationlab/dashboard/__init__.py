@@ -1,0 +1,86 @@
+"""The live simulator in the browser: ``formationlab dashboard`` (Panel on the Bokeh server).
+
+One Python process serves every tab; each tab is its own :class:`~formationlab.session.Session`
+(:class:`~formationlab.dashboard.app.DashboardApp` builds its page). Panel and Bokeh are the
+``dashboard`` extra: ``pip install formationlab[dashboard]``.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import tempfile
+from pathlib import Path
+from typing import Any
+
+__all__ = ["is_loopback", "serve"]
+
+#: Idle sessions (tab closed or gone) are dropped after this long.
+IDLE_S = 120
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` only listens on this machine (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def serve(
+    scenario: Any = "door-crossing",
+    *,
+    host: str = "127.0.0.1",
+    port: int = 5006,
+    autoplay: bool = False,
+    show: bool = True,
+    workdir: str | Path | None = None,
+    ready: Any = None,
+) -> None:
+    """Serve the dashboard until interrupted (blocking).
+
+    ``scenario`` is validated before the server starts (a bad one raises its ConfigError);
+    ``workdir`` is the only folder the pages write (default: a new temporary folder);
+    ``ready(url)`` is called once the server listens.
+    """
+    import panel as pn
+
+    from formationlab.dashboard.app import DashboardApp
+    from formationlab.session import Session
+    from formationlab.simulation import to_scenario
+
+    first = to_scenario(scenario)
+    Session(first)  # compiles: a scenario that cannot run is refused before serving
+    folder = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix="formationlab-"))
+    folder.mkdir(parents=True, exist_ok=True)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    pn.extension()
+
+    def page() -> Any:
+        return DashboardApp(first, autoplay=autoplay, workdir=folder).layout
+
+    server = pn.serve(
+        {"/": page},
+        port=port,
+        address=host,
+        websocket_origin=[f"{host}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"],
+        show=False,
+        start=False,
+        title="formationlab — live simulator",
+        check_unused_sessions_milliseconds=10_000,
+        unused_session_lifetime_milliseconds=IDLE_S * 1000,
+    )
+    url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{server.port}/"
+    if ready is not None:
+        ready(url)
+    if show:
+        import webbrowser
+
+        server.io_loop.add_callback(lambda: webbrowser.open(url))
+    server.start()
+    try:
+        server.io_loop.start()
+    except KeyboardInterrupt:
+        server.stop()

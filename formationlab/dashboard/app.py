@@ -1,0 +1,613 @@
+"""The live simulator's page: a thin Panel/Bokeh shell over :class:`formationlab.session.Session`.
+
+Every browser tab gets its own :class:`DashboardApp` (Panel builds the page once per Bokeh
+session), so one tab's input, errors or diverging team never touch another. A periodic callback
+advances the session by as many control ticks as the chosen speed asks for and pushes only the
+new points (``ColumnDataSource.stream`` with a rollover; the robots' few positions are
+replaced). Every control is generated from :func:`formationlab.session.controls` (the schema
+and the registries); a change goes through :meth:`Session.set`, so the page shows exactly the
+scenario's own validation messages.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import panel as pn
+import yaml
+from bokeh.models import ColumnDataSource, LabelSet, Span
+from bokeh.plotting import figure
+
+from formationlab.catalogue import scenario_names
+from formationlab.errors import FormationLabError
+from formationlab.layout import LOG_COLUMNS
+from formationlab.metrics import formation_error, shape_error
+from formationlab.session import Control, Session, controls
+
+__all__ = ["SPEEDS", "DashboardApp"]
+
+LOG = logging.getLogger("formationlab.dashboard")
+
+#: Simulation speed choices: real-time factor, or None for as fast as possible.
+SPEEDS: dict[str, float | None] = {
+    "0.1×": 0.1,
+    "0.5×": 0.5,
+    "1×": 1.0,
+    "2×": 2.0,
+    "5×": 5.0,
+    "10×": 10.0,
+    "100×": 100.0,
+    "as fast as possible": None,
+}
+FRAME_MS = 33  # ~30 frames/s
+FAST_BUDGET_S = 0.025  # wall time per frame spent simulating in "as fast as possible"
+TRAIL = 600  # points kept per trail
+SERIES = 4000  # points kept per time series
+COL = {name: k for k, name in enumerate(LOG_COLUMNS)}
+PALETTE = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+)
+
+
+def _css(path: str) -> str:
+    """The CSS class that names a control in the page (browser tests find it by this)."""
+    return "fl-" + path.replace(".", "-").replace("_", "-")
+
+
+class DashboardApp:
+    """One browser tab's page and its session.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        What to load first (a built-in name or a YAML path inside the work folder).
+    autoplay : bool
+        Start playing as soon as the page opens.
+    workdir : Path
+        The only folder the page may write (downloads are staged there).
+    """
+
+    def __init__(self, scenario: Any, autoplay: bool = False, workdir: Path | None = None):
+        self.workdir = Path(workdir) if workdir else Path.cwd()
+        self.session = Session(scenario)
+        self.playing = False
+        self.speed: float | None = 1.0
+        self._callback: Any = None
+        self._last_wall = time.perf_counter()
+        self._owed_ticks = 0.0
+        self._fired = 0
+        self._metrics_at = 0.0
+        self._fast_ticks = 50
+        self._build()
+        if autoplay:
+            self.play()
+
+    # ----------------------------------------------------------------------- building
+
+    def _build(self) -> None:
+        self.status = pn.pane.Markdown("", css_classes=["fl-status"])
+        self.verdict = pn.pane.Markdown("", css_classes=["fl-verdict"])
+        self.message = pn.pane.Str(
+            "", visible=False, css_classes=["fl-message"], styles={"color": "#b00"}
+        )
+        self.metrics = pn.pane.Markdown("", css_classes=["fl-metrics"])
+        play = pn.widgets.Button(name="▶ play", button_type="primary", css_classes=["fl-play"])
+        pause = pn.widgets.Button(name="❚❚ pause", css_classes=["fl-pause"])
+        step = pn.widgets.Button(name="step one tick", css_classes=["fl-step"])
+        reset = pn.widgets.Button(name="reset", css_classes=["fl-reset"])
+        pin = pn.widgets.Button(name="pin this run", css_classes=["fl-pin"])
+        play.on_click(lambda _: self.play())
+        pause.on_click(lambda _: self.pause())
+        step.on_click(lambda _: self.step())
+        reset.on_click(lambda _: self.reset())
+        pin.on_click(lambda _: self.pin())
+        speed = pn.widgets.Select(
+            name="speed", options=list(SPEEDS), value="1×", css_classes=["fl-speed"]
+        )
+        speed.param.watch(lambda e: setattr(self, "speed", SPEEDS[e.new]), "value")
+        self.picker = pn.widgets.Select(
+            name="scenario",
+            options=scenario_names(),
+            value=self._loaded_name(),
+            css_classes=["fl-scenario"],
+        )
+        self.picker.param.watch(lambda e: self.load(e.new), "value")
+        self.yaml_text = pn.widgets.TextAreaInput(
+            name="or paste a scenario (YAML)", height=120, css_classes=["fl-yaml"]
+        )
+        load_yaml = pn.widgets.Button(name="load YAML", css_classes=["fl-load-yaml"])
+        load_yaml.on_click(lambda _: self.load_text(self.yaml_text.value))
+        upload = pn.widgets.FileInput(accept=".yaml,.yml", css_classes=["fl-upload"])
+        upload.param.watch(lambda e: self.load_text(_decode(e.new)), "value")
+        # plain text: a field path such as law.kg must not turn into a link
+        self.yaml_error = pn.pane.Str("", css_classes=["fl-yaml-error"], styles={"color": "#b00"})
+        save = pn.widgets.FileDownload(
+            callback=self._saved_yaml,
+            filename="session.yaml",
+            label="save scenario (YAML)",
+            css_classes=["fl-save"],
+        )
+        traj = pn.widgets.FileDownload(
+            callback=lambda: self._run_file("trajectory.parquet"),
+            filename="trajectory.parquet",
+            label="trajectory.parquet",
+            css_classes=["fl-save-traj"],
+        )
+        report = pn.widgets.FileDownload(
+            callback=lambda: self._run_file("report.html"),
+            filename="report.html",
+            label="report.html",
+            css_classes=["fl-save-report"],
+        )
+        self.controls_box = pn.Column(sizing_mode="stretch_width")
+        self.plots = pn.Column(sizing_mode="stretch_width")
+        sidebar = pn.Column(
+            pn.pane.Markdown("## formationlab — live simulator"),
+            pn.Row(play, pause, step, reset),
+            speed,
+            self.status,
+            self.verdict,
+            self.message,
+            self.picker,
+            self.yaml_text,
+            pn.Row(load_yaml, upload),
+            self.yaml_error,
+            pn.Row(pin, save),
+            pn.Row(traj, report),
+            pn.pane.Markdown("### parameters"),
+            self.controls_box,
+            width=420,
+        )
+        self.layout = pn.Row(
+            sidebar, pn.Column(self.plots, self.metrics), sizing_mode="stretch_width"
+        )
+        self._rebuild()
+
+    def _loaded_name(self) -> str | None:
+        name = self.session.scenario.name
+        return name if name in scenario_names() else None
+
+    def _rebuild(self) -> None:
+        """New plots and controls for the session's scenario (after a load or a restart)."""
+        self._fired = 0
+        self.controls_box[:] = [self._widget(c) for c in controls(self.session.scenario)]
+        self.plots[:] = self._figures()
+        self._show_verdict()
+        self._show_status()
+
+    def _widget(self, control: Control) -> Any:
+        label = control.path + ("" if control.live else "  (restarts)")
+        css = [_css(control.path)]
+        if control.kind == "choice":
+            widget = pn.widgets.Select(
+                name=label, options=list(control.choices), value=control.value, css_classes=css
+            )
+        elif control.kind == "bool":
+            widget = pn.widgets.Checkbox(name=label, value=bool(control.value), css_classes=css)
+        else:
+            start = control.minimum if control.minimum is not None else None
+            widget = pn.widgets.FloatInput(
+                name=label,
+                value=control.value,
+                start=start,
+                css_classes=css,
+                description=control.doc or None,
+            )
+        widget.param.watch(lambda e, path=control.path: self.change(path, e.new), "value")
+        return widget
+
+    def _figures(self) -> list[Any]:
+        cs = self.session._base  # the loaded scenario's compiled form (world, topology)
+        n = cs.n_robots
+        plan = figure(
+            title="plan view",
+            match_aspect=True,
+            height=480,
+            sizing_mode="stretch_width",
+            tools="pan,wheel_zoom,box_zoom,reset,save",
+        )
+        for segment in cs.geometry.segments:
+            plan.line(
+                [segment[0], segment[2]], [segment[1], segment[3]], line_width=3, color="#444"
+            )
+        for feature in cs.geometry.features.values():
+            if feature.kind == "obstacle":
+                plan.patch(feature.vertices[:, 0], feature.vertices[:, 1], color="#bbb")
+        self.frame_src = ColumnDataSource({"x": cs.frame[::200, 0], "y": cs.frame[::200, 1]})
+        plan.line("x", "y", source=self.frame_src, color="#999", line_dash="dashed")
+        self.trail_src = ColumnDataSource({"x": [], "y": [], "c": []})
+        plan.scatter("x", "y", source=self.trail_src, size=2, color="c", alpha=0.4)
+        self.edge_src = ColumnDataSource({"xs": [], "ys": []})
+        plan.multi_line("xs", "ys", source=self.edge_src, color="#9ab", line_width=1)
+        self.slot_src = ColumnDataSource({"x": [], "y": []})
+        plan.scatter("x", "y", source=self.slot_src, marker="x", size=10, color="black")
+        self.robot_src = ColumnDataSource(
+            {"x": [], "y": [], "hx": [], "hy": [], "r": [], "c": [], "label": []}
+        )
+        plan.circle(
+            "x",
+            "y",
+            radius="r",
+            source=self.robot_src,
+            fill_color="c",
+            fill_alpha=0.5,
+            line_color="c",
+        )
+        plan.segment("x", "y", "hx", "hy", source=self.robot_src, color="black", line_width=2)
+        plan.add_layout(
+            LabelSet(
+                x="x",
+                y="y",
+                text="label",
+                source=self.robot_src,
+                x_offset=6,
+                y_offset=6,
+                text_font_size="9pt",
+            )
+        )
+        self.edges = cs.topology.edges()
+        self.radius = cs.radius
+        self.colors = [PALETTE[i % len(PALETTE)] for i in range(n)]
+
+        self.err_src = ColumnDataSource({"t": [], "e": [], "shape": []})
+        err = figure(
+            title="formation error e(t) and shape error [m]",
+            y_axis_type="log",
+            height=230,
+            sizing_mode="stretch_width",
+        )
+        err.line("t", "e", source=self.err_src, legend_label="formation", line_width=2)
+        err.line("t", "shape", source=self.err_src, legend_label="shape", color="#ff7f0e")
+        for k, pin in enumerate(self.session.pins):
+            e = formation_error(pin.log)
+            err.line(
+                pin.t,
+                np.maximum(e, 1e-12),
+                color=PALETTE[(k + 2) % len(PALETTE)],
+                line_dash="dotted",
+                legend_label=pin.label,
+            )
+        err.legend.location = "top_right"
+        self.err_fig = err
+        shown = min(n, 12)  # per-robot series for a readable number of robots
+        self.robot_err_src = ColumnDataSource({"t": [], **{f"e{i}": [] for i in range(shown)}})
+        rob = figure(
+            title="per-robot error [m]",
+            height=200,
+            sizing_mode="stretch_width",
+            y_axis_type="log",
+            x_range=err.x_range,
+        )
+        self.motion_src = ColumnDataSource(
+            {"t": [], **{f"{k}{i}": [] for i in range(shown) for k in ("th", "v", "F", "tau")}}
+        )
+        head = figure(
+            title="heading θ [rad] and speed v [m/s]",
+            height=200,
+            sizing_mode="stretch_width",
+            x_range=err.x_range,
+        )
+        force = figure(
+            title="F [N] and τ [N·m]", height=200, sizing_mode="stretch_width", x_range=err.x_range
+        )
+        for i in range(shown):
+            c = self.colors[i]
+            rob.line("t", f"e{i}", source=self.robot_err_src, color=c)
+            head.line("t", f"th{i}", source=self.motion_src, color=c)
+            head.line("t", f"v{i}", source=self.motion_src, color=c, line_dash="dashed")
+            force.line("t", f"F{i}", source=self.motion_src, color=c)
+            force.line("t", f"tau{i}", source=self.motion_src, color=c, line_dash="dashed")
+        self.shown = shown
+        return [
+            pn.pane.Bokeh(plan),
+            pn.pane.Bokeh(err),
+            pn.pane.Bokeh(rob),
+            pn.Row(pn.pane.Bokeh(head), pn.pane.Bokeh(force)),
+        ]
+
+    # ----------------------------------------------------------------------- actions
+
+    def play(self) -> None:
+        if self.playing:
+            return
+        self.playing = True
+        self._last_wall = time.perf_counter()
+        self._owed_ticks = 0.0
+        if pn.state.curdoc is not None and self._callback is None:
+            self._callback = pn.state.add_periodic_callback(self.frame, period=FRAME_MS)
+
+    def pause(self) -> None:
+        self.playing = False
+        if self._callback is not None:
+            self._callback.stop()
+            self._callback = None
+        self._show_status()
+
+    def step(self) -> None:
+        self._push(self.session.advance(1))
+
+    def reset(self) -> None:
+        self.pause()
+        self.session.reset()
+        self._rebuild()
+
+    def pin(self) -> None:
+        try:
+            self.session.pin()
+        except FormationLabError as exc:
+            self._error(str(exc))
+            return
+        self.plots[:] = self._figures()
+        self._replay()
+
+    def load(self, name: str) -> None:
+        if not name:
+            return
+        self.pause()
+        try:
+            self.session = Session(name)
+        except FormationLabError as exc:
+            self._error(str(exc))
+            return
+        self._rebuild()
+
+    def load_text(self, text: str) -> None:
+        from formationlab.scenario import parse_scenario
+        from formationlab.yamlio import load_text
+
+        self.pause()
+        try:
+            data = load_text(text or "", source="pasted scenario")
+            session = Session(parse_scenario(data, source="pasted scenario"))
+        except FormationLabError as exc:
+            self.yaml_error.object = f"error: {exc}"
+            LOG.info("rejected a scenario: %s", exc)
+            return
+        self.yaml_error.object = ""
+        self.session = session
+        self._rebuild()
+
+    def change(self, path: str, value: Any) -> None:
+        """A control moved: the session takes it at the next tick (or restarts)."""
+        if isinstance(value, float) and not math.isfinite(value):
+            self._error(f"{path}: got {value!r}, expected a finite number")
+            return
+        try:
+            result = self.session.set(path, value)
+        except FormationLabError as exc:
+            self._error(str(exc))
+            LOG.info("rejected a change: %s", exc)
+            return
+        self.message.visible = False
+        if result.restarted:
+            was = self.playing
+            self.pause()
+            self._rebuild()
+            self._error(f"{path} cannot change mid-run: restarted at t = 0 with it", "info")
+            if was:
+                self.play()
+        else:
+            self._show_verdict()
+
+    # ----------------------------------------------------------------------- frames
+
+    def frame(self) -> None:
+        """The periodic callback: run as many ticks as the speed asks for, push the points."""
+        if not self.playing:
+            return
+        if self.session.finished:
+            self.pause()
+            return
+        now = time.perf_counter()
+        period = self.session.scenario.integration.control_period
+        try:
+            if self.speed is None:
+                # as fast as possible: one chunk a frame, sized to spend FAST_BUDGET_S on it
+                chunk = self.session.advance(self._fast_ticks)
+                spent = time.perf_counter() - now
+                if spent < FAST_BUDGET_S / 2:
+                    self._fast_ticks = min(self._fast_ticks * 2, 100_000)
+                elif spent > FAST_BUDGET_S:
+                    self._fast_ticks = max(1, self._fast_ticks // 2)
+                self._push(chunk)
+            else:
+                self._owed_ticks += (now - self._last_wall) * self.speed / period
+                ticks = int(self._owed_ticks)
+                if ticks:
+                    self._owed_ticks -= ticks
+                    self._push(self.session.advance(min(ticks, 20_000)))
+        except FormationLabError as exc:  # pragma: no cover - the engine reports, not raises
+            self._error(str(exc))
+            self.pause()
+        self._last_wall = now
+
+    def _push(self, chunk: Any, draw: bool = True) -> None:
+        if not len(chunk.t):
+            self._show_status()
+            return
+        log = chunk.log
+        e = formation_error(log)
+        s = shape_error(log, self.edges) if len(self.edges) else np.zeros_like(e)
+        every = max(1, len(chunk.t) // 8)  # a few points per frame are enough to draw
+        pick = slice(None, None, every)
+        floor = 1e-12
+        self.err_src.stream(
+            {
+                "t": chunk.t[pick],
+                "e": np.maximum(e[pick], floor),
+                "shape": np.maximum(s[pick], floor),
+            },
+            rollover=SERIES,
+        )
+        h = log[pick][:, :, [COL["hx"], COL["hy"]]] - log[pick][:, :, [COL["hx_d"], COL["hy_d"]]]
+        robot_e = np.hypot(h[..., 0], h[..., 1])
+        self.robot_err_src.stream(
+            {
+                "t": chunk.t[pick],
+                **{f"e{i}": np.maximum(robot_e[:, i], floor) for i in range(self.shown)},
+            },
+            rollover=SERIES,
+        )
+        sub = log[pick]
+        self.motion_src.stream(
+            {
+                "t": chunk.t[pick],
+                **{
+                    f"{k}{i}": sub[:, i, COL[col]]
+                    for i in range(self.shown)
+                    for k, col in (("th", "theta"), ("v", "v"), ("F", "F"), ("tau", "tau"))
+                },
+            },
+            rollover=SERIES,
+        )
+        last = log[-1]
+        n = last.shape[0]
+        trail_every = max(1, n // 50)
+        every = slice(None, None, trail_every)
+        self.trail_src.stream(
+            {"x": last[every, COL["hx"]], "y": last[every, COL["hy"]], "c": self.colors[every]},
+            rollover=TRAIL * 5,
+        )
+        if draw:
+            self._draw_team(last)
+            self._mark_switches()
+            self._show_status()
+            now = time.perf_counter()
+            if now - self._metrics_at > 1.0 or self.session.finished:
+                self._metrics_at = now
+                self._show_metrics()
+
+    def _draw_team(self, last: np.ndarray) -> None:
+        x, y, th = last[:, COL["x"]], last[:, COL["y"]], last[:, COL["theta"]]
+        r = self.radius
+        self.robot_src.data = {
+            "x": x,
+            "y": y,
+            "hx": x + r * np.cos(th),
+            "hy": y + r * np.sin(th),
+            "r": r,
+            "c": self.colors,
+            "label": [str(i + 1) for i in range(len(x))],
+        }
+        self.slot_src.data = {"x": last[:, COL["hx_d"]], "y": last[:, COL["hy_d"]]}
+        hx, hy = last[:, COL["hx"]], last[:, COL["hy"]]
+        self.edge_src.data = {
+            "xs": [[hx[i], hx[j]] for i, j in self.edges],
+            "ys": [[hy[i], hy[j]] for i, j in self.edges],
+        }
+
+    def _mark_switches(self) -> None:
+        fired = self.session._carry.fire_time[0]
+        for t in fired[self._fired :]:
+            if np.isnan(t):
+                break
+            self.err_fig.add_layout(
+                Span(
+                    location=float(t), dimension="height", line_color="#2ca02c", line_dash="dashed"
+                )
+            )
+            self._fired += 1
+
+    def _replay(self) -> None:
+        """Redraw the run so far (after the plots were rebuilt)."""
+        if self.session._logs:
+            from formationlab.session import Chunk
+
+            log = np.concatenate(self.session._logs)
+            t = np.concatenate(self.session._row_steps) * self.session._base.timing.dt
+            self._push(Chunk(t, log, np.empty((0, 9))))
+
+    # ----------------------------------------------------------------------- text
+
+    def _show_status(self) -> None:
+        s = self.session
+        state = (
+            "diverged"
+            if s.diverged
+            else "finished"
+            if s.finished
+            else ("playing" if self.playing else "paused")
+        )
+        self.status.object = (
+            f"**t = {s.time:.2f} s** · tick {s.tick} · {state} · "
+            f"{s.scenario.n_robots} robots · {s.scenario.law.name} law"
+        )
+
+    def _show_verdict(self) -> None:
+        try:
+            p = self.session.verdict()
+        except FormationLabError as exc:
+            self.verdict.object = f"predictor: {exc}"
+            return
+        lines = p.explain().splitlines()
+        self.verdict.object = f"**predicted: {p.verdict}**  \n" + "  \n".join(lines)
+
+    def _show_metrics(self) -> None:
+        """The run's metrics so far (a few headline ones; the files have them all)."""
+        team = self.session.result().metrics()["team"]
+        keys = (
+            "final_error_m",
+            "max_error_m",
+            "settling_time_s",
+            "min_separation_m",
+            "min_clearance_m",
+            "collisions",
+            "diverged",
+            "saturated_fraction",
+        )
+        rows = [f"| {k} | {_cell(team.get(k))} |" for k in keys if k in team]
+        self.metrics.object = "\n".join(["| metric (so far) | value |", "| --- | --- |", *rows])
+
+    def _error(self, text: str, kind: str = "error") -> None:
+        self.message.object = f"{kind}: {text}"
+        self.message.visible = True
+
+    # ----------------------------------------------------------------------- files
+
+    def _saved_yaml(self) -> io.StringIO:
+        return io.StringIO(
+            yaml.safe_dump(self.session.scenario_data(), sort_keys=False, allow_unicode=True)
+        )
+
+    def _run_file(self, name: str) -> io.BytesIO:
+        """Write the run so far into the work folder and hand one of its files over."""
+        import tempfile
+
+        from formationlab.viz.report import save_figures, write_report
+
+        result = self.session.result()
+        folder = Path(tempfile.mkdtemp(prefix="session-", dir=self.workdir))
+        result.write_files(folder)
+        if name == "report.html":
+            write_report(result, folder, save_figures(result, folder))
+        return io.BytesIO((folder / name).read_bytes())
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return "—" if value is None else str(value)
+
+
+def _decode(data: bytes | None) -> str:
+    if not data:
+        return ""
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return "\x00not utf-8"  # refused by the YAML reader with its own message

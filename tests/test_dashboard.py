@@ -1,0 +1,313 @@
+"""The live simulator in a real headless browser (Debian's chromium + chromedriver, Selenium).
+
+A real ``formationlab dashboard`` server runs on loopback; the page is driven the way a user's
+browser drives it: values set on the page's widgets are sent to the server by Bokeh's own
+client, and what the tests read is what the page shows. Screenshots for docs/dashboard.md are
+written by these tests (``FORMATIONLAB_SCREENSHOTS=docs/img`` to refresh them).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytestmark = pytest.mark.slow
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMEDRIVER = "/usr/bin/chromedriver"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """A dashboard on loopback, opening the door crossing with a little latency."""
+    work = tmp_path_factory.mktemp("work")
+    scenario = work / "door.yaml"
+    import formationlab as fl
+
+    data = (
+        fl.get_scenario("door-crossing")
+        .with_overrides({"comms.latency_own": 0.05, "comms.latency_neighbour": 0.05})
+        .resolved()
+    )
+    scenario.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    port = _free_port()
+    started = time.perf_counter()
+    log = work / "server.log"  # a file, not a pipe: a full pipe would stall the server
+    with log.open("w") as sink:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "formationlab", "dashboard", str(scenario), "--port",
+             str(port), "--no-browser", "--workdir", str(work)],
+            stdout=sink, stderr=subprocess.STDOUT, text=True,
+        )  # fmt: skip
+    url = None
+    while url is None and time.perf_counter() - started < 120:
+        if proc.poll() is not None:
+            raise RuntimeError(log.read_text())
+        for line in log.read_text().splitlines():
+            if line.startswith("formationlab dashboard: "):
+                url = line.split(": ", 1)[1].strip()
+        time.sleep(0.1)
+    assert url == f"http://127.0.0.1:{port}/"
+    yield {"url": url, "proc": proc, "work": work, "port": port, "started": started}
+    proc.terminate()
+    proc.wait(20)
+
+
+def _browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                "--window-size=1600,1150"):  # fmt: skip
+        opts.add_argument(arg)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+
+
+@pytest.fixture
+def page(server):
+    driver = _browser()
+    yield driver
+    driver.quit()
+
+
+# Bokeh's client keeps every model of the page; the widgets carry css classes named after the
+# scenario path they control (fl-law-kf for law.kf), set by formationlab.dashboard.app.
+_FIND = """
+const cls = arguments[0];
+for (const doc of Bokeh.documents) for (const m of doc.all_models) {
+  if (m.css_classes && m.css_classes.includes(cls)) { return m; }
+}
+return null;"""
+
+
+def _wait(condition, timeout=60.0, every=0.2):
+    end = time.perf_counter() + timeout
+    while time.perf_counter() < end:
+        value = condition()
+        if value:
+            return value
+        time.sleep(every)
+    raise AssertionError("timed out")
+
+
+def _open(driver, url):
+    driver.get(url)
+    _wait(lambda: driver.execute_script("return window.Bokeh && Bokeh.documents.length > 0 && "
+                                        "Bokeh.documents[0].all_models.size > 10"))  # fmt: skip
+    return driver
+
+
+def _text(driver, cls: str) -> str:
+    """What a pane shows, as plain text (tags dropped, entities decoded)."""
+    import html
+    import re
+
+    raw = driver.execute_script(_FIND.replace("return m;", "return m.text;"), cls) or ""
+    return html.unescape(re.sub(r"<[^>]+>", "", html.unescape(raw)))
+
+
+def _set(driver, cls: str, value) -> None:
+    done = driver.execute_script(
+        _FIND.replace("return m;", "m.value = arguments[1]; return true;"), cls, value
+    )
+    assert done, cls
+
+
+def _click(driver, cls: str) -> None:
+    # a button press, the event Bokeh's client sends when the button is clicked
+    done = driver.execute_script(
+        _FIND.replace(
+            "return m;",
+            'm.trigger_event(new (Bokeh.require("core/bokeh_events").ButtonClick)()); return true;',
+        ),
+        cls,
+    )
+    assert done, cls
+
+
+def _sim_time(driver) -> float:
+    text = _text(driver, "fl-status")
+    return float(text.split("t = ")[1].split(" s")[0]) if "t = " in text else -1.0
+
+
+def _severe(driver) -> list[str]:
+    return [e["message"] for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+
+
+def _shoot(driver, name: str) -> None:
+    folder = os.environ.get("FORMATIONLAB_SCREENSHOTS")
+    if folder:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        driver.save_screenshot(str(Path(folder) / name))
+
+
+def test_the_page_loads_plays_and_the_first_frame_comes_quickly(server, page):
+    _open(page, server["url"])
+    assert "paused" in _text(page, "fl-status") and _sim_time(page) == 0.0
+    assert "predicted: converges" in _text(page, "fl-verdict")
+    _click(page, "fl-play")
+    _wait(lambda: _sim_time(page) > 0.5)
+    t0, w0 = _sim_time(page), time.perf_counter()
+    time.sleep(2.0)
+    rate = (_sim_time(page) - t0) / (time.perf_counter() - w0)
+    assert 0.5 < rate < 1.5, rate  # 1× real time
+    _shoot(page, "dashboard-door.png")
+    assert _severe(page) == []
+
+
+def test_a_gain_change_updates_the_verdict_and_the_running_simulation(server, page):
+    _open(page, server["url"])
+    _set(page, "fl-speed", "10×")
+    _click(page, "fl-play")
+    _wait(lambda: _sim_time(page) > 1.0)
+    _set(page, "fl-comms-latency-own", 0.25)
+    _set(page, "fl-comms-latency-neighbour", 0.25)
+    _set(page, "fl-law-kf", 4.0)
+    _wait(lambda: "predicted: diverges" in _text(page, "fl-verdict"))
+    _wait(lambda: _sim_time(page) > 8.0)
+    _click(page, "fl-pause")
+    _shoot(page, "dashboard-diverges.png")
+    assert _severe(page) == []
+
+
+def test_a_bad_yaml_shows_its_error_on_the_page(server, page):
+    _open(page, server["url"])
+    _set(page, "fl-yaml", "law:\n  kg: -1\n")
+    _click(page, "fl-load-yaml")
+    _wait(lambda: "law.kg: got -1" in _text(page, "fl-yaml-error"))
+    assert "a gain > 0" in _text(page, "fl-yaml-error")
+    _set(page, "fl-yaml", "law: {kg: 1}\nlaw: {kg: 2}\n")
+    _click(page, "fl-load-yaml")
+    _wait(lambda: "second 'law'" in _text(page, "fl-yaml-error"))
+    _set(page, "fl-law-kg", -3.0)  # a bad control value: refused, shown, nothing changes
+    _wait(lambda: "a gain > 0" in _text(page, "fl-message"))
+    assert _severe(page) == []
+
+
+def test_save_then_the_command_line_gives_the_same_trajectory(server, page, tmp_path):
+    import formationlab as fl
+
+    _open(page, server["url"])
+    _click(page, "fl-step")
+    _wait(lambda: _sim_time(page) > 0.0)
+    _set(page, "fl-law-kf", 1.2)
+    _set(page, "fl-speed", "as fast as possible")
+    _click(page, "fl-play")
+    _wait(lambda: "finished" in _text(page, "fl-status"), timeout=120)
+    # the saved YAML, as the download button gets it from the server
+    saved = page.execute_script(_FIND.replace("return m;", "return m.data || m.label;"), "fl-save")
+    assert saved is not None
+    data = _download(server, page)
+    path = tmp_path / "saved.yaml"
+    path.write_text(data, encoding="utf-8")
+    scenario = yaml.safe_load(data)
+    assert scenario["events"] and scenario["events"][0]["set"] == {"law.kf": 1.2}
+    result = fl.simulate(fl.load_scenario(path))
+    shown = _download_trajectory(page, data, tmp_path)
+    np.testing.assert_array_equal(result.log, shown.log)
+
+
+def _fetch(page, cls: str, timeout: float = 60.0) -> bytes:
+    """The file a download button hands over: a click asks the server for it (Panel's
+    FileDownload counts clicks), which sends it back base64-encoded in the widget's data."""
+    import base64
+
+    page.execute_script(_FIND.replace("return m;", "m.data = null; return true;"), cls)
+    page.execute_script(_FIND.replace("return m;", "m.clicks = m.clicks + 1; return true;"), cls)
+    data = _wait(lambda: page.execute_script(_FIND.replace("return m;", "return m.data;"), cls),
+                 timeout=timeout)  # fmt: skip
+    return base64.b64decode(data.split(",", 1)[1])
+
+
+def _download(server, page) -> str:
+    return _fetch(page, "fl-save").decode("utf-8")
+
+
+def _download_trajectory(page, saved_yaml: str, tmp_path):
+    import formationlab as fl
+
+    folder = tmp_path / "shown"
+    folder.mkdir()
+    (folder / "trajectory.parquet").write_bytes(_fetch(page, "fl-save-traj"))
+    (folder / "scenario.yaml").write_text(saved_yaml, encoding="utf-8")
+    return fl.SimulationResult.load(folder)
+
+
+def test_two_tabs_are_independent(server, page):
+    other = _browser()
+    try:
+        _open(page, server["url"])
+        _open(other, server["url"])
+        _set(page, "fl-law-kf", 3.0)
+        _click(page, "fl-play")
+        _wait(lambda: _sim_time(page) > 0.5)
+        assert _sim_time(other) == 0.0
+        assert json.loads(json.dumps(_text(other, "fl-status"))).count("paused") == 1
+        other_kf = other.execute_script(_FIND.replace("return m;", "return m.value;"),
+                                        "fl-law-kf")  # fmt: skip
+        assert other_kf == 0.5
+    finally:
+        other.quit()
+
+
+def test_the_server_survives_malformed_messages_and_twenty_sessions(server):
+    """Raw websocket clients (not the page): garbage, a message of the wrong shape, a value
+    of the wrong type for a widget; then twenty sessions at once; the server answers all."""
+    import asyncio
+
+    from bokeh.client import pull_session
+
+    port = server["port"]
+    url = server["url"]
+
+    async def garbage() -> None:
+        from tornado.websocket import websocket_connect
+
+        for payload in ("not json", '{"msgtype": "PATCH-DOC"}', "\x00\xff" * 50, "[]"):
+            try:
+                ws = await websocket_connect(f"ws://127.0.0.1:{port}/ws")
+                await ws.write_message(payload)
+                await asyncio.wait_for(ws.read_message(), 2)
+                ws.close()
+            except Exception:  # the server may close the connection: that is the point
+                pass
+
+    asyncio.run(garbage())
+    sessions = []
+    for _ in range(20):
+        s = pull_session(url=url)
+        sessions.append(s)
+    # a client that sets a widget to a value of the wrong type: Bokeh refuses it server-side
+    doc = sessions[0].document
+    widget = next(m for m in doc.models if "fl-law-kf" in (getattr(m, "css_classes", None) or []))
+    with pytest.raises(ValueError):
+        widget.value = "not a number"
+    for s in sessions:
+        s.close()
+    assert server["proc"].poll() is None
+    with socket.create_connection(("127.0.0.1", port), timeout=5):
+        pass
+    driver = _browser()
+    try:
+        _open(driver, url)
+        assert "paused" in _text(driver, "fl-status")
+    finally:
+        driver.quit()
