@@ -40,6 +40,8 @@ from formationlab.scenario import Scenario
 __all__ = ["Prediction", "predict", "transition_matrix"]
 
 _DENSE_LIMIT = 1500
+#: Ticks a latency may span in the sampling suspect of :meth:`Prediction.explain`.
+_FAST_TICKS = 20
 
 
 @dataclass(frozen=True)
@@ -258,10 +260,17 @@ class Prediction:
                 ("without the latency", {"comms.latency_own": 0.0, "comms.latency_neighbour": 0.0})
             )
         if sc.integration.steps_per_tick > 1:
-            dt = sc.integration.dt
-            suspects.append(
-                (f"with control_period = dt = {dt:g} s", {"integration.control_period": dt})
-            )
+            g = sc.integration
+            # the fastest controller whose lifted model stays small: a latency spans at most
+            # _FAST_TICKS ticks of it (the model grows with the ticks a delay spans)
+            latency = max(sc.comms.latency_own, sc.comms.latency_neighbour)
+            steps = max(1, math.ceil(latency / _FAST_TICKS / g.dt - 1e-9))
+            period = steps * g.dt
+            if steps < g.steps_per_tick:
+                name = f"dt = {period:g} s" if steps == 1 else f"{period:g} s"
+                suspects.append(
+                    (f"with control_period = {name}", {"integration.control_period": period})
+                )
         if sc.comms.order == "sequential":
             suspects.append(("in synchronous order", {"comms.order": "synchronous"}))
         law = sc.law.resolved()

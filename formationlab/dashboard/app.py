@@ -46,6 +46,9 @@ SPEEDS: dict[str, float | None] = {
     "as fast as possible": None,
 }
 FRAME_MS = 33  # ~30 frames/s
+SERIES_EVERY = 3  # frames per update of the time-series plots (10 per second)
+STATUS_EVERY = 8  # frames per update of the status line
+METRICS_S = 2.0  # seconds between updates of the metrics table
 FAST_BUDGET_S = 0.025  # wall time per frame spent simulating in "as fast as possible"
 TRAIL = 600  # points kept per trail
 SERIES = 4000  # points kept per time series
@@ -93,6 +96,8 @@ class DashboardApp:
         self._fired = 0
         self._metrics_at = 0.0
         self._fast_ticks = 50
+        self._frames = 0
+        self._pending: list[Any] = []
         self._build()
         if autoplay:
             self.play()
@@ -440,6 +445,42 @@ class DashboardApp:
         if not len(chunk.t):
             self._show_status()
             return
+        # the robots move every frame; the time series (four plots) take every other frame's
+        # rows together, which halves what the browser redraws
+        self._pending.append(chunk)
+        self._frames += 1
+        if self._frames % SERIES_EVERY == 0 or self.session.finished or not self.playing:
+            self._stream_series(self._pending)
+            self._pending = []
+        last = chunk.log[-1]
+        n = last.shape[0]
+        trail_every = max(1, n // 50)
+        every = slice(None, None, trail_every)
+        self.trail_src.stream(
+            {"x": last[every, COL["hx"]], "y": last[every, COL["hy"]], "c": self.colors[every]},
+            rollover=TRAIL * 5,
+        )
+        if draw:
+            self._draw_team(last)
+            self._mark_switches()
+            if self._frames % STATUS_EVERY == 0 or self.session.finished or not self.playing:
+                self._show_status()
+            now = time.perf_counter()
+            if now - self._metrics_at > METRICS_S or self.session.finished:
+                self._metrics_at = now
+                self._show_metrics()
+
+    def _stream_series(self, chunks: list[Any]) -> None:
+        from formationlab.session import Chunk
+
+        if len(chunks) > 1:
+            chunk = Chunk(
+                np.concatenate([c.t for c in chunks]),
+                np.concatenate([c.log for c in chunks]),
+                np.empty((0, 9)),
+            )
+        else:
+            chunk = chunks[0]
         log = chunk.log
         e = formation_error(log)
         s = shape_error(log, self.edges) if len(self.edges) else np.zeros_like(e)
@@ -475,22 +516,6 @@ class DashboardApp:
             },
             rollover=SERIES,
         )
-        last = log[-1]
-        n = last.shape[0]
-        trail_every = max(1, n // 50)
-        every = slice(None, None, trail_every)
-        self.trail_src.stream(
-            {"x": last[every, COL["hx"]], "y": last[every, COL["hy"]], "c": self.colors[every]},
-            rollover=TRAIL * 5,
-        )
-        if draw:
-            self._draw_team(last)
-            self._mark_switches()
-            self._show_status()
-            now = time.perf_counter()
-            if now - self._metrics_at > 1.0 or self.session.finished:
-                self._metrics_at = now
-                self._show_metrics()
 
     def _draw_team(self, last: np.ndarray) -> None:
         x, y, th = last[:, COL["x"]], last[:, COL["y"]], last[:, COL["theta"]]
@@ -530,7 +555,8 @@ class DashboardApp:
 
             log = np.concatenate(self.session._logs)
             t = np.concatenate(self.session._row_steps) * self.session._base.timing.dt
-            self._push(Chunk(t, log, np.empty((0, 9))))
+            self._stream_series([Chunk(t, log, np.empty((0, 9)))])
+            self._draw_team(log[-1])
 
     # ----------------------------------------------------------------------- text
 
