@@ -204,3 +204,17 @@ def test_compare_set_overrides_reach_every_row_also_a_new_law(tmp_path):
     assert len(lines) == 1 and "law.dg: got 'dg'" in lines[0]
     assert "in the run law.name=saturated" in lines[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--port", "99999"], "--port: got 99999, expected a port number from 0 to 65535"),
+        (["door-crosing"], "did you mean 'door-crossing'"),
+    ],
+)
+def test_dashboard_bad_input_is_one_line_exit_2_before_serving(args, needle):
+    res = CliRunner().invoke(app, ["dashboard", *args, "--no-browser"])
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0]
