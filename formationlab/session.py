@@ -137,6 +137,25 @@ class Session:
         return self._current.scenario
 
     @property
+    def loaded(self) -> CompiledScenario:
+        """The compiled scenario as loaded (its world, topology and reference hold the run)."""
+        return self._base
+
+    @property
+    def switch_times(self) -> list[float]:
+        """Firing times of the planned switches that have fired so far [s]."""
+        fired = self._carry.fire_time[0]
+        return [float(t) for t in fired[~np.isnan(fired)]]
+
+    def logged(self) -> Chunk | None:
+        """Every row logged so far (None before the first advance)."""
+        if not self._logs:
+            return None
+        steps = np.concatenate(self._row_steps)
+        frame = self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
+        return Chunk(steps * self._base.timing.dt, np.concatenate(self._logs, axis=0), frame)
+
+    @property
     def tick(self) -> int:
         """The next control tick to run."""
         return self._carry.tick
@@ -246,14 +265,10 @@ class Session:
 
     def pin(self, label: str | None = None) -> Pin:
         """Keep the run so far for comparison (the oldest pin goes beyond :data:`MAX_PINS`)."""
-        if not self._logs:
+        so_far = self.logged()
+        if so_far is None:
             raise ConfigError("pin", "nothing run yet", "at least one advance() first")
-        g = self._base.timing
-        pin = Pin(
-            label or f"run {len(self.pins) + 1}",
-            np.concatenate(self._row_steps) * g.dt,
-            np.concatenate(self._logs, axis=0),
-        )
+        pin = Pin(label or f"run {len(self.pins) + 1}", so_far.t, so_far.log)
         self.pins = [*self.pins, pin][-MAX_PINS:]
         return pin
 

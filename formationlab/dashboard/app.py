@@ -217,7 +217,7 @@ class DashboardApp:
         return widget
 
     def _figures(self) -> list[Any]:
-        cs = self.session._base  # the loaded scenario's compiled form (world, topology)
+        cs = self.session.loaded  # the loaded scenario's compiled form (world, topology)
         n = cs.n_robots
         plan = figure(
             title="plan view",
@@ -537,10 +537,7 @@ class DashboardApp:
         }
 
     def _mark_switches(self) -> None:
-        fired = self.session._carry.fire_time[0]
-        for t in fired[self._fired :]:
-            if np.isnan(t):
-                break
+        for t in self.session.switch_times[self._fired :]:
             self.err_fig.add_layout(
                 Span(
                     location=float(t), dimension="height", line_color="#2ca02c", line_dash="dashed"
@@ -550,13 +547,10 @@ class DashboardApp:
 
     def _replay(self) -> None:
         """Redraw the run so far (after the plots were rebuilt)."""
-        if self.session._logs:
-            from formationlab.session import Chunk
-
-            log = np.concatenate(self.session._logs)
-            t = np.concatenate(self.session._row_steps) * self.session._base.timing.dt
-            self._stream_series([Chunk(t, log, np.empty((0, 9)))])
-            self._draw_team(log[-1])
+        so_far = self.session.logged()
+        if so_far is not None:
+            self._stream_series([so_far])
+            self._draw_team(so_far.log[-1])
 
     # ----------------------------------------------------------------------- text
 
