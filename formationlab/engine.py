@@ -690,6 +690,7 @@ def run_engine(
     *,
     carry: EngineCarry | None = None,
     ticks: int | None = None,
+    advance_carry: bool = False,
 ) -> EngineOutputs:
     """Run the kernel on a batch; inputs are copied, never modified.
 
@@ -699,9 +700,14 @@ def run_engine(
     included). The result's ``carry`` continues it; running a run in chunks gives the same
     numbers as running it at once, bit for bit. ``log`` may be a preallocated
     ``(B, rows, N, N_LOG)`` float64 array for the chunk's rows (e.g. to reuse memory in
-    benchmarks); rows a team did not reach stay NaN.
+    benchmarks); rows a team did not reach stay NaN. ``advance_carry=True`` moves the given
+    carry on in place instead of copying it (a live session's carry: its measurement ring can
+    be tens of MB, copied every frame otherwise).
     """
-    carry = start_carry(inp) if carry is None else carry.copy()
+    if carry is None:
+        carry = start_carry(inp)
+    elif not advance_carry:
+        carry = carry.copy()
     n_teams, n = carry.state.shape[:2]
     k0 = carry.tick
     k1 = inp.n_ticks + 1 if ticks is None else min(inp.n_ticks + 1, k0 + int(ticks))

@@ -99,10 +99,12 @@ class Session:
     def _load(self, scenario: Scenario) -> None:
         from formationlab.simulation import engine_inputs
 
-        data = scenario.resolved()
-        data["events"] = []
-        data["law"].pop("P", None)
-        self._base: CompiledScenario = parse_scenario(data).compile()
+        if scenario.events:  # the session records its own
+            data = scenario.resolved()
+            data["events"] = []
+            data["law"].pop("P", None)
+            scenario = parse_scenario(data, previous=scenario.compile())
+        self._base: CompiledScenario = scenario.compile()
         self._current = self._base
         self._events: list[dict[str, Any]] = []
         self._frames = engine_inputs([self._base]).frames
@@ -185,7 +187,7 @@ class Session:
             empty = np.empty((0, self._base.n_robots, N_LOG))
             return Chunk(np.empty(0), empty, np.empty((0, self._frames.shape[-1])))
         k0, s0 = self._carry.tick, self._carry.step
-        out = run_engine(self._inputs, carry=self._carry, ticks=ticks)
+        out = run_engine(self._inputs, carry=self._carry, ticks=ticks, advance_carry=True)
         self._out, self._carry = out, out.carry
         r0, r1 = log_rows(k0, self._carry.tick, g.log_every)
         rows = max(0, min(r1, int(out.rows[0])) - r0)
@@ -251,7 +253,7 @@ class Session:
             raise ConfigError("session", "not started", "at least one advance() first")
         log = np.concatenate(self._logs, axis=0)
         steps = np.concatenate(self._row_steps)
-        team = parse_scenario(self.scenario_data()).compile()
+        team = parse_scenario(self.scenario_data(), previous=self._base).compile()
         times = [e["at"] for e in self._events]
         return _result(team, log, self._frames[0], steps, self._out, 0, times)
 

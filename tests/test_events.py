@@ -4,8 +4,6 @@ files, and a field that cannot change mid-run is refused before anything runs.""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -112,11 +110,16 @@ def test_events_are_documented_with_the_other_fields():
     assert "`events[k].at`" in text and "`events[k].set`" in text
 
 
-def test_engine_inputs_of_a_segment_keep_the_base_reference():
-    """The motion is fixed for a run: every segment runs on the base frame table."""
+def test_every_segment_follows_the_base_reference():
+    """The motion is fixed for a run: after a new control period the logged desired slots and
+    frame are still the base reference's, row by row."""
     sc = scenario({"at": 2.0, "set": {"integration.control_period": 0.02}})
-    compiled = sc.compile()
-    ((_, later),) = compiled.segments
-    assert later.frame is not compiled.frame  # its own time grid
-    inp = dataclasses.replace(engine_inputs([later]), frames=engine_inputs([compiled]).frames)
-    assert inp.frames.shape[1] == compiled.frame.shape[0]
+    res = fl.simulate(sc)
+    frame = sc.compile().frame
+    steps = np.rint(res.t / sc.integration.dt).astype(int)
+    np.testing.assert_array_equal(res.frame, frame[steps])
+    plain = fl.simulate(scenario())
+    common = np.isin(plain.t, res.t)  # the ticks both runs have: the same desired slots
+    np.testing.assert_array_equal(
+        res.log[np.isin(res.t, plain.t), :, 13:15], plain.log[common, :, 13:15]
+    )
