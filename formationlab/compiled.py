@@ -291,7 +291,8 @@ def _timing_piece(sc: Scenario) -> dict[str, Any]:
         latency_neighbour_steps=latency_steps(c.latency_neighbour, g.dt),
     )
     check_memory(sc.n_robots, timing, g.log_every)
-    return {"timing": timing}
+    # the reference is sampled on the physics grid alone: a latency change leaves it alone
+    return {"timing": timing, "grid": (timing.dt, timing.n_steps)}
 
 
 def _shapes_piece(sc: Scenario) -> dict[str, Any]:
@@ -312,11 +313,11 @@ def _shapes_piece(sc: Scenario) -> dict[str, Any]:
     return {"shapes": tuple(shapes)}
 
 
-def _motion_piece(sc: Scenario, timing: Timing) -> dict[str, Any]:
+def _motion_piece(sc: Scenario, grid: tuple[float, int]) -> dict[str, Any]:
     from formationlab.reference import frame_table
 
     motion = motion_of(sc)
-    frame = frame_table(motion, timing.dt, timing.n_steps)
+    frame = frame_table(motion, *grid)
     frame.setflags(write=False)
     return {"motion": motion, "frame": frame}
 
@@ -552,7 +553,7 @@ _PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, 
     (_topology_piece, ("topology", "robots"), ()),
     (_shapes_piece, ("formation", "plan", "robots"), ()),
     (_check_shapes, (), ("model", "robot_par", "shapes", "radius")),
-    (_motion_piece, ("motion",), ("timing",)),
+    (_motion_piece, ("motion",), ("grid",)),
     (_world_piece, ("world",), ()),
     (_plan_piece, ("plan", "motion"), ("shapes", "geometry", "frame")),
     (_check_doors, ("plan", "world"), ("shapes", "radius")),
@@ -576,6 +577,19 @@ def _section(scenario: Scenario, path: str) -> Any:
     return value
 
 
+def _same(old: Any, new: Any) -> bool:
+    """Whether a rebuilt value equals the previous one, so its readers need not be rebuilt
+    (values compare by ==; arrays and anything holding them count as changed)."""
+    if old is new:
+        return True
+    if old is None or type(old) is not type(new) or isinstance(new, np.ndarray):
+        return False
+    try:
+        return bool(old == new)
+    except (TypeError, ValueError):  # an array inside: element-wise comparison
+        return False
+
+
 def compile_scenario(scenario: Scenario, previous: CompiledScenario | None = None):
     """Compile ``scenario``, reusing every piece of ``previous`` whose inputs are unchanged.
 
@@ -593,8 +607,10 @@ def compile_scenario(scenario: Scenario, previous: CompiledScenario | None = Non
             produced = old[name][1]
         else:
             produced = piece(scenario, *(values[k] for k in needs))
-            changed.update(produced)
+            before = old[name][1] if name in old else {}
+            changed.update(k for k, v in produced.items() if not _same(before.get(k), v))
         values.update(produced)
         keys[name] = (key, produced)
     values.pop("draws")
+    values.pop("grid")
     return CompiledScenario(scenario=scenario, keys=keys, **values)

@@ -384,6 +384,13 @@ class Scenario(_Strict):
                 raise ScenarioError([exc]) from None
         return self._compiled
 
+    def __getstate__(self) -> dict[str, Any]:
+        # a scenario travels (to a worker process) without its compiled form: the frame table
+        # of a long run is hundreds of MB, and the receiver compiles it again if it needs it
+        state = super().__getstate__()
+        state["__pydantic_private__"] = {**state["__pydantic_private__"], "_compiled": None}
+        return state
+
     def formations(self) -> list[Formation]:
         """The initial formation, then the target of every planned switch."""
         out = [self.formation]

@@ -131,7 +131,7 @@ class Session:
 
         per = compiled.timing.steps_per_tick
         n_ticks = tick + max(0, -(-(self._base.timing.n_steps - step) // per))
-        return dataclasses.replace(engine_inputs([compiled]), frames=self._frames, n_ticks=n_ticks)
+        return dataclasses.replace(engine_inputs([compiled], self._frames), n_ticks=n_ticks)
 
     @property
     def scenario(self) -> Scenario:

@@ -61,13 +61,19 @@ def prepare(scenario: Scenario | CompiledScenario) -> CompiledScenario:
     return scenario.compile()
 
 
-def engine_inputs(teams: Sequence[CompiledScenario]) -> EngineInputs:
+def engine_inputs(
+    teams: Sequence[CompiledScenario], frames: np.ndarray | None = None
+) -> EngineInputs:
     """Stack compiled scenarios (same model, law, team size, topology and time grid) into one
-    batch: the engine's ``(batch, N, …)`` arrays."""
+    batch: the engine's ``(batch, N, …)`` arrays. ``frames``: the teams' frame tables stacked
+    already, one per team (a live session keeps its own rather than copy them per change)."""
     first = teams[0]
     g = first.timing
     n = first.n_robots
-    frames, frame_ids = _unique_frames([t.frame for t in teams])
+    if frames is None:
+        frames, frame_ids = _unique_frames([t.frame for t in teams])
+    else:
+        frame_ids = np.arange(len(teams), dtype=np.int64)
     team_int = np.stack([t.team_int for t in teams])
     team_int[:, TI_FRAME] = frame_ids
     b = len(teams)

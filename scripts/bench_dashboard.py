@@ -3,14 +3,17 @@
 Starts ``formationlab dashboard`` on loopback for each case and drives Debian's headless
 chromium (Selenium) the way tests/test_dashboard.py does. Figures, as JSON lines:
 
-- ``start_to_first_frame_s``: from spawning the server to the first robot positions drawn;
-- ``fps``: robot-position updates the page received per second, at 1× real time;
+- ``start_to_listening_s`` / ``start_to_first_frame_s``: from spawning the server (the browser
+  already running, as a user's is) to its URL printed / to the first robot positions drawn;
+- ``fps_painted`` / ``fps_received``: at 1× real time, frames whose robot positions an
+  animation frame of the page saw / robot updates the page received, per second;
+- ``change_to_frame_ms``: from setting a control in the page (while it plays at 1×) to the
+  first frame computed with it arriving (median of 10, and the maximum);
+- ``change_to_verdict_ms``: ... to the page showing the new verdict;
 - ``fast_sim_speed``: simulated seconds per wall second in "as fast as possible", and the same
-  as robot-seconds per second next to ``formationlab bench``'s single-team figure;
-- ``change_to_visible_ms``: from setting a control in the page to the page showing the new
-  verdict (median of 10).
+  as robot-seconds per second next to ``formationlab bench``'s single-team figure.
 
-Usage: ``.venv/bin/python scripts/bench_dashboard.py [--cases door-crossing large-team]``.
+Usage: ``.venv/bin/python scripts/bench_dashboard.py [--cases line-forward large-team]``.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_dashboard import _browser, _click, _set, _sim_time, _text
+from test_dashboard import _browser, _click, _reveal, _set, _sim_time, _text
 
 
 def _free_port() -> int:
@@ -45,19 +48,77 @@ for (const doc of Bokeh.documents) for (const m of doc.all_models) {
 return null;"""
 
 
-def measure(scenario: str, duration: float | None = None) -> dict:
+_SOURCES = """
+let robots = null, verdict = null, control = null;
+for (const doc of Bokeh.documents) for (const m of doc.all_models) {
+  if (m.type === 'ColumnDataSource' && m.data && 'label' in m.data) robots = m;
+  if (m.css_classes && m.css_classes.includes('fl-verdict')) verdict = m;
+  if (m.css_classes && m.css_classes.includes(arguments[0])) control = m;
+}
+"""
+
+# frames the page painted per second at 1x (a new robot position seen by an animation frame)
+# and frames it received (robot data updates), over three seconds
+_FPS_JS = (
+    "const done = arguments[arguments.length - 1];"
+    + _SOURCES
+    + """
+let last = null, painted = 0, received = 0; const t0 = performance.now();
+robots.connect(robots.properties.data.change, () => { received++; });
+function tick() {
+  const x = robots.data.x[0];
+  if (x !== last) { painted++; last = x; }
+  if (performance.now() - t0 < 3000) requestAnimationFrame(tick);
+  else done([painted / 3, received / 3]);
+}
+tick();"""
+)
+
+# a control set by the page, then: the first frame computed with it (its 'gen' column counts
+# the changes applied), and the new verdict (the pane no longer says "predicting")
+_CHANGE_JS = (
+    "const done = arguments[arguments.length - 1];"
+    + _SOURCES
+    + """
+const gen = robots.data.gen.length ? robots.data.gen[0] : 0;
+const before = verdict.text; let frame = null;
+robots.connect(robots.properties.data.change, () => {
+  if (frame === null && robots.data.gen[0] > gen) frame = performance.now() - t0;
+});
+const t0 = performance.now();
+control.value = arguments[1];
+const iv = setInterval(() => {
+  const shown = verdict.text !== before && !verdict.text.includes('predicting');
+  if (frame !== null && shown) { clearInterval(iv); done([frame, performance.now() - t0]); }
+  if (performance.now() - t0 > 30000) { clearInterval(iv); done([frame, null]); }
+}, 1);"""
+)
+
+
+def _wait_for_url(log: Path, proc: subprocess.Popen) -> str:
+    while True:
+        if proc.poll() is not None:
+            raise RuntimeError(log.read_text())
+        for line in log.read_text().splitlines():
+            if line.startswith("formationlab dashboard: "):
+                return line.split(": ", 1)[1].strip()
+        time.sleep(0.01)
+
+
+def measure(scenario: str, fast_duration: float = 4000.0) -> dict:
     import yaml
 
     import formationlab as fl
 
     work = Path(tempfile.mkdtemp(prefix="dashbench-"))
-    if duration is not None:  # long enough not to finish while "as fast as possible" runs
-        data = fl.get_scenario(scenario).with_overrides({"integration.duration": duration})
-        path = work / f"{scenario}.yaml"
-        path.write_text(yaml.safe_dump(data.resolved(), sort_keys=False), encoding="utf-8")
-        scenario = str(path)
+    # "as fast as possible" is measured on the same scenario loaded (pasted) with a duration
+    # long enough not to finish while it is measured
+    long_run = fl.get_scenario(scenario).with_overrides({"integration.duration": fast_duration})
+    long_yaml = yaml.safe_dump(long_run.resolved(), sort_keys=False)
     port = _free_port()
     log = work / "server.log"
+    driver = _browser()  # the user's browser is running already; the command opens a tab
+    driver.set_script_timeout(60)
     spawn = time.perf_counter()
     with log.open("w") as sink:
         proc = subprocess.Popen(
@@ -65,59 +126,58 @@ def measure(scenario: str, duration: float | None = None) -> dict:
              "--no-browser", "--autoplay", "--workdir", str(work)],
             stdout=sink, stderr=subprocess.STDOUT,
         )  # fmt: skip
-    url = f"http://127.0.0.1:{port}/"
-    driver = _browser()
     try:
-        while True:
-            try:
-                driver.get(url)
-                break
-            except Exception:
-                time.sleep(0.05)
+        url = _wait_for_url(log, proc)
+        listening = time.perf_counter() - spawn
+        driver.get(url)
         src = _robot_source_js()
+        while not driver.execute_script(
+            "return window.Bokeh !== undefined && (() => {" + src + "})() !== null"
+        ):
+            time.sleep(0.005)
         while not driver.execute_script(src.replace("return m;", "return m.data.x.length > 0;")):
-            time.sleep(0.01)
+            time.sleep(0.005)
         first_frame = time.perf_counter() - spawn
-        # frames delivered per second at 1× (count distinct robot positions the page receives)
-        counted = driver.execute_async_script(
-            """
-const done = arguments[arguments.length - 1];
-const src = (() => {"""
-            + src
-            + """})();
-let last = null, frames = 0; const t0 = performance.now();
-function tick() {
-  const x = src.data.x[0];
-  if (x !== last) { frames++; last = x; }
-  if (performance.now() - t0 < 3000) requestAnimationFrame(tick); else done(frames / 3);
-}
-tick();"""
-        )
-        # as fast as possible
-        _set(driver, "fl-speed", "as fast as possible")
-        t0, w0 = _sim_time(driver), time.perf_counter()
-        time.sleep(3.0)
-        fast = (_sim_time(driver) - t0) / (time.perf_counter() - w0)
-        _click(driver, "fl-pause")
-        # a change to the visible verdict
-        delays = []
+        time.sleep(1.0)
+        painted, received = driver.execute_async_script(_FPS_JS, "fl-speed")
+        # a change while it plays at 1x: to the first frame computed with it, to its verdict
+        frames, verdicts = [], []
+        _reveal(driver, "fl-comms-latency-own")
+        time.sleep(0.5)
         for k in range(10):
             value = 0.2 + 0.05 * (k % 2)
-            before = _text(driver, "fl-verdict")
-            t = time.perf_counter()
-            _set(driver, "fl-comms-latency-own", value)
-            while _text(driver, "fl-verdict") == before:
-                time.sleep(0.002)
-            delays.append(1e3 * (time.perf_counter() - t))
+            frame, verdict = driver.execute_async_script(_CHANGE_JS, "fl-comms-latency-own", value)
+            frames.append(frame)
+            verdicts.append(verdict)
+            time.sleep(0.3)
+        # as fast as possible, on the long run
+        _click(driver, "fl-pause")
+        _set(driver, "fl-yaml", long_yaml)
+        _click(driver, "fl-load-yaml")
+        while "t = 0.00" not in _text(driver, "fl-status"):
+            time.sleep(0.05)
+        _set(driver, "fl-speed", "as fast as possible")
+        _click(driver, "fl-play")
+        time.sleep(0.5)
+        t0, w0 = _sim_time(driver), time.perf_counter()
+        time.sleep(1.5)
+        fast = (_sim_time(driver) - t0) / (time.perf_counter() - w0)
+        _click(driver, "fl-pause")
         n = int(_text(driver, "fl-status").split(" robots")[0].split("·")[-1])
+        done = [v for v in verdicts if v is not None]
         return {
             "scenario": scenario,
             "robots": n,
+            "start_to_listening_s": round(listening, 3),
             "start_to_first_frame_s": round(first_frame, 3),
-            "fps": round(counted, 1),
+            "fps_painted": round(painted, 1),
+            "fps_received": round(received, 1),
+            "change_to_frame_ms": round(statistics.median(frames), 1),
+            "change_to_frame_ms_max": round(max(frames), 1),
+            "change_to_verdict_ms": round(statistics.median(done), 1) if done else None,
+            "verdicts_shown": f"{len(done)}/{len(verdicts)}",
             "fast_sim_speed": round(fast, 1),
             "fast_robot_seconds_per_s": round(fast * n, 1),
-            "change_to_visible_ms": round(statistics.median(delays), 1),
         }
     finally:
         driver.quit()
@@ -127,10 +187,9 @@ tick();"""
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", nargs="*", default=["line-forward:900", "large-team"])
+    parser.add_argument("--cases", nargs="*", default=["line-forward", "large-team"])
     for case in parser.parse_args().cases:
-        name, _, duration = case.partition(":")
-        print(json.dumps(measure(name, float(duration) if duration else None)), flush=True)
+        print(json.dumps(measure(case)), flush=True)
 
 
 if __name__ == "__main__":

@@ -60,6 +60,17 @@ def test_a_duration_change_keeps_the_world_and_the_gains():
     assert new.frame is not cs.frame and len(new.frame) < len(cs.frame)
 
 
+def test_a_latency_change_keeps_the_reference():
+    """The timing changes (latency steps) but the physics grid does not: the 60 s frame table
+    and the plan are reused (a live latency slider would otherwise resample them: 18 ms)."""
+    sc = fl.get_scenario("door-crossing")
+    cs = sc.compile()
+    new = sc.with_overrides({"comms.latency_own": 0.2}).compile()
+    assert new.timing != cs.timing and new.timing.latency_own_steps == 200
+    assert new.frame is cs.frame and new.motion is cs.motion
+    assert new.geometry is cs.geometry and new.shapes is cs.shapes
+
+
 def test_compiling_twice_is_free_and_simulate_does_not_rebuild(monkeypatch):
     """One simulate of a derived scenario parses each law section once and builds the path,
     the world and the topology once: the counts the issue measured as 6, 3, 3, 3."""

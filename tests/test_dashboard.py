@@ -92,9 +92,27 @@ def page(server):
 # scenario path they control (fl-law-kf for law.kf), set by formationlab.dashboard.app.
 _FIND = """
 const cls = arguments[0];
-for (const doc of Bokeh.documents) for (const m of doc.all_models) {
-  if (m.css_classes && m.css_classes.includes(cls)) { return m; }
+const has = (x) => x.css_classes && x.css_classes.includes(cls);
+function within(x) {  // the parameter tab in view first: hidden tabs keep stale copies
+  if (has(x)) return x;
+  for (const c of (x.children || [])) {
+    const f = within(Array.isArray(c) ? c[0] : c);
+    if (f) return f;
+  }
+  return x.child ? within(x.child) : null;
 }
+function find() {
+  for (const doc of Bokeh.documents) for (const x of doc.all_models) {
+    if (x.css_classes && x.css_classes.includes('fl-params') && x.tabs.length) {
+      const f = within(x.tabs[x.active].child);
+      if (f) return f;
+    }
+  }
+  for (const doc of Bokeh.documents) for (const x of doc.all_models) if (has(x)) return x;
+  return null;
+}
+const m = find();
+if (m !== null) { return m; }
 return null;"""
 
 
@@ -124,7 +142,39 @@ def _text(driver, cls: str) -> str:
     return html.unescape(re.sub(r"<[^>]+>", "", html.unescape(raw)))
 
 
+def _reveal(driver, cls: str) -> None:
+    """Show the parameter tab that holds control ``cls`` (fl-comms-latency-own: comms); a tab
+    is built when first shown, and only the tab in view takes input."""
+    from formationlab.dashboard.app import PARAMETER_TABS
+    from formationlab.scenario import Scenario
+
+    section = cls.removeprefix("fl-").split("-")[0]
+    if section not in Scenario.model_fields:
+        return  # not a parameter: always on the page
+    title = PARAMETER_TABS.get(section, section)
+    show = _FIND.replace(
+        "return m;",
+        "const k = m.tabs.findIndex((t) => t.title === arguments[1]);"
+        "if (m.active !== k) m.active = k; return k;",
+    )
+    assert driver.execute_script(show, "fl-params", title) >= 0, title
+    inside = (
+        """
+const tabs = (() => {"""
+        + _FIND
+        + """})();
+const want = arguments[1], title = arguments[2];
+function holds(x) {
+  if (x.css_classes && x.css_classes.includes(want)) return true;
+  return (x.children || []).some((c) => holds(Array.isArray(c) ? c[0] : c));
+}
+return tabs.tabs[tabs.active].title === title && holds(tabs.tabs[tabs.active].child);"""
+    )
+    _wait(lambda: driver.execute_script(inside, "fl-params", cls, title), timeout=10, every=0.05)
+
+
 def _set(driver, cls: str, value) -> None:
+    _reveal(driver, cls)
     done = driver.execute_script(
         _FIND.replace("return m;", "m.value = arguments[1]; return true;"), cls, value
     )
@@ -182,6 +232,13 @@ def test_a_gain_change_updates_the_verdict_and_the_running_simulation(server, pa
     _set(page, "fl-comms-latency-neighbour", 0.25)
     _set(page, "fl-law-kf", 4.0)
     _wait(lambda: "predicted: diverges" in _text(page, "fl-verdict"))
+    # the frames drawn now were computed with all three changes (their 'gen' column), and the
+    # page tells the server which frame it has painted (the flow control's invisible span)
+    robots = "for (const d of Bokeh.documents) for (const m of d.all_models) if (m.type === "
+    _wait(lambda: page.execute_script(robots + "'ColumnDataSource' && m.data && 'gen' in m.data)"
+                                      " return m.data.gen[0] >= 3; return false;"))  # fmt: skip
+    painted = page.execute_script(robots + "'Span' && !m.visible) return m.location; return 0;")
+    assert painted > 0
     _wait(lambda: _sim_time(page) > 8.0)
     _click(page, "fl-pause")
     _shoot(page, "dashboard-diverges.png")

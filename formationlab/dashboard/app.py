@@ -15,13 +15,15 @@ import io
 import logging
 import math
 import time
+from concurrent.futures import Executor, Future
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import panel as pn
 import yaml
-from bokeh.models import ColumnDataSource, LabelSet, Span
+from bokeh.models import ColumnDataSource, CustomJS, LabelSet, Span
 from bokeh.plotting import figure
 
 from formationlab.catalogue import scenario_names
@@ -45,11 +47,18 @@ SPEEDS: dict[str, float | None] = {
     "100×": 100.0,
     "as fast as possible": None,
 }
-FRAME_MS = 33  # ~30 frames/s
-SERIES_EVERY = 3  # frames per update of the time-series plots (10 per second)
-STATUS_EVERY = 8  # frames per update of the status line
-METRICS_S = 2.0  # seconds between updates of the metrics table
-FAST_BUDGET_S = 0.025  # wall time per frame spent simulating in "as fast as possible"
+FRAME_MS = 20  # the server's frame clock: at most 50 frames/s
+IN_FLIGHT = 3  # frames sent that the browser has not painted yet, at most (see frame)
+RESEND_S = 0.5  # ... unless it has not said anything for this long (a hidden tab, a lost word)
+SERIES_S = 0.1  # wall seconds between updates of the time-series plots
+SERIES_POINTS = 3  # points per series update (a few are enough to draw a line)
+STATUS_S = 0.25  # wall seconds between updates of the status line
+METRICS_S = 2.0  # seconds between updates of the metrics table (at least)
+FAST_BUDGET_S = 0.040  # wall time per frame simulating "as fast as possible" (~20 frames/s)
+FAST_CHUNK_S = 0.004  # wall time of one engine call in "as fast as possible"
+#: The parameter tab each scenario section's controls are in.
+PARAMETER_TABS = {"noise": "noise & limits", "limits": "noise & limits",
+                  "integration": "run", "metrics": "run"}  # fmt: skip
 TRAIL = 600  # points kept per trail
 SERIES = 4000  # points kept per time series
 COL = {name: k for k, name in enumerate(LOG_COLUMNS)}
@@ -65,6 +74,25 @@ PALETTE = (
     "#bcbd22",
     "#17becf",
 )
+
+
+class _AtOnce:
+    """A control whose change reaches the session at once: Panel holds a widget's changes
+    for 50 ms to batch them, half of what a live simulator may take to answer a change."""
+
+    _priority_changes: ClassVar[list[str]] = ["value"]
+
+
+class _FloatInput(_AtOnce, pn.widgets.FloatInput):
+    pass
+
+
+class _Select(_AtOnce, pn.widgets.Select):
+    pass
+
+
+class _Checkbox(_AtOnce, pn.widgets.Checkbox):
+    pass
 
 
 def _css(path: str) -> str:
@@ -83,9 +111,18 @@ class DashboardApp:
         Start playing as soon as the page opens.
     workdir : Path
         The only folder the page may write (downloads are staged there).
+    predictor : concurrent.futures.Executor, optional
+        Where the verdict is computed, beside the frames, so that a change never stalls the
+        animation (the server shares one among its pages). Without one, at once.
     """
 
-    def __init__(self, scenario: Any, autoplay: bool = False, workdir: Path | None = None):
+    def __init__(
+        self,
+        scenario: Any,
+        autoplay: bool = False,
+        workdir: Path | None = None,
+        predictor: Executor | None = None,
+    ):
         self.workdir = Path(workdir) if workdir else Path.cwd()
         self.session = Session(scenario)
         self.playing = False
@@ -94,10 +131,16 @@ class DashboardApp:
         self._last_wall = time.perf_counter()
         self._owed_ticks = 0.0
         self._fired = 0
-        self._metrics_at = 0.0
+        self._metrics_due = 0.0
+        self._series_at = 0.0
+        self._status_at = 0.0
         self._fast_ticks = 50
-        self._frames = 0
-        self._pending: list[Any] = []
+        self._sent = 0  # frames sent to the browser (robot_src's seq column)
+        self._sent_at = 0.0
+        self._changes = 0  # changes accepted so far (robot_src's gen column)
+        self._pending: list[Any] = []  # chunks not yet in the time-series plots
+        self._latest: Any = None  # the last row simulated, not yet drawn
+        self._predictor = predictor
         self._build()
         if autoplay:
             self.play()
@@ -111,31 +154,29 @@ class DashboardApp:
             "", visible=False, css_classes=["fl-message"], styles={"color": "#b00"}
         )
         self.metrics = pn.pane.Markdown("", css_classes=["fl-metrics"])
-        play = pn.widgets.Button(name="▶ play", button_type="primary", css_classes=["fl-play"])
-        pause = pn.widgets.Button(name="❚❚ pause", css_classes=["fl-pause"])
-        step = pn.widgets.Button(name="step one tick", css_classes=["fl-step"])
-        reset = pn.widgets.Button(name="reset", css_classes=["fl-reset"])
-        pin = pn.widgets.Button(name="pin this run", css_classes=["fl-pin"])
+        play = pn.widgets.Button(label="▶ play", color="primary", css_classes=["fl-play"])
+        pause = pn.widgets.Button(label="❚❚ pause", css_classes=["fl-pause"])
+        step = pn.widgets.Button(label="step one tick", css_classes=["fl-step"])
+        reset = pn.widgets.Button(label="reset", css_classes=["fl-reset"])
+        pin = pn.widgets.Button(label="pin this run", css_classes=["fl-pin"])
         play.on_click(lambda _: self.play())
         pause.on_click(lambda _: self.pause())
         step.on_click(lambda _: self.step())
         reset.on_click(lambda _: self.reset())
         pin.on_click(lambda _: self.pin())
-        speed = pn.widgets.Select(
-            name="speed", options=list(SPEEDS), value="1×", css_classes=["fl-speed"]
-        )
+        speed = _Select(label="speed", options=list(SPEEDS), value="1×", css_classes=["fl-speed"])
         speed.param.watch(lambda e: setattr(self, "speed", SPEEDS[e.new]), "value")
         self.picker = pn.widgets.Select(
-            name="scenario",
+            label="scenario",
             options=scenario_names(),
             value=self._loaded_name(),
             css_classes=["fl-scenario"],
         )
         self.picker.param.watch(lambda e: self.load(e.new), "value")
         self.yaml_text = pn.widgets.TextAreaInput(
-            name="or paste a scenario (YAML)", height=120, css_classes=["fl-yaml"]
+            label="or paste a scenario (YAML)", height=120, css_classes=["fl-yaml"]
         )
-        load_yaml = pn.widgets.Button(name="load YAML", css_classes=["fl-load-yaml"])
+        load_yaml = pn.widgets.Button(label="load YAML", css_classes=["fl-load-yaml"])
         load_yaml.on_click(lambda _: self.load_text(self.yaml_text.value))
         upload = pn.widgets.FileInput(accept=".yaml,.yml", css_classes=["fl-upload"])
         upload.param.watch(lambda e: self.load_text(_decode(e.new)), "value")
@@ -159,7 +200,11 @@ class DashboardApp:
             label="report.html",
             css_classes=["fl-save-report"],
         )
-        self.controls_box = pn.Column(sizing_mode="stretch_width")
+        # one tab per scenario section, built when first shown (a page of ~40 inputs takes
+        # the browser half a second to lay out)
+        self.controls_box = pn.Tabs(
+            dynamic=True, sizing_mode="stretch_width", css_classes=["fl-params"]
+        )
         self.plots = pn.Column(sizing_mode="stretch_width")
         sidebar = pn.Column(
             pn.pane.Markdown("## formationlab — live simulator"),
@@ -190,24 +235,30 @@ class DashboardApp:
     def _rebuild(self) -> None:
         """New plots and controls for the session's scenario (after a load or a restart)."""
         self._fired = 0
-        self.controls_box[:] = [self._widget(c) for c in controls(self.session.scenario)]
+        sections: dict[str, list[Any]] = {}
+        for control in controls(self.session.scenario):
+            tab = PARAMETER_TABS.get(control.path.split(".")[0], control.path.split(".")[0])
+            sections.setdefault(tab, []).append(self._widget(control))
+        active = self.controls_box.active
+        self.controls_box[:] = [(name, pn.Column(*widgets)) for name, widgets in sections.items()]
+        self.controls_box.active = min(active, len(sections) - 1)
         self.plots[:] = self._figures()
-        self._show_verdict()
+        self._show_verdict(at_once=True)  # nothing moves yet: no frame to stall
         self._show_status()
 
     def _widget(self, control: Control) -> Any:
         label = control.path + ("" if control.live else "  (restarts)")
         css = [_css(control.path)]
         if control.kind == "choice":
-            widget = pn.widgets.Select(
-                name=label, options=list(control.choices), value=control.value, css_classes=css
+            widget = _Select(
+                label=label, options=list(control.choices), value=control.value, css_classes=css
             )
         elif control.kind == "bool":
-            widget = pn.widgets.Checkbox(name=label, value=bool(control.value), css_classes=css)
+            widget = _Checkbox(label=label, value=bool(control.value), css_classes=css)
         else:
             start = control.minimum if control.minimum is not None else None
-            widget = pn.widgets.FloatInput(
-                name=label,
+            widget = _FloatInput(
+                label=label,
                 value=control.value,
                 start=start,
                 css_classes=css,
@@ -241,8 +292,24 @@ class DashboardApp:
         plan.multi_line("xs", "ys", source=self.edge_src, color="#9ab", line_width=1)
         self.slot_src = ColumnDataSource({"x": [], "y": []})
         plan.scatter("x", "y", source=self.slot_src, marker="x", size=10, color="black")
+        # seq numbers the frames sent, gen the changes they include (a benchmark reads both)
         self.robot_src = ColumnDataSource(
-            {"x": [], "y": [], "hx": [], "hy": [], "r": [], "c": [], "label": []}
+            {"x": [], "y": [], "hx": [], "hy": [], "r": [], "c": [], "label": [], "seq": [],
+             "gen": []}
+        )  # fmt: skip
+        # Flow control: the browser reports the last frame it has painted (an invisible span
+        # whose location the page sets), and the server sends a new frame only while fewer
+        # than IN_FLIGHT are unpainted. A slow browser then gets fewer, current frames instead
+        # of a queue of stale ones that grows without bound.
+        self.painted = Span(location=0, dimension="width", visible=False)
+        plan.add_layout(self.painted)
+        self.robot_src.js_on_change(
+            "data",
+            CustomJS(
+                args={"painted": self.painted},
+                code="const seq = cb_obj.data.seq.length ? cb_obj.data.seq[0] : 0;"
+                "requestAnimationFrame(() => { painted.location = seq; });",
+            ),
         )
         plan.circle(
             "x",
@@ -265,6 +332,7 @@ class DashboardApp:
                 text_font_size="9pt",
             )
         )
+        self._sent = 0
         self.edges = cs.topology.edges()
         self.radius = cs.radius
         self.colors = [PALETTE[i % len(PALETTE)] for i in range(n)]
@@ -293,7 +361,7 @@ class DashboardApp:
         self.robot_err_src = ColumnDataSource({"t": [], **{f"e{i}": [] for i in range(shown)}})
         rob = figure(
             title="per-robot error [m]",
-            height=200,
+            height=240,
             sizing_mode="stretch_width",
             y_axis_type="log",
             x_range=err.x_range,
@@ -303,12 +371,12 @@ class DashboardApp:
         )
         head = figure(
             title="heading θ [rad] and speed v [m/s]",
-            height=200,
+            height=240,
             sizing_mode="stretch_width",
             x_range=err.x_range,
         )
         force = figure(
-            title="F [N] and τ [N·m]", height=200, sizing_mode="stretch_width", x_range=err.x_range
+            title="F [N] and τ [N·m]", height=240, sizing_mode="stretch_width", x_range=err.x_range
         )
         for i in range(shown):
             c = self.colors[i]
@@ -318,12 +386,16 @@ class DashboardApp:
             force.line("t", f"F{i}", source=self.motion_src, color=c)
             force.line("t", f"tau{i}", source=self.motion_src, color=c, line_dash="dashed")
         self.shown = shown
-        return [
-            pn.pane.Bokeh(plan),
-            pn.pane.Bokeh(err),
-            pn.pane.Bokeh(rob),
-            pn.Row(pn.pane.Bokeh(head), pn.pane.Bokeh(force)),
-        ]
+        # the other plots in tabs that are built when first shown: the browser draws only
+        # the one in view
+        more = pn.Tabs(
+            ("per-robot error", pn.pane.Bokeh(rob)),
+            ("heading and speed", pn.pane.Bokeh(head)),
+            ("F and τ", pn.pane.Bokeh(force)),
+            dynamic=True,
+            css_classes=["fl-plots"],
+        )
+        return [pn.pane.Bokeh(plan), pn.pane.Bokeh(err), more]
 
     # ----------------------------------------------------------------------- actions
 
@@ -399,6 +471,7 @@ class DashboardApp:
             LOG.info("rejected a change: %s", exc)
             return
         self.message.visible = False
+        self._changes += 1
         if result.restarted:
             was = self.playing
             self.pause()
@@ -412,102 +485,117 @@ class DashboardApp:
     # ----------------------------------------------------------------------- frames
 
     def frame(self) -> None:
-        """The periodic callback: run as many ticks as the speed asks for, push the points."""
+        """The periodic callback: run as many ticks as the speed asks for, then draw them if
+        the browser has painted the frames sent before."""
         if not self.playing:
             return
         if self.session.finished:
             self.pause()
             return
         now = time.perf_counter()
-        period = self.session.scenario.integration.control_period
         try:
             if self.speed is None:
-                # as fast as possible: one chunk a frame, sized to spend FAST_BUDGET_S on it
-                chunk = self.session.advance(self._fast_ticks)
-                spent = time.perf_counter() - now
-                if spent < FAST_BUDGET_S / 2:
-                    self._fast_ticks = min(self._fast_ticks * 2, 100_000)
-                elif spent > FAST_BUDGET_S:
-                    self._fast_ticks = max(1, self._fast_ticks // 2)
-                self._push(chunk)
+                self._take_all(self._run_for(FAST_BUDGET_S))
             else:
+                period = self.session.scenario.integration.control_period
                 self._owed_ticks += (now - self._last_wall) * self.speed / period
-                ticks = int(self._owed_ticks)
+                ticks = min(int(self._owed_ticks), 20_000)
                 if ticks:
                     self._owed_ticks -= ticks
-                    self._push(self.session.advance(min(ticks, 20_000)))
+                    self._take(self.session.advance(ticks))
         except FormationLabError as exc:  # pragma: no cover - the engine reports, not raises
             self._error(str(exc))
             self.pause()
         self._last_wall = now
+        unpainted = self._sent - int(self.painted.location)
+        if unpainted < IN_FLIGHT or now - self._sent_at > RESEND_S or self.session.finished:
+            self._sent_at = now
+            self._send()
 
-    def _push(self, chunk: Any, draw: bool = True) -> None:
-        if not len(chunk.t):
-            self._show_status()
-            return
-        # the robots move every frame; the time series (four plots) take every other frame's
-        # rows together, which halves what the browser redraws
-        self._pending.append(chunk)
-        self._frames += 1
-        if self._frames % SERIES_EVERY == 0 or self.session.finished or not self.playing:
+    def _run_for(self, budget: float) -> list[Any]:
+        """As fast as possible: engine calls of about FAST_CHUNK_S each, for ``budget`` s."""
+        start = time.perf_counter()
+        chunks = []
+        while not self.session.finished and time.perf_counter() - start < budget:
+            t = time.perf_counter()
+            chunks.append(self.session.advance(self._fast_ticks))
+            spent = time.perf_counter() - t
+            if spent < FAST_CHUNK_S / 2:
+                self._fast_ticks = min(self._fast_ticks * 2, 100_000)
+            elif spent > FAST_CHUNK_S * 2:
+                self._fast_ticks = max(1, self._fast_ticks // 2)
+        return chunks
+
+    def _take_all(self, chunks: list[Any]) -> None:
+        for chunk in chunks:
+            self._take(chunk)
+
+    def _take(self, chunk: Any) -> None:
+        """Keep a chunk's rows for the next frame sent."""
+        if len(chunk.t):
+            self._pending.append(chunk)
+            self._latest = chunk.log[-1]
+
+    def _push(self, chunk: Any) -> None:
+        """Take a chunk and draw it now (a single step, a paused page)."""
+        self._take(chunk)
+        self._send(force=True)
+
+    def _send(self, force: bool = False) -> None:
+        """Draw what was simulated since the last frame sent: the team every frame, the
+        series, trails and status a few times a second."""
+        now = time.perf_counter()
+        done = force or self.session.finished or not self.playing
+        if self._pending and (done or now - self._series_at >= SERIES_S):
+            self._series_at = now
             self._stream_series(self._pending)
+            self._stream_trail(self._latest)
             self._pending = []
-        last = chunk.log[-1]
-        n = last.shape[0]
-        trail_every = max(1, n // 50)
-        every = slice(None, None, trail_every)
+        if self._latest is not None:
+            self._draw_team(self._latest)
+            self._latest = None
+            self._mark_switches()
+        if done or now - self._status_at >= STATUS_S:
+            self._status_at = now
+            self._show_status()
+        if now >= self._metrics_due or self.session.finished:
+            self._show_metrics()
+            # the metrics of a long run cost more: never more than 5 % of the time on them
+            self._metrics_due = now + max(METRICS_S, 20 * (time.perf_counter() - now))
+
+    def _stream_trail(self, last: np.ndarray) -> None:
+        every = slice(None, None, max(1, last.shape[0] // 50))  # 50 trails at most
         self.trail_src.stream(
             {"x": last[every, COL["hx"]], "y": last[every, COL["hy"]], "c": self.colors[every]},
             rollover=TRAIL * 5,
         )
-        if draw:
-            self._draw_team(last)
-            self._mark_switches()
-            if self._frames % STATUS_EVERY == 0 or self.session.finished or not self.playing:
-                self._show_status()
-            now = time.perf_counter()
-            if now - self._metrics_at > METRICS_S or self.session.finished:
-                self._metrics_at = now
-                self._show_metrics()
 
-    def _stream_series(self, chunks: list[Any]) -> None:
-        from formationlab.session import Chunk
-
-        if len(chunks) > 1:
-            chunk = Chunk(
-                np.concatenate([c.t for c in chunks]),
-                np.concatenate([c.log for c in chunks]),
-                np.empty((0, 9)),
-            )
-        else:
-            chunk = chunks[0]
-        log = chunk.log
-        e = formation_error(log)
-        s = shape_error(log, self.edges) if len(self.edges) else np.zeros_like(e)
-        every = max(1, len(chunk.t) // 8)  # a few points per frame are enough to draw
-        pick = slice(None, None, every)
+    def _stream_series(self, chunks: list[Any], points: int = SERIES_POINTS) -> None:
+        """Append a few rows of ``chunks`` (``points``, evenly spaced, the newest included)
+        to the series; only those rows are copied (a fast run's chunks are large)."""
+        sizes = np.array([len(c.t) for c in chunks])
+        total = int(sizes.sum())
+        rows = np.unique(np.linspace(total - 1, 0, min(points, total)).round().astype(int))
+        which = np.searchsorted(np.cumsum(sizes), rows, side="right")
+        within = rows - (np.cumsum(sizes) - sizes)[which]
+        sub = np.stack([chunks[c].log[r] for c, r in zip(which, within, strict=True)])
+        t = np.array([chunks[c].t[r] for c, r in zip(which, within, strict=True)])
+        e = formation_error(sub)
+        s = shape_error(sub, self.edges) if len(self.edges) else np.zeros_like(e)
         floor = 1e-12
         self.err_src.stream(
-            {
-                "t": chunk.t[pick],
-                "e": np.maximum(e[pick], floor),
-                "shape": np.maximum(s[pick], floor),
-            },
+            {"t": t, "e": np.maximum(e, floor), "shape": np.maximum(s, floor)},
             rollover=SERIES,
         )
-        h = log[pick][:, :, [COL["hx"], COL["hy"]]] - log[pick][:, :, [COL["hx_d"], COL["hy_d"]]]
+        h = sub[:, :, [COL["hx"], COL["hy"]]] - sub[:, :, [COL["hx_d"], COL["hy_d"]]]
         robot_e = np.hypot(h[..., 0], h[..., 1])
         self.robot_err_src.stream(
-            {
-                "t": chunk.t[pick],
-                **{f"e{i}": np.maximum(robot_e[:, i], floor) for i in range(self.shown)},
-            },
+            {"t": t, **{f"e{i}": np.maximum(robot_e[:, i], floor) for i in range(self.shown)}},
             rollover=SERIES,
         )
-        sub = log[pick]
         self.motion_src.stream(
             {
-                "t": chunk.t[pick],
+                "t": t,
                 **{
                     f"{k}{i}": sub[:, i, COL[col]]
                     for i in range(self.shown)
@@ -528,7 +616,10 @@ class DashboardApp:
             "r": r,
             "c": self.colors,
             "label": [str(i + 1) for i in range(len(x))],
+            "seq": np.full(len(x), self._sent + 1),
+            "gen": np.full(len(x), self._changes),
         }
+        self._sent += 1
         self.slot_src.data = {"x": last[:, COL["hx_d"]], "y": last[:, COL["hy_d"]]}
         hx, hy = last[:, COL["hx"]], last[:, COL["hy"]]
         self.edge_src.data = {
@@ -549,7 +640,7 @@ class DashboardApp:
         """Redraw the run so far (after the plots were rebuilt)."""
         so_far = self.session.logged()
         if so_far is not None:
-            self._stream_series([so_far])
+            self._stream_series([so_far], points=SERIES)
             self._draw_team(so_far.log[-1])
 
     # ----------------------------------------------------------------------- text
@@ -568,14 +659,32 @@ class DashboardApp:
             f"{s.scenario.n_robots} robots · {s.scenario.law.name} law"
         )
 
-    def _show_verdict(self) -> None:
-        try:
-            p = self.session.verdict()
-        except FormationLabError as exc:
-            self.verdict.object = f"predictor: {exc}"
+    def _show_verdict(self, at_once: bool = False) -> None:
+        """The predictor's verdict for the setting in force: computed by the predictor
+        executor (a newer change supersedes it), or at once without one or a live page."""
+        scenario, changes = self.session.scenario, self._changes
+        doc = pn.state.curdoc
+        if at_once or self._predictor is None or doc is None or doc.session_context is None:
+            self.verdict.object = _verdict_text(scenario)
             return
-        lines = p.explain().splitlines()
-        self.verdict.object = f"**predicted: {p.verdict}**  \n" + "  \n".join(lines)
+        self.verdict.object = "*predicting…*  \n" + self.verdict.object.split("  \n", 1)[-1]
+
+        def shown(text: str) -> None:
+            if changes == self._changes:  # not superseded by a newer change
+                self.verdict.object = text
+
+        def done(future: Future) -> None:
+            if future.exception() is not None:
+                LOG.error("the predictor failed: %s", future.exception())
+                text = f"predictor failed: {future.exception()}"
+            else:
+                text = future.result()
+            try:
+                doc.add_next_tick_callback(partial(shown, text))
+            except Exception:  # the page closed meanwhile
+                LOG.debug("verdict for a closed page dropped")
+
+        self._predictor.submit(_verdict_text, scenario).add_done_callback(done)
 
     def _show_metrics(self) -> None:
         """The run's metrics so far (a few headline ones; the files have them all)."""
@@ -616,6 +725,25 @@ class DashboardApp:
         if name == "report.html":
             write_report(result, folder, save_figures(result, folder))
         return io.BytesIO((folder / name).read_bytes())
+
+
+#: The predictor process's last compiled scenario: the next one, usually the same scenario with
+#: one value changed, compiles reusing its pieces (a scenario arrives without its compiled
+#: form; see Scenario.__getstate__).
+_LAST_COMPILED: list[Any] = []
+
+
+def _verdict_text(scenario: Any) -> str:
+    """The verdict pane's text: the prediction and what changes without each suspect."""
+    from formationlab.analysis import predict
+
+    try:
+        scenario.compile(previous=_LAST_COMPILED[0] if _LAST_COMPILED else None)
+        _LAST_COMPILED[:] = [scenario.compile()]
+        p = predict(scenario)
+    except FormationLabError as exc:
+        return f"predictor: {exc}"
+    return f"**predicted: {p.verdict}**  \n" + "  \n".join(p.explain().splitlines())
 
 
 def _cell(value: Any) -> str:

@@ -1,0 +1,87 @@
+"""The page's policies without a browser: flow control, what a frame carries, series rows."""
+
+from __future__ import annotations
+
+import pickle
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("panel")
+
+from formationlab.dashboard.app import IN_FLIGHT, RESEND_S, DashboardApp
+from formationlab.metrics import formation_error
+from formationlab.session import Chunk
+
+
+def _playing(app: DashboardApp) -> None:
+    app.playing = True  # no server here: frames are called by hand
+    app._last_wall = time.perf_counter()
+
+
+def test_frames_wait_for_the_browser_but_the_simulation_does_not(tmp_path):
+    app = DashboardApp("line-forward", workdir=tmp_path)
+    _playing(app)
+    start = time.perf_counter()
+    for _ in range(8):  # well within RESEND_S: the browser has painted nothing
+        time.sleep(0.02)
+        app.frame()
+    assert time.perf_counter() - start < RESEND_S
+    assert app._sent == IN_FLIGHT  # two frames out, then nothing until the browser answers
+    t_held = app.session.time
+    assert t_held > 0.1  # ... while the team went on moving at 1x
+    app.painted.location = app._sent  # the browser reports it painted them
+    time.sleep(0.02)
+    app.frame()
+    assert app._sent == IN_FLIGHT + 1
+    assert app.robot_src.data["seq"][0] == IN_FLIGHT + 1
+    shown_t = app.err_src.data["t"][-1]
+    assert shown_t == pytest.approx(app.session.time - 0.01)  # the newest row is drawn
+
+
+def test_a_silent_browser_still_gets_a_frame_every_resend_period(tmp_path):
+    app = DashboardApp("line-forward", workdir=tmp_path)
+    _playing(app)
+    for _ in range(3):
+        time.sleep(0.01)
+        app.frame()
+    sent = app._sent
+    time.sleep(RESEND_S + 0.05)
+    app.frame()
+    assert app._sent == sent + 1
+
+
+def test_a_frame_says_how_many_changes_it_includes(tmp_path):
+    app = DashboardApp("line-forward", workdir=tmp_path)
+    app.step()
+    assert app.robot_src.data["gen"][0] == 0
+    app.change("law.kf", 1.0)
+    app.change("comms.latency_own", 0.05)
+    app.step()
+    assert app.robot_src.data["gen"][0] == 2
+    assert "predicted:" in app.verdict.object  # no live page: computed at once
+
+
+def test_the_series_take_evenly_spaced_rows_of_all_chunks_and_the_newest(tmp_path):
+    app = DashboardApp("line-forward", workdir=tmp_path)
+    a, b = app.session.advance(10), app.session.advance(10)
+    before = len(app.err_src.data["t"])
+    app._stream_series([a, b], points=3)
+    t = np.array(app.err_src.data["t"][before:])
+    whole = Chunk(np.concatenate([a.t, b.t]), np.concatenate([a.log, b.log]), np.empty((0, 9)))
+    np.testing.assert_array_equal(t, whole.t[[0, 10, 19]])
+    e = np.array(app.err_src.data["e"][before:])
+    np.testing.assert_allclose(e, np.maximum(formation_error(whole.log[[0, 10, 19]]), 1e-12))
+
+
+def test_a_scenario_travels_to_a_worker_without_its_compiled_form():
+    import formationlab as fl
+
+    sc = fl.get_scenario("door-crossing")
+    sc.compile()
+    data = pickle.dumps(sc)
+    assert len(data) < 20_000  # the compiled form (a 60 s frame table: 4 MB) stays behind
+    back = pickle.loads(data)
+    assert back == sc and back._compiled is None
+    np.testing.assert_array_equal(back.compile().frame, sc.compile().frame)
