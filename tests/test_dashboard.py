@@ -368,3 +368,32 @@ def test_the_server_survives_malformed_messages_and_twenty_sessions(server):
         assert "paused" in _text(driver, "fl-status")
     finally:
         driver.quit()
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.parametrize("how", ["terminate", "kill"])
+def test_the_predictor_process_ends_with_the_server(tmp_path, how):
+    """Verdicts are computed in a child process; it must not outlive a terminated or killed
+    server (it holds the scenarios' compiled forms)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "formationlab", "dashboard", "line-forward", "--port",
+         str(_free_port()), "--no-browser", "--workdir", str(tmp_path)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        children = _wait(lambda: _children(proc.pid), timeout=60)  # it starts after 3 s
+    finally:
+        getattr(proc, how)()
+        proc.wait(20)
+    _wait(lambda: not any(Path(f"/proc/{c}").exists() for c in children), timeout=10, every=0.1)

@@ -5,7 +5,10 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+import formationlab as fl
 from formationlab.analysis import delay_margin, predict, sampling_bound
 from formationlab.scenario import parse_scenario
 from formationlab.simulation import simulate_batch
@@ -131,3 +134,45 @@ def test_a_law_without_a_linear_model_is_a_clear_error():
     )
     with pytest.raises(ConfigError, match="linear model"):
         predict(parse_scenario({"law": {"name": name}}))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n=st.integers(2, 7),
+    topology=st.sampled_from(["ring", "complete", "chain"]),
+    law=st.sampled_from(["coupled", "passivity"]),
+    own=st.integers(0, 25),
+    nbr=st.integers(0, 25),
+    kf=st.floats(0.1, 3.0),
+    period=st.sampled_from([0.005, 0.01, 0.02]),
+)
+def test_mode_by_mode_equals_the_whole_team(n, topology, law, own, nbr, kf, period):
+    """A regular undirected team splits into one small model per adjacency eigenvector; its
+    dominant eigenvalue is the whole lifted model's (a chain is not regular: no split)."""
+    from formationlab.analysis.predict import _dominant, _setting, adjacency_modes
+
+    sc = parse_scenario({
+        "robots": {"count": n}, "topology": topology, "law": {"name": law, "kf": kf},
+        "formation": {"shape": "line", "spacing": 1.5},
+        "integration": {"control_period": period},
+        "comms": {"latency_own": own * 0.001, "latency_neighbour": nbr * 0.001},
+    })  # fmt: skip
+    s = _setting(sc)
+    modes = adjacency_modes(s)
+    assert (modes is None) == (topology == "chain" and n > 2)
+    modal, _ = _dominant(s, modal=True)
+    whole, _ = _dominant(s, modal=False)
+    assert abs(modal) == pytest.approx(abs(whole), rel=1e-9, abs=1e-12)
+
+
+def test_a_large_ring_is_predicted_mode_by_mode():
+    """200 robots on a ring with 0.2 s latency: 101 distinct modes of 63 states each, instead
+    of one lifted model of 8 800 states (minutes of eigenvalues; see docs/benchmarks.md)."""
+    from formationlab.analysis.predict import _setting, adjacency_modes
+
+    sc = fl.get_scenario("large-team").with_overrides(
+        {"comms.latency_own": 0.2, "comms.latency_neighbour": 0.2}
+    )
+    modes = adjacency_modes(_setting(sc))
+    assert len(modes) == 101 and modes.max() == pytest.approx(2.0)
+    assert predict(sc).verdict in ("converges", "oscillates")

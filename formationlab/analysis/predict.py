@@ -13,6 +13,11 @@ with ``z = (e, ė)`` each robot's error and velocity error. Its spectral radius 
 the oscillation frequency. :meth:`Prediction.explain` re-solves without each suspect (latency,
 slow sampling, sequential order, K_F) to say which one is responsible.
 
+A team whose robots all have the same number of neighbours on an undirected graph (a ring, a
+complete graph) in synchronous order splits into one small model per eigenvector of the
+adjacency (:func:`adjacency_modes`): 200 robots with 0.2 s of latency are 101 models of 63
+states instead of one of 8 800 — the same dominant eigenvalue, in a fraction of a second.
+
 Not modelled: packet loss, actuator limits, sensor noise, saturation beyond the small-error
 slope, the heading drift within a control period, and feed-forward off on a moving reference.
 
@@ -62,6 +67,9 @@ class _Setting:
     lat_own: int  # steps
     lat_nbr: int
     sequential: bool
+    ring: bool = False  # the scenario's topology is the ring (its modes in closed form)
+    degree: float | None = None  # a mode's model: every robot's degree ...
+    weight: float | None = None  # ... and the weight of its one (self) edge, an eigenvalue of A
 
 
 def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
@@ -88,6 +96,7 @@ def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
         lat_own=g.latency_own_steps,
         lat_nbr=g.latency_neighbour_steps,
         sequential=scenario.comms.order == "sequential",
+        ring=scenario.topology == "ring",
     )
 
 
@@ -152,14 +161,15 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
         rows = slice(i * d, i * d + d)
         ox, _ = sample(i, s.lat_own)
         E_own[rows] = ox[:d]
-        deg = s.ptr[i + 1] - s.ptr[i]
+        deg = s.ptr[i + 1] - s.ptr[i] if s.degree is None else s.degree
+        w = 1.0 if s.weight is None else s.weight
         G[rows] -= (kp + deg * fp) @ ox[:d] + (kd + deg * fd) @ ox[d:]
         for e in range(s.ptr[i], s.ptr[i + 1]):
             j = int(s.idx[e])
             moved = s.sequential and j < i
             jx, ju = sample(j, s.lat_nbr - (P if moved else 0))
-            G[rows] += fp @ jx[:d] + fd @ jx[d:]
-            H[rows] += fp @ ju[:d] + fd @ ju[d:]
+            G[rows] += w * (fp @ jx[:d] + fd @ jx[d:])
+            H[rows] += w * (fp @ ju[:d] + fd @ ju[d:])
         if n_x:
             G[rows, n_z + n_u + i * d : n_z + n_u + i * d + d] -= s.filter_out[:d, :d]
     U = np.linalg.solve(np.eye(n * d) - H, G)  # ν_k = U X_k
@@ -286,10 +296,62 @@ class Prediction:
         return "\n".join(lines)
 
 
-def _dominant(s: _Setting) -> tuple[complex, float]:
-    M, T = transition_matrix(s)
-    eig = _spectrum(M)
-    return complex(eig[int(np.argmax(np.abs(eig)))]), T
+#: Largest team whose adjacency eigenvalues are found numerically (a ring's are in closed form).
+_MODES_LIMIT = 2000
+
+
+def adjacency_modes(s: _Setting) -> np.ndarray | None:
+    """The distinct eigenvalues μ of the adjacency A when the lifted model splits into one
+    model per eigenvector of A, else None.
+
+    Each robot's input is ``−(K_G + deg·K_F) z_i(t − τ_own) + K_F Σ_j A_ij z_j(t − τ_nbr)`` (and
+    the same with the D gains). When every robot has the same degree and A is symmetric
+    (undirected), both terms are functions of A, so A's eigenvectors decouple the team: mode μ
+    is one robot whose single neighbour is itself with weight μ. The sequential order breaks
+    this (who moved first depends on the robot's number).
+    """
+    deg = np.diff(s.ptr)
+    if s.sequential or s.degree is not None or not np.all(deg == deg[0]):
+        return None
+    if s.ring and s.n >= 2:
+        mu = 2.0 * np.cos(2.0 * np.pi * np.arange(s.n) / s.n)  # the ring's Fourier modes
+    elif s.n <= _MODES_LIMIT:
+        adj = np.zeros((s.n, s.n))
+        np.add.at(adj, (np.repeat(np.arange(s.n), deg), s.idx), 1.0)
+        if not np.array_equal(adj, adj.T):
+            return None
+        mu = np.linalg.eigvalsh(adj)
+    else:
+        return None
+    return np.unique(np.round(mu, 12))
+
+
+def mode_setting(s: _Setting, mu: float) -> _Setting:
+    """The one-robot linear model of adjacency mode ``mu`` (see :func:`adjacency_modes`)."""
+    import dataclasses
+
+    return dataclasses.replace(
+        s, n=1, ptr=np.array([0, 1]), idx=np.array([0]), ring=False,
+        degree=float(np.diff(s.ptr)[0]), weight=float(mu),
+    )  # fmt: skip
+
+
+def _dominant(s: _Setting, modal: bool = True) -> tuple[complex, float]:
+    """The eigenvalue of largest modulus of the lifted model, and the tick period: mode by
+    mode when the team decouples (a few dozen states each instead of thousands)."""
+    modes = adjacency_modes(s) if modal else None
+    if modes is None:
+        M, T = transition_matrix(s)
+        eig = _spectrum(M)
+        return complex(eig[int(np.argmax(np.abs(eig)))]), T
+    best, T = 0j, s.steps * s.dt
+    for mu in modes:
+        M, T = transition_matrix(mode_setting(s, mu))
+        eig = np.linalg.eigvals(M)
+        top = complex(eig[int(np.argmax(np.abs(eig)))])
+        if abs(top) > abs(best):
+            best = top
+    return best, T
 
 
 def predict(scenario: Scenario, gains: dict | None = None) -> Prediction:

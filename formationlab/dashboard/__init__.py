@@ -10,6 +10,8 @@ from __future__ import annotations
 import ipaddress
 import logging
 import multiprocessing
+import os
+import signal
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -67,7 +69,12 @@ def serve(
     # outside the server's GIL, so that a change never stalls a page's animation (measured:
     # 210 → 140 ms from a change to its first frame). It starts (imports, compiles) a few
     # seconds after the server, not while the first page loads.
-    predictor = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+    predictor = ProcessPoolExecutor(
+        1,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_exit_with_parent,
+        initargs=(os.getpid(),),
+    )
 
     def page() -> Any:
         app = DashboardApp(first, autoplay=autoplay, workdir=folder, predictor=predictor)
@@ -93,9 +100,30 @@ def serve(
         server.io_loop.add_callback(lambda: webbrowser.open(url))
     server.io_loop.call_later(PREDICTOR_WARMUP_S, lambda: predictor.submit(_verdict_text, first))
     server.start()
+    # a terminated server stops as an interrupted one does (and takes its predictor along)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         server.io_loop.start()
     except KeyboardInterrupt:
-        server.stop()
+        pass
     finally:
+        server.stop()
         predictor.shutdown(wait=False, cancel_futures=True)
+
+
+def _interrupt(*_: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def _exit_with_parent(parent: int) -> None:
+    """In the predictor process: exit when the server is gone, however it ended (a killed
+    server cannot shut its workers down, and they would outlive it holding its scenarios)."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(0)
+
+    threading.Thread(target=watch, daemon=True, name="formationlab-parent-watch").start()
