@@ -105,7 +105,7 @@ def _wait_for_url(log: Path, proc: subprocess.Popen) -> str:
         time.sleep(0.01)
 
 
-def measure(scenario: str, fast_duration: float = 4000.0) -> dict:
+def measure(scenario: str) -> dict:
     import yaml
 
     import formationlab as fl
@@ -113,7 +113,10 @@ def measure(scenario: str, fast_duration: float = 4000.0) -> dict:
     work = Path(tempfile.mkdtemp(prefix="dashbench-"))
     # "as fast as possible" is measured on the same scenario loaded (pasted) with a duration
     # long enough not to finish while it is measured
-    long_run = fl.get_scenario(scenario).with_overrides({"integration.duration": fast_duration})
+    # (and small enough for the session's log to fit in memory: 4 000 s of 5 robots, 300 s of 200)
+    base = fl.get_scenario(scenario)
+    fast_duration = min(4000.0, 60_000.0 / base.n_robots)
+    long_run = base.with_overrides({"integration.duration": fast_duration})
     long_yaml = yaml.safe_dump(long_run.resolved(), sort_keys=False)
     port = _free_port()
     log = work / "server.log"
@@ -155,6 +158,8 @@ def measure(scenario: str, fast_duration: float = 4000.0) -> dict:
         _set(driver, "fl-yaml", long_yaml)
         _click(driver, "fl-load-yaml")
         while "t = 0.00" not in _text(driver, "fl-status"):
+            if _text(driver, "fl-yaml-error").strip():
+                raise RuntimeError(_text(driver, "fl-yaml-error"))
             time.sleep(0.05)
         _set(driver, "fl-speed", "as fast as possible")
         _click(driver, "fl-play")
