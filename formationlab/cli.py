@@ -322,23 +322,50 @@ def _cell(value: Any) -> str:
 def explain(
     scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
     set_: Annotated[list[str] | None, typer.Option("--set", help="override")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="one JSON object (see docs)")] = False,
 ) -> None:
-    """Predict (linear model) whether a setting converges, oscillates or diverges, and why."""
-    from formationlab.analysis import closed_form, predict
+    """Predict (linear model) whether a setting converges, oscillates or diverges, and why;
+    the critical control period T* and latency τ*, the margins, the factor responsible."""
+    from formationlab.analysis import closed_form, explanation, predict
 
     try:
         sc = _load(scenario, set_)
         prediction = predict(sc)
+        facts = explanation(sc)
     except FormationLabError as exc:
         _fail(exc)
         return
+    if as_json:
+        typer.echo(json.dumps(facts, indent=2, ensure_ascii=False))
+        return
     typer.echo(prediction.explain())
+    typer.echo(
+        "critical values (linear model, on the engine's dt grid): "
+        + _critical("T*", facts["critical_control_period_s"], "no control period converges")
+        + ", "
+        + _critical("τ*", facts["critical_latency_s"], "no latency converges")
+        + " (own and neighbour latency scaled together)"
+    )
+    if facts["responsible"]:
+        typer.echo(f"responsible: {facts['responsible']}")
+    for warning in facts["warnings"]:
+        typer.echo(f"warning: {warning}")
+    typer.echo("linearized about: " + facts["operating_point"]["description"])
     compiled = sc.compile()
     bounds = closed_form(compiled)
     if bounds is not None:
         g = compiled.timing
         latency = max(g.latency_own, g.latency_neighbour)
-        typer.echo("closed form (modes): " + bounds.explain(g.control_period, latency))
+        typer.echo(
+            "closed form (modes, continuous time: a sampled controller loses about T/2 of "
+            "the delay margin): " + bounds.explain(g.control_period, latency)
+        )
+
+
+def _critical(name: str, value: float | None, none_converges: str) -> str:
+    if value is None:
+        return f"{name}: no bound below 10 s"
+    return f"{name}: {none_converges}" if value == 0 else f"{name} = {value:g} s"
 
 
 @app.command()

@@ -260,13 +260,13 @@ class Prediction:
         rho = f"ρ = {self.spectral_radius:.6g} per {self.period:g} s tick"
         return f"{self.verdict}: {rho}, {speed}{osc}"
 
-    def explain(self) -> str:
-        """The verdict, then what changes when each suspect is removed."""
-        lines = [self.summary()]
+    def suspects(self) -> list[tuple[str, Prediction]]:
+        """What the verdict becomes without each suspect factor: latency, a slow controller,
+        the sequential order, K_F — (what, prediction without it)."""
         sc = self.scenario
-        suspects = []
+        found = []
         if sc.comms.latency_own or sc.comms.latency_neighbour:
-            suspects.append(
+            found.append(
                 ("without the latency", {"comms.latency_own": 0.0, "comms.latency_neighbour": 0.0})
             )
         if sc.integration.steps_per_tick > 1:
@@ -278,16 +278,32 @@ class Prediction:
             period = steps * g.dt
             if steps < g.steps_per_tick:
                 name = f"dt = {period:g} s" if steps == 1 else f"{period:g} s"
-                suspects.append(
+                found.append(
                     (f"with control_period = {name}", {"integration.control_period": period})
                 )
         if sc.comms.order == "sequential":
-            suspects.append(("in synchronous order", {"comms.order": "synchronous"}))
+            found.append(("in synchronous order", {"comms.order": "synchronous"}))
         law = sc.law.resolved()
         if "kf" in law:
-            suspects.append(("with K_F = 0", {"law.kf": 0.0}))
-        for what, override in suspects:
-            other = predict(sc.with_overrides(override))
+            found.append(("with K_F = 0", {"law.kf": 0.0}))
+        return [(what, predict(sc.with_overrides(override))) for what, override in found]
+
+    def responsible(self, suspects: list[tuple[str, Prediction]] | None = None) -> str | None:
+        """The factor whose removal helps most, when the setting does not converge well
+        (diverges, is marginal or oscillates); None otherwise."""
+        if self.verdict == "converges":
+            return None
+        suspects = self.suspects() if suspects is None else suspects
+        best = min(suspects, key=lambda item: item[1].spectral_radius, default=None)
+        if best is None or best[1].spectral_radius >= self.spectral_radius - 1e-12:
+            return None
+        return best[0].removeprefix("without the ").removeprefix("with ").removeprefix("in ")
+
+    def explain(self) -> str:
+        """The verdict, then what changes when each suspect is removed."""
+        lines = [self.summary()]
+        sc = self.scenario
+        for what, other in self.suspects():
             lines.append(f"{what}: {other.summary()}")
         if sc.comms.loss or sc.limits.force or sc.limits.torque:
             lines.append(

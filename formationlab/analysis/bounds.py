@@ -1,0 +1,140 @@
+"""The critical control period T* and critical latency τ* of a setting, found on the linear model.
+
+Both are searched on the physics grid the engine runs on (a period and a latency are whole
+numbers of steps of ``integration.dt``), by doubling and then bisection on the lifted model's
+spectral radius (:mod:`formationlab.analysis.predict`; mode by mode when the team decouples,
+so a search is a few dozen small eigenvalue problems):
+
+- T*: the longest control period that still converges, with the latencies as set;
+- τ*: the largest latency that still converges, with the control period as set, own and
+  neighbour latency scaled together in the scenario's ratio (1 : 1 when both are zero).
+
+None means no finite bound below the search cap (:data:`CAP_S`); 0.0 means not even the
+shortest period (one step) or no latency converges.
+
+Examples
+--------
+>>> from formationlab.scenario import parse_scenario
+>>> b = critical_values(parse_scenario({}))
+>>> round(b.control_period, 3), round(b.latency, 3)  # closed form: 0.5251, 0.3567 - T/2
+(0.525, 0.351)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from formationlab.analysis.predict import (
+    _dominant,
+    _setting,
+    adjacency_modes,
+    mode_setting,
+    transition_matrix,
+)
+from formationlab.scenario import Scenario
+
+__all__ = ["CAP_S", "CriticalValues", "critical_values"]
+
+#: The longest period or latency searched [s].
+CAP_S = 10.0
+
+
+@dataclass(frozen=True)
+class CriticalValues:
+    """T* and τ* of one setting (see the module docstring); latencies in seconds."""
+
+    control_period: float | None
+    latency_own: float | None
+    latency_neighbour: float | None
+
+    @property
+    def latency(self) -> float | None:
+        """τ*, as the larger of the own and neighbour latency at the bound."""
+        if self.latency_own is None or self.latency_neighbour is None:
+            return None
+        return max(self.latency_own, self.latency_neighbour)
+
+
+def _largest_stable(stable: Callable[[int], bool], start: int, cap: int) -> int | None:
+    """The largest k in [0, cap] with stable(k) (assuming one crossing), searching up from
+    ``start``; None when stable(cap); -1 when not stable(start) down to 0."""
+    lo = start
+    if not stable(lo):
+        while lo > 0:  # the setting is past its bound: look below it
+            hi, lo = lo, lo // 2
+            if stable(lo):
+                break
+        else:
+            return -1
+    else:
+        hi = max(1, 2 * lo)
+        while hi <= cap and stable(hi):
+            lo, hi = hi, 2 * hi
+        if hi > cap:
+            if stable(cap):
+                return None
+            hi = cap
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo
+
+
+def critical_values(scenario: Scenario) -> CriticalValues:
+    """T* and τ* of ``scenario`` on its linear model (see the module docstring)."""
+    s = _setting(scenario)
+    cap = max(1, round(CAP_S / s.dt))
+    modes = adjacency_modes(s)
+    order = list(range(len(modes))) if modes is not None else []
+
+    def converges(setting) -> bool:
+        if modes is None:
+            return abs(_dominant(setting)[0]) < 1.0 - 1e-12
+        # mode by mode, the one that failed last first: an unstable setting is told by one
+        for k in list(order):
+            M, _ = transition_matrix(mode_setting(setting, modes[k]))
+            if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0 - 1e-12:
+                order.remove(k)
+                order.insert(0, k)
+                return False
+        return True
+
+    period = _largest_stable(
+        lambda p: p >= 1 and converges(dataclasses.replace(s, steps=p)), s.steps, cap
+    )
+    if period == 0:  # a period of zero steps is no controller
+        period = -1
+    own, nbr = s.lat_own, s.lat_nbr
+    larger = max(own, nbr)
+    ratio_own, ratio_nbr = (own / larger, nbr / larger) if larger else (1.0, 1.0)
+
+    def scaled(k: int) -> tuple[int, int]:
+        return round(k * ratio_own), round(k * ratio_nbr)
+
+    def latency_stable(k: int) -> bool:
+        lo, ln = scaled(k)
+        return converges(dataclasses.replace(s, lat_own=lo, lat_nbr=ln))
+
+    latency = _largest_stable(latency_stable, larger, cap)
+    t_star = None if period is None else max(period, 0) * s.dt
+    if latency is None:
+        return CriticalValues(t_star, None, None)
+    lo, ln = scaled(max(latency, 0)) if latency >= 0 else (0, 0)
+    if latency < 0:
+        return CriticalValues(t_star, 0.0, 0.0)
+    return CriticalValues(t_star, lo * s.dt, ln * s.dt)
+
+
+def within(value: float, bound: float | None, fraction: float = 0.1) -> bool:
+    """Whether ``value`` is within ``fraction`` of ``bound`` (on either side)."""
+    return (
+        bound is not None
+        and bound > 0
+        and math.isfinite(bound)
+        and (abs(value - bound) <= fraction * bound)
+    )

@@ -1,0 +1,96 @@
+"""Everything ``formationlab explain`` says about a setting, as one JSON-ready object.
+
+Examples
+--------
+>>> from formationlab.scenario import parse_scenario
+>>> e = explanation(parse_scenario({}))
+>>> e["verdict"], e["critical_control_period_s"], e["responsible"]
+('converges', 0.525, None)
+>>> sorted(e["margins"])
+['control_period', 'latency', 'modes']
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from formationlab.analysis.bounds import critical_values, within
+from formationlab.analysis.predict import predict
+from formationlab.analysis.stability import closed_form
+from formationlab.scenario import Scenario
+
+__all__ = ["OPERATING_POINT", "explanation"]
+
+#: What the linear model is linearized about (the same for every setting, for now).
+OPERATING_POINT = {
+    "kind": "rest",
+    "description": "the formation at rest: hand points on their slots, no cruise speed; the "
+    "inner linearization is taken as exact (a moving team's bounds can differ)",
+}
+
+
+def _number(value: float | None, digits: int = 6) -> float | None:
+    if value is None or not math.isfinite(value):
+        return None
+    return round(float(value), digits)
+
+
+def explanation(scenario: Scenario) -> dict[str, Any]:
+    """The verdict, rates, critical values, margins, the factor responsible and what the model
+    linearized about (keys: see ``docs/analysis.md``)."""
+    p = predict(scenario)
+    suspects = p.suspects()
+    bounds = critical_values(scenario)
+    g = scenario.compile().timing
+    latency = max(g.latency_own, g.latency_neighbour)
+    margins: dict[str, Any] = {
+        # how many times the period or the latency may grow before the bound (None: no bound)
+        "control_period": _number(
+            bounds.control_period / g.control_period if bounds.control_period else None, 4
+        ),
+        "latency": _number(bounds.latency / latency if bounds.latency and latency else None, 4),
+        "modes": [],
+    }
+    modes = closed_form(scenario.compile())
+    if modes is not None:  # per Laplacian mode, the continuous-time closed form
+        for k, lam in enumerate(modes.eigenvalues):
+            margins["modes"].append(
+                {
+                    "mode": k,
+                    "laplacian_eigenvalue": _number(lam),
+                    "kp": _number(modes.kp[k]),
+                    "kd": _number(modes.kd[k]),
+                    "decay_rate_per_s": _number(modes.decay_rate[k]),
+                    "damping_ratio": _number(modes.damping_ratio[k]),
+                    "sampling_bound_s": _number(modes.sampling[k]),
+                    "delay_margin_s": _number(modes.delay[k]),
+                }
+            )
+    warnings = []
+    if within(g.control_period, bounds.control_period):
+        warnings.append(
+            f"the control period {g.control_period:g} s is within 10 % of T* = "
+            f"{bounds.control_period:.4g} s"
+        )
+    if latency and within(latency, bounds.latency):
+        warnings.append(f"the latency {latency:g} s is within 10 % of τ* = {bounds.latency:.4g} s")
+    return {
+        "scenario": scenario.name,
+        "verdict": p.verdict,
+        "spectral_radius": _number(p.spectral_radius, 9),
+        "tick_period_s": _number(p.period),
+        "decay_rate_per_s": _number(-p.rate),
+        "oscillation_hz": _number(p.oscillation_hz),
+        "damping_ratio": _number(p.damping_ratio),
+        "critical_control_period_s": _number(bounds.control_period),
+        "critical_latency_s": _number(bounds.latency),
+        "critical_latency_own_s": _number(bounds.latency_own),
+        "critical_latency_neighbour_s": _number(bounds.latency_neighbour),
+        "margins": margins,
+        "responsible": p.responsible(suspects),
+        "without": {what: other.verdict for what, other in suspects},
+        "warnings": warnings,
+        "operating_point": OPERATING_POINT,
+        "not_modelled": ["packet loss", "actuator limits", "sensor noise", "moving reference"],
+    }

@@ -1,0 +1,106 @@
+"""T* and τ* on the linear model: against the closed form, against simulation, and as JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from typer.testing import CliRunner
+
+from formationlab.analysis import closed_form, critical_values, explanation
+from formationlab.cli import app
+from formationlab.metrics import formation_error
+from formationlab.scenario import parse_scenario
+from formationlab.simulation import simulate_batch
+
+
+def _scenario(**sections):
+    base = {"law": {"name": "coupled", "kg": 1.0, "dg": 2.0, "kf": 0.5, "df": 2.0}}
+    base.update(sections)
+    return parse_scenario(base)
+
+
+@pytest.mark.parametrize("n", [3, 5, 8])
+def test_the_critical_period_is_the_closed_form_sampling_bound(n):
+    """No latency: the exact ZOH bound of the slowest-sampled mode, to the engine's dt."""
+    sc = _scenario(robots={"count": n})
+    t_star = critical_values(sc).control_period
+    exact, _ = closed_form(sc.compile()).sampling_limit
+    assert exact - sc.integration.dt <= t_star <= exact
+
+
+@pytest.mark.parametrize("period", [0.005, 0.01, 0.02])
+def test_the_critical_latency_is_the_delay_margin_less_half_a_period(period):
+    """A sampled controller loses about T/2 of the continuous-time delay margin."""
+    sc = _scenario(integration={"control_period": period})
+    tau = critical_values(sc).latency
+    margin, _ = closed_form(sc.compile()).delay_limit
+    assert tau == pytest.approx(margin - period / 2, abs=period / 4 + sc.integration.dt)
+
+
+def test_latencies_scale_together_in_the_scenario_ratio():
+    b = critical_values(_scenario(comms={"latency_own": 0.04, "latency_neighbour": 0.02}))
+    assert b.latency_own == pytest.approx(2 * b.latency_neighbour, abs=0.002)
+    assert b.latency == b.latency_own
+
+
+def test_simulation_flips_across_the_predicted_bounds_at_rest():
+    """5 % either side of T* and of τ*, from a small perturbation: the error shrinks below the
+    bound and grows above it."""
+    base = _scenario(
+        initial={"position_noise": 0.01}, seed=3, integration={"duration": 60.0},
+        metrics={"divergence_threshold": 1.0},
+    )  # fmt: skip
+    b = critical_values(base)
+
+    def latency(x):
+        return {"comms.latency_own": x, "comms.latency_neighbour": x}
+
+    cases = [
+        base.with_overrides({"integration.control_period": round(0.95 * b.control_period, 3)}),
+        base.with_overrides({"integration.control_period": round(1.05 * b.control_period, 3)}),
+        base.with_overrides(latency(round(0.95 * b.latency, 3))),
+        base.with_overrides(latency(round(1.05 * b.latency, 3))),
+    ]
+    grew = []
+    for r in simulate_batch(cases):
+        e = formation_error(r.log)
+        grew.append(bool(r.diverged or e[-1] > e[0]))
+    assert grew == [False, True, False, True]
+
+
+def test_explain_json_has_every_field_with_its_type():
+    runner = CliRunner()
+    out = runner.invoke(
+        app, ["explain", "line-forward", "--json", "--set", "comms.latency_own=0.3",
+              "--set", "comms.latency_neighbour=0.3"],
+    )  # fmt: skip
+    assert out.exit_code == 0, out.output
+    data = json.loads(out.output)
+    assert data["verdict"] in ("converges", "oscillates", "marginal", "diverges")
+    for key in ("spectral_radius", "decay_rate_per_s", "oscillation_hz",
+                "critical_control_period_s", "critical_latency_s"):  # fmt: skip
+        assert isinstance(data[key], float) and math.isfinite(data[key]), key
+    assert data["responsible"] == "latency"
+    assert data["margins"]["latency"] == pytest.approx(data["critical_latency_s"] / 0.3, rel=1e-3)
+    assert {m["mode"] for m in data["margins"]["modes"]} == set(range(5))
+    assert data["operating_point"]["kind"] == "rest"
+    assert any("τ*" in w for w in data["warnings"]) == (
+        abs(0.3 / data["critical_latency_s"] - 1) <= 0.1
+    )
+
+
+def test_a_setting_near_its_bound_is_warned_about():
+    sc = _scenario()
+    tau = critical_values(sc).latency
+    near = explanation(sc.with_overrides({"comms.latency_own": 0.95 * tau,
+                                          "comms.latency_neighbour": 0.95 * tau}))  # fmt: skip
+    assert any("within 10 % of τ*" in w for w in near["warnings"])
+    assert explanation(sc)["warnings"] == []
+
+
+def test_bad_input_to_explain_json_is_one_line_and_exit_2():
+    out = CliRunner().invoke(app, ["explain", "line-forward", "--json", "--set", "law.kf=-1"])
+    assert out.exit_code == 2
+    assert len(out.output.strip().splitlines()) == 1 and "law.kf" in out.output
