@@ -60,7 +60,8 @@ def test_a_frame_says_how_many_changes_it_includes(tmp_path):
     app.change("comms.latency_own", 0.05)
     app.step()
     assert app.robot_src.data["gen"][0] == 2
-    assert "predicted:" in app.verdict.object  # no live page: computed at once
+    assert "predicted: converges" in app.verdict.object  # no live page: computed at once
+    assert "T* = " in app.verdict.object and "(now 0.05 s)" in app.verdict.object
 
 
 def test_the_series_take_evenly_spaced_rows_of_all_chunks_and_the_newest(tmp_path):

@@ -299,11 +299,12 @@ class Prediction:
             return None
         return best[0].removeprefix("without the ").removeprefix("with ").removeprefix("in ")
 
-    def explain(self) -> str:
-        """The verdict, then what changes when each suspect is removed."""
+    def explain(self, suspects: list[tuple[str, Prediction]] | None = None) -> str:
+        """The verdict, then what changes when each suspect is removed (``suspects``: from
+        :meth:`suspects`, when already computed)."""
         lines = [self.summary()]
         sc = self.scenario
-        for what, other in self.suspects():
+        for what, other in self.suspects() if suspects is None else suspects:
             lines.append(f"{what}: {other.summary()}")
         if sc.comms.loss or sc.limits.force or sc.limits.torque:
             lines.append(

@@ -660,31 +660,39 @@ class DashboardApp:
         )
 
     def _show_verdict(self, at_once: bool = False) -> None:
-        """The predictor's verdict for the setting in force: computed by the predictor
-        executor (a newer change supersedes it), or at once without one or a live page."""
+        """The predictor's verdict for the setting in force, then its critical values T* and
+        τ* (slower: a search), each computed by the predictor executor as soon as the one
+        before is shown (a newer change supersedes both); at once without an executor or a
+        live page, or when ``at_once``."""
         scenario, changes = self.session.scenario, self._changes
         doc = pn.state.curdoc
         if at_once or self._predictor is None or doc is None or doc.session_context is None:
-            self.verdict.object = _verdict_text(scenario)
+            self.verdict.object = _verdict_text(scenario) + _bounds_text(scenario)
             return
         self.verdict.object = "*predicting…*  \n" + self.verdict.object.split("  \n", 1)[-1]
 
-        def shown(text: str) -> None:
-            if changes == self._changes:  # not superseded by a newer change
-                self.verdict.object = text
+        def shown(text: str, then: Any) -> None:
+            if changes != self._changes:  # superseded by a newer change
+                return
+            self.verdict.object = text if then is _verdict_text else self.verdict.object + text
+            if then is _verdict_text:
+                ask(_bounds_text)
 
-        def done(future: Future) -> None:
-            if future.exception() is not None:
-                LOG.error("the predictor failed: %s", future.exception())
-                text = f"predictor failed: {future.exception()}"
-            else:
-                text = future.result()
-            try:
-                doc.add_next_tick_callback(partial(shown, text))
-            except Exception:  # the page closed meanwhile
-                LOG.debug("verdict for a closed page dropped")
+        def ask(job: Any) -> None:
+            def done(future: Future) -> None:
+                if future.exception() is not None:
+                    LOG.error("the predictor failed: %s", future.exception())
+                    text = f"predictor failed: {future.exception()}"
+                else:
+                    text = future.result()
+                try:
+                    doc.add_next_tick_callback(partial(shown, text, job))
+                except Exception:  # the page closed meanwhile
+                    LOG.debug("verdict for a closed page dropped")
 
-        self._predictor.submit(_verdict_text, scenario).add_done_callback(done)
+            self._predictor.submit(job, scenario).add_done_callback(done)
+
+        ask(_verdict_text)
 
     def _show_metrics(self) -> None:
         """The run's metrics so far (a few headline ones; the files have them all)."""
@@ -743,7 +751,39 @@ def _verdict_text(scenario: Any) -> str:
         p = predict(scenario)
     except FormationLabError as exc:
         return f"predictor: {exc}"
-    return f"**predicted: {p.verdict}**  \n" + "  \n".join(p.explain().splitlines())
+    suspects = p.suspects()
+    lines = p.explain(suspects).splitlines()
+    responsible = p.responsible(suspects)
+    if responsible:
+        lines.append(f"**responsible: {responsible}**")
+    return f"**predicted: {p.verdict}**  \n" + "  \n".join(lines)
+
+
+def _bounds_text(scenario: Any) -> str:
+    """The verdict pane's second part: T*, τ*, and a warning near either."""
+    from formationlab.analysis.bounds import critical_values, within
+
+    try:
+        b = critical_values(scenario)
+    except FormationLabError as exc:
+        return f"  \ncritical values: {exc}"
+    g = scenario.compile().timing
+    latency = max(g.latency_own, g.latency_neighbour)
+
+    def show(name: str, bound: float | None, now: float) -> str:
+        if bound is None:
+            return f"{name}: none below 10 s"
+        if bound == 0:
+            return f"{name}: none converges"
+        near = " — **within 10 %**" if within(now, bound) else ""
+        return f"{name} = {bound:.4g} s (now {now:g} s){near}"
+
+    return (
+        "  \n**critical:** "
+        + show("T*", b.control_period, g.control_period)
+        + " · "
+        + show("τ*", b.latency, latency)
+    )
 
 
 def _cell(value: Any) -> str:
