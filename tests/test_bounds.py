@@ -85,7 +85,10 @@ def test_explain_json_has_every_field_with_its_type():
     assert data["responsible"] == "latency"
     assert data["margins"]["latency"] == pytest.approx(data["critical_latency_s"] / 0.3, rel=1e-3)
     assert {m["mode"] for m in data["margins"]["modes"]} == set(range(5))
-    assert data["operating_point"]["kind"] == "rest"
+    assert data["operating_point"] == {
+        "kind": "straight", "speed_m_s": 0.5, "hand_m": 0.5,
+        "description": data["operating_point"]["description"],
+    }  # fmt: skip
     assert any("τ*" in w for w in data["warnings"]) == (
         abs(0.3 / data["critical_latency_s"] - 1) <= 0.1
     )
@@ -104,3 +107,67 @@ def test_bad_input_to_explain_json_is_one_line_and_exit_2():
     out = CliRunner().invoke(app, ["explain", "line-forward", "--json", "--set", "law.kf=-1"])
     assert out.exit_code == 2
     assert len(out.output.strip().splitlines()) == 1 and "law.kf" in out.output
+
+
+def _cruising(law: str, speed: float, **sections):
+    motion = (
+        {"kind": "static"}
+        if speed == 0
+        else {"kind": "constant_velocity", "velocity": [speed, 0.0]}
+    )
+    base = {
+        "robots": {"count": 5}, "law": {"name": law}, "motion": motion,
+        "formation": {"shape": "line", "spacing": 1.5}, "seed": 3,
+        "initial": {"position_noise": 0.01, "heading_noise": 0.0, "offset": [0.0, 0.0]},
+        "integration": {"duration": 40.0},
+    }  # fmt: skip
+    base.update(sections)
+    return parse_scenario(base)
+
+
+@pytest.mark.parametrize("law", ["coupled", "passivity"])
+@pytest.mark.parametrize("speed", [0.0, 0.5, 1.0])
+def test_the_bounds_of_a_cruising_team_match_simulation(law, speed):
+    """Predicted T* and τ* against simulation (bisection, small perturbation), within 5 %:
+    at rest, and cruising straight at 0.5 and 1 m/s (before the heading's dynamics were
+    modelled, 8–65 % off)."""
+    from formationlab.analysis.validate import compare
+
+    for check in compare(_cruising(law, speed)):
+        assert abs(check.error) < 0.05, (check.what, check.predicted, check.simulated)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "sections",
+    [
+        pytest.param({"robots": {"count": 3}}, id="N=3"),
+        pytest.param({"robots": {"count": 12}}, id="N=12"),
+        pytest.param({"comms": {"order": "sequential"}}, id="sequential"),
+    ],
+)
+def test_the_bounds_of_other_cruising_teams_match_simulation(sections):
+    from formationlab.analysis.validate import compare
+
+    for check in compare(_cruising("coupled", 0.5, **sections)):
+        assert abs(check.error) < 0.05, (check.what, check.predicted, check.simulated)
+
+
+@pytest.mark.parametrize("latency", [0.1, 0.2, 0.23, 0.3, 0.35, 0.4])
+def test_explain_and_run_agree_on_the_cruising_line(latency):
+    """line-forward (0.5 m/s): predicted diverges iff the run's error grows while it cruises
+    (away from the bound, τ* = 0.259 s; it used to say "oscillates" at 0.3 s)."""
+    import numpy as np
+
+    import formationlab as fl
+    from formationlab.analysis import predict
+    from formationlab.simulation import simulate
+
+    sc = fl.get_scenario("line-forward").with_overrides(
+        {"comms.latency_own": latency, "comms.latency_neighbour": latency}
+    )
+    r = simulate(sc)
+    e = formation_error(r.log)
+    t20, t45 = np.searchsorted(r.t, [20.0, 45.0])
+    grows = r.diverged or e[t45] > e[t20]
+    assert (predict(sc).verdict == "diverges") == grows

@@ -30,8 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from formationlab.analysis.predict import (
-    _dominant,
+    _moving_axes,
     _setting,
+    _spectrum,
     adjacency_modes,
     mode_setting,
     transition_matrix,
@@ -89,19 +90,24 @@ def critical_values(scenario: Scenario) -> CriticalValues:
     """T* and τ* of ``scenario`` on its linear model (see the module docstring)."""
     s = _setting(scenario)
     cap = max(1, round(CAP_S / s.dt))
-    modes = adjacency_modes(s)
-    order = list(range(len(modes))) if modes is not None else []
+    failed_last: dict[bool, list[int]] = {}
 
     def converges(setting) -> bool:
-        if modes is None:
-            return abs(_dominant(setting)[0]) < 1.0 - 1e-12
-        # mode by mode, the one that failed last first: an unstable setting is told by one
-        for k in list(order):
-            M, _ = transition_matrix(mode_setting(setting, modes[k]))
-            if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0 - 1e-12:
-                order.remove(k)
-                order.insert(0, k)
-                return False
+        for axis in _moving_axes(setting):  # at rest one model; cruising, along and across
+            modes = adjacency_modes(axis)
+            if modes is None:
+                M, _ = transition_matrix(axis)
+                if np.max(np.abs(_spectrum(M))) >= 1.0 - 1e-12:
+                    return False
+                continue
+            # mode by mode, the one that failed last first: an unstable setting is told by one
+            order = failed_last.setdefault(axis.lateral, list(range(len(modes))))
+            for k in list(order):
+                M, _ = transition_matrix(mode_setting(axis, modes[k]))
+                if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0 - 1e-12:
+                    order.remove(k)
+                    order.insert(0, k)
+                    return False
         return True
 
     period = _largest_stable(

@@ -20,14 +20,30 @@ from formationlab.analysis.predict import predict
 from formationlab.analysis.stability import closed_form
 from formationlab.scenario import Scenario
 
-__all__ = ["OPERATING_POINT", "explanation"]
+__all__ = ["explanation", "operating_point"]
 
-#: What the linear model is linearized about (the same for every setting, for now).
-OPERATING_POINT = {
-    "kind": "rest",
-    "description": "the formation at rest: hand points on their slots, no cruise speed; the "
-    "inner linearization is taken as exact (a moving team's bounds can differ)",
-}
+
+def operating_point(scenario: Scenario) -> dict[str, Any]:
+    """What the linear model is linearized about: the team at rest, or cruising straight at
+    the reference's speed (then the axis across the motion carries the heading's dynamics and
+    the engine's inversion at the delayed measurement; see ``predict._lateral_plant``)."""
+    from formationlab.analysis.predict import _decoupled, _setting
+
+    s = _setting(scenario)
+    if s.speed == 0.0:
+        return {"kind": "rest", "speed_m_s": 0.0, "hand_m": s.hand,
+                "description": "the formation at rest, hand points on their slots"}  # fmt: skip
+    if s.hand <= 0.0 or not _decoupled(s):
+        why = "a point robot" if s.hand <= 0.0 else "gains that are not multiples of I"
+        text = f"the formation at rest ({why}: the motion is not modelled)"
+        return {"kind": "rest", "speed_m_s": s.speed, "hand_m": s.hand, "description": text}
+    return {
+        "kind": "straight",
+        "speed_m_s": s.speed,
+        "hand_m": s.hand,
+        "description": f"the formation cruising straight at {s.speed:g} m/s (hand point "
+        f"L = {s.hand:g} m; turns and the path's speed changes are not modelled)",
+    }
 
 
 def _number(value: float | None, digits: int = 6) -> float | None:
@@ -91,6 +107,6 @@ def explanation(scenario: Scenario) -> dict[str, Any]:
         "responsible": p.responsible(suspects),
         "without": {what: other.verdict for what, other in suspects},
         "warnings": warnings,
-        "operating_point": OPERATING_POINT,
-        "not_modelled": ["packet loss", "actuator limits", "sensor noise", "moving reference"],
+        "operating_point": operating_point(scenario),
+        "not_modelled": ["packet loss", "actuator limits", "sensor noise", "turning"],
     }

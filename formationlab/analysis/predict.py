@@ -68,6 +68,9 @@ class _Setting:
     lat_nbr: int
     sequential: bool
     ring: bool = False  # the scenario's topology is the ring (its modes in closed form)
+    speed: float = 0.0  # the operating point: the reference's cruise speed [m/s] ...
+    hand: float = 0.0  # ... and the hand point's distance L (0: no heading dynamics) [m]
+    lateral: bool = False  # this model is of the axis across the motion (see _lateral_plant)
     degree: float | None = None  # a mode's model: every robot's degree ...
     weight: float | None = None  # ... and the weight of its one (self) edge, an eigenvalue of A
 
@@ -97,7 +100,47 @@ def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
         lat_nbr=g.latency_neighbour_steps,
         sequential=scenario.comms.order == "sequential",
         ring=scenario.topology == "ring",
+        speed=cruise_speed(scenario),
+        hand=_hand_distance(scenario),
     )
+
+
+def cruise_speed(scenario: Scenario) -> float:
+    """The speed the reference moves at, straight (the operating point the model is
+    linearized about): 0 at rest, the velocity's norm, or a path's cruise speed."""
+    mo = scenario.motion
+    if mo.kind == "constant_velocity":
+        return float(math.hypot(*mo.velocity))
+    if mo.kind == "path":
+        return float(mo.cruise_speed)
+    return 0.0
+
+
+def _hand_distance(scenario: Scenario) -> float:
+    """L of a robot steered at its hand point (its heading has dynamics of its own); 0 for a
+    robot that is a point (the double integrator)."""
+    if scenario.model.name == "double_integrator":
+        return 0.0
+    hands = {getattr(robot, "L", None) for robot in scenario.robots}
+    if len(hands) != 1 or None in hands:
+        return 0.0  # robots that differ are outside the model (it assumes them alike)
+    return float(hands.pop())
+
+
+def _lateral_plant(v: float, L: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The hand point across the motion of a unicycle cruising at ``v``, linearized.
+
+    State (e, ė, δθ): lateral error, its rate, heading deviation. The hand moves sideways at
+    ``ė = v δθ + L δω``, so ``δω = (ė − v δθ)/L``. The engine inverts the dynamics at the
+    robot's *measured* state: its ``τ`` cancels ``v'ω'`` of the measurement (latency_own old,
+    held over the period), while the robot turns with ``vω`` now, so
+    ``ë = ν + v δω(t) − v δω'``: the plant gets ``v/L (ė − v δθ)`` and the held input
+    ``−v/L (ė' − v δθ')`` (returned as the row W on the measured state).
+    """
+    a = np.array([[0.0, 1.0, 0.0], [0.0, v / L, -v * v / L], [0.0, 1.0 / L, -v / L]])
+    b = np.array([[0.0], [1.0], [0.0]])
+    w = -(v / L) * np.array([[0.0, 1.0, -v]])
+    return a, b, w
 
 
 def _decoupled(s: _Setting) -> bool:
@@ -115,21 +158,37 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     kp, kd, fp, fd = gains
     n, P, dt = s.n, s.steps, s.dt
     T = P * dt
-    zdim = 2 * d
+    if s.lateral:  # d = 1 (see _moving_axes)
+        plant_a, plant_b, w_row = _lateral_plant(s.speed, s.hand)
+    else:  # the double integrator ḧ = ν per axis
+        plant_a = np.kron(np.array([[0.0, 1.0], [0.0, 0.0]]), np.eye(d))
+        plant_b = np.vstack([np.zeros((d, d)), np.eye(d)])
+        w_row = None
+    zdim = len(plant_a)
     q_max = max(math.ceil(max(s.lat_own, s.lat_nbr) / P), 0)
     n_z = n * zdim * (q_max + 1)
     n_u = n * d * q_max
     n_x = n * d if s.filter_A is not None else 0
     dim = n_z + n_u + n_x
-    eye = np.eye(d)
+
+    held: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def zoh(steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The plant over ``steps`` physics steps with its input held (exact)."""
+        if steps not in held:
+            import scipy.linalg
+
+            aug = np.zeros((zdim + d, zdim + d))
+            aug[:zdim, :zdim], aug[:zdim, zdim:] = plant_a, plant_b
+            e = scipy.linalg.expm(aug * steps * dt)
+            held[steps] = (e[:zdim, :zdim], e[:zdim, zdim:])
+        return held[steps]
 
     def a_of(steps: int) -> np.ndarray:
-        tau = steps * dt
-        return np.block([[eye, tau * eye], [np.zeros((d, d)), eye]])
+        return zoh(steps)[0]
 
     def b_of(steps: int) -> np.ndarray:
-        tau = steps * dt
-        return np.vstack([0.5 * tau * tau * eye, tau * eye])
+        return zoh(steps)[1]
 
     def z_col(robot: int, q: int) -> int:
         return q * n * zdim + robot * zdim
@@ -157,22 +216,27 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     G = np.zeros((n * d, dim))
     H = np.zeros((n * d, n * d))
     E_own = np.zeros((n * d, dim))
+    W = np.zeros((n * d, dim))  # the input the inversion adds from the measured own state
+    pos, vel = slice(0, d), slice(d, 2 * d)
     for i in range(n):
         rows = slice(i * d, i * d + d)
         ox, _ = sample(i, s.lat_own)
-        E_own[rows] = ox[:d]
+        E_own[rows] = ox[pos]
+        if w_row is not None:
+            W[rows] = w_row @ ox
         deg = s.ptr[i + 1] - s.ptr[i] if s.degree is None else s.degree
         w = 1.0 if s.weight is None else s.weight
-        G[rows] -= (kp + deg * fp) @ ox[:d] + (kd + deg * fd) @ ox[d:]
+        G[rows] -= (kp + deg * fp) @ ox[pos] + (kd + deg * fd) @ ox[vel]
         for e in range(s.ptr[i], s.ptr[i + 1]):
             j = int(s.idx[e])
             moved = s.sequential and j < i
             jx, ju = sample(j, s.lat_nbr - (P if moved else 0))
-            G[rows] += w * (fp @ jx[:d] + fd @ jx[d:])
-            H[rows] += w * (fp @ ju[:d] + fd @ ju[d:])
+            G[rows] += w * (fp @ jx[pos] + fd @ jx[vel])
+            H[rows] += w * (fp @ ju[pos] + fd @ ju[vel])
         if n_x:
             G[rows, n_z + n_u + i * d : n_z + n_u + i * d + d] -= s.filter_out[:d, :d]
-    U = np.linalg.solve(np.eye(n * d) - H, G)  # ν_k = U X_k
+    # ν_k = G X_k + H u_k (a moved neighbour's applied input u = ν + W X): u_k = U X_k
+    U = np.linalg.solve(np.eye(n * d) - H, G + H @ W) + W
 
     M = np.zeros((dim, dim))
     A_T, B_T = a_of(P), b_of(P)
@@ -356,19 +420,34 @@ def mode_setting(s: _Setting, mu: float) -> _Setting:
 def _dominant(s: _Setting, modal: bool = True) -> tuple[complex, float]:
     """The eigenvalue of largest modulus of the lifted model, and the tick period: mode by
     mode when the team decouples (a few dozen states each instead of thousands)."""
-    modes = adjacency_modes(s) if modal else None
-    if modes is None:
-        M, T = transition_matrix(s)
-        eig = _spectrum(M)
-        return complex(eig[int(np.argmax(np.abs(eig)))]), T
     best, T = 0j, s.steps * s.dt
-    for mu in modes:
-        M, T = transition_matrix(mode_setting(s, mu))
-        eig = np.linalg.eigvals(M)
-        top = complex(eig[int(np.argmax(np.abs(eig)))])
+    for axis in _moving_axes(s):
+        modes = adjacency_modes(axis) if modal else None
+        if modes is None:
+            M, T = transition_matrix(axis)
+            eig = _spectrum(M)
+            candidates = [complex(eig[int(np.argmax(np.abs(eig)))])]
+        else:
+            candidates = []
+            for mu in modes:
+                M, T = transition_matrix(mode_setting(axis, mu))
+                eig = np.linalg.eigvals(M)
+                candidates.append(complex(eig[int(np.argmax(np.abs(eig)))]))
+        top = max(candidates, key=abs)
         if abs(top) > abs(best):
             best = top
     return best, T
+
+
+def _moving_axes(s: _Setting) -> list[_Setting]:
+    """The models to solve: one for a team at rest; for a team cruising straight with scalar
+    gains, the axis along the motion (a double integrator) and the one across it (with the
+    heading's dynamics, :func:`_lateral_plant`)."""
+    import dataclasses
+
+    if s.lateral or s.speed == 0.0 or s.hand <= 0.0 or not _decoupled(s):
+        return [s]
+    return [s, dataclasses.replace(s, lateral=True)]
 
 
 def predict(scenario: Scenario, gains: dict | None = None) -> Prediction:
