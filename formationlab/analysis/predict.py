@@ -18,8 +18,13 @@ complete graph) in synchronous order splits into one small model per eigenvector
 adjacency (:func:`adjacency_modes`): 200 robots with 0.2 s of latency are 101 models of 63
 states instead of one of 8 800 — the same dominant eigenvalue, in a fraction of a second.
 
+The operating point is the reference's cruise: a team at rest is a double integrator per
+axis; a team of hand-point robots cruising straight at v has, across the motion, the heading's
+dynamics and the engine's inversion at the delayed measurement (:func:`_lateral_plant`).
+
 Not modelled: packet loss, actuator limits, sensor noise, saturation beyond the small-error
-slope, the heading drift within a control period, and feed-forward off on a moving reference.
+slope, turning (an arc is treated as straight), speed changes and backward motion, and
+feed-forward off on a moving reference.
 
 Examples
 --------
