@@ -84,7 +84,14 @@ def test_explain_json_has_every_field_with_its_type():
         assert isinstance(data[key], float) and math.isfinite(data[key]), key
     assert data["responsible"] == "latency"
     assert data["margins"]["latency"] == pytest.approx(data["critical_latency_s"] / 0.3, rel=1e-3)
-    assert {m["mode"] for m in data["margins"]["modes"]} == set(range(5))
+    assert {m["mode"] for m in data["margins"]["closed_form_modes"]} == set(range(5))
+    modes = data["margins"]["modes"]  # a ring of 5: three distinct adjacency modes
+    assert len(modes) == 3
+    assert min(m["critical_latency_s"] for m in modes) == data["critical_latency_s"]
+    assert max(m["spectral_radius"] for m in modes) == pytest.approx(data["spectral_radius"])
+    # a mode that diverges at these gains converges with them scaled below its margin
+    assert all((m["gain_margin"] > 1) == (m["spectral_radius"] < 1) for m in modes)
+    assert any(m["spectral_radius"] > 1 for m in modes)
     assert data["operating_point"] == {
         "kind": "straight", "speed_m_s": 0.5, "hand_m": 0.5,
         "description": data["operating_point"]["description"],

@@ -26,6 +26,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from formationlab.analysis.predict import (
 )
 from formationlab.scenario import Scenario
 
-__all__ = ["CAP_S", "CriticalValues", "critical_values"]
+__all__ = ["CAP_S", "CriticalValues", "critical_values", "mode_margins"]
 
 #: The longest period or latency searched [s].
 CAP_S = 10.0
@@ -89,7 +90,6 @@ def _largest_stable(stable: Callable[[int], bool], start: int, cap: int) -> int 
 def critical_values(scenario: Scenario) -> CriticalValues:
     """T* and τ* of ``scenario`` on its linear model (see the module docstring)."""
     s = _setting(scenario)
-    cap = max(1, round(CAP_S / s.dt))
     failed_last: dict[bool, list[int]] = {}
 
     def converges(setting) -> bool:
@@ -110,6 +110,12 @@ def critical_values(scenario: Scenario) -> CriticalValues:
                     return False
         return True
 
+    return _search(s, converges)
+
+
+def _search(s, converges: Callable[[Any], bool]) -> CriticalValues:
+    """T* and τ* of setting ``s`` for a stability test ``converges(setting)``."""
+    cap = max(1, round(CAP_S / s.dt))
     period = _largest_stable(
         lambda p: p >= 1 and converges(dataclasses.replace(s, steps=p)), s.steps, cap
     )
@@ -130,10 +136,65 @@ def critical_values(scenario: Scenario) -> CriticalValues:
     t_star = None if period is None else max(period, 0) * s.dt
     if latency is None:
         return CriticalValues(t_star, None, None)
-    lo, ln = scaled(max(latency, 0)) if latency >= 0 else (0, 0)
     if latency < 0:
         return CriticalValues(t_star, 0.0, 0.0)
+    lo, ln = scaled(latency)
     return CriticalValues(t_star, lo * s.dt, ln * s.dt)
+
+
+#: Modes given their own margins, at most (evenly spread over the adjacency spectrum).
+MAX_MODES = 8
+#: The gain margin is searched up to this factor, in steps of 1 %.
+GAIN_CAP = 100.0
+
+
+def mode_margins(scenario: Scenario) -> list[dict[str, Any]]:
+    """Per adjacency mode of a team that decouples (see ``predict.adjacency_modes``), on the
+    lifted model about the operating point: its spectral radius, its own T* and τ*, and its
+    gain margin (the largest factor on all the law's gains that keeps the mode converging).
+    Empty when the team does not decouple. At most :data:`MAX_MODES` modes, the extremes
+    included."""
+    s = _setting(scenario)
+    modes = adjacency_modes(s)
+    if modes is None:
+        return []
+    if len(modes) > MAX_MODES:
+        modes = modes[np.unique(np.linspace(0, len(modes) - 1, MAX_MODES).round().astype(int))]
+    degree = float(np.diff(s.ptr)[0])
+    out = []
+    for mu in modes:
+
+        def radius(setting, mu=mu) -> float:
+            return max(
+                float(np.max(np.abs(np.linalg.eigvals(transition_matrix(mode_setting(a, mu))[0]))))
+                for a in _moving_axes(setting)
+            )
+
+        def converges(setting, radius=radius) -> bool:
+            return radius(setting) < 1.0 - 1e-12
+
+        bounds = _search(s, converges)
+
+        def scaled_gains(k: int) -> bool:
+            g = k / 100.0
+            return k >= 1 and converges(dataclasses.replace(
+                s, own_p=g * s.own_p, own_d=g * s.own_d, nbr_p=g * s.nbr_p, nbr_d=g * s.nbr_d,
+            ))  # fmt: skip
+
+        gain = _largest_stable(scaled_gains, 100, round(100 * GAIN_CAP))
+        out.append({
+            "adjacency_eigenvalue": round(float(mu), 9),
+            "laplacian_eigenvalue": round(degree - float(mu), 9),
+            "spectral_radius": round(radius(s), 9),
+            "critical_control_period_s": _rounded(bounds.control_period),
+            "critical_latency_s": _rounded(bounds.latency),
+            "gain_margin": None if gain is None else max(gain, 0) / 100.0,
+        })  # fmt: skip
+    return out
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 9)
 
 
 def within(value: float, bound: float | None, fraction: float = 0.1) -> bool:

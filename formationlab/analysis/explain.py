@@ -7,7 +7,9 @@ Examples
 >>> e["verdict"], e["critical_control_period_s"], e["responsible"]
 ('converges', 0.525, None)
 >>> sorted(e["margins"])
-['control_period', 'latency', 'modes']
+['closed_form_modes', 'control_period', 'latency', 'modes']
+>>> [m["critical_latency_s"] for m in e["margins"]["modes"]]  # the fastest mode binds
+[0.351, 0.483, 0.642]
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from formationlab.analysis.bounds import critical_values, within
+from formationlab.analysis.bounds import critical_values, mode_margins, within
 from formationlab.analysis.predict import predict
 from formationlab.analysis.stability import closed_form
 from formationlab.scenario import Scenario
@@ -66,12 +68,14 @@ def explanation(scenario: Scenario) -> dict[str, Any]:
             bounds.control_period / g.control_period if bounds.control_period else None, 4
         ),
         "latency": _number(bounds.latency / latency if bounds.latency and latency else None, 4),
-        "modes": [],
+        # per adjacency mode, on the lifted model about the operating point
+        "modes": mode_margins(scenario),
+        "closed_form_modes": [],
     }
     modes = closed_form(scenario.compile())
-    if modes is not None:  # per Laplacian mode, the continuous-time closed form
+    if modes is not None:  # per Laplacian mode, the continuous-time closed form at rest
         for k, lam in enumerate(modes.eigenvalues):
-            margins["modes"].append(
+            margins["closed_form_modes"].append(
                 {
                     "mode": k,
                     "laplacian_eigenvalue": _number(lam),

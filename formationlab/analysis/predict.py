@@ -38,6 +38,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -156,6 +157,23 @@ def _decoupled(s: _Setting) -> bool:
     return all(np.allclose(m, m[0, 0] * np.eye(2)) for m in mats)
 
 
+@functools.lru_cache(maxsize=4096)
+def _held(plant: tuple[bytes, bytes, int, int], tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """The plant ``(A, B)`` over ``tau`` seconds with its input held: ``(e^{Aτ}, ∫ e^{As}B)``
+    (exact, from one matrix exponential; cached: a search asks for the same few again)."""
+    import scipy.linalg
+
+    a_bytes, b_bytes, zdim, d = plant
+    aug = np.zeros((zdim + d, zdim + d))
+    aug[:zdim, :zdim] = np.frombuffer(a_bytes).reshape(zdim, zdim)
+    aug[:zdim, zdim:] = np.frombuffer(b_bytes).reshape(zdim, d)
+    e = scipy.linalg.expm(aug * tau)
+    phi, gamma = e[:zdim, :zdim], e[:zdim, zdim:]
+    phi.setflags(write=False)
+    gamma.setflags(write=False)
+    return phi, gamma
+
+
 def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     """The tick-to-tick matrix M of the lifted linear model, and the tick period T."""
     d = 1 if _decoupled(s) else 2
@@ -176,18 +194,10 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     n_x = n * d if s.filter_A is not None else 0
     dim = n_z + n_u + n_x
 
-    held: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    plant = (plant_a.tobytes(), plant_b.tobytes(), zdim, d)
 
     def zoh(steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """The plant over ``steps`` physics steps with its input held (exact)."""
-        if steps not in held:
-            import scipy.linalg
-
-            aug = np.zeros((zdim + d, zdim + d))
-            aug[:zdim, :zdim], aug[:zdim, zdim:] = plant_a, plant_b
-            e = scipy.linalg.expm(aug * steps * dt)
-            held[steps] = (e[:zdim, :zdim], e[:zdim, zdim:])
-        return held[steps]
+        return _held(plant, steps * dt)
 
     def a_of(steps: int) -> np.ndarray:
         return zoh(steps)[0]
