@@ -331,14 +331,15 @@ def explain(
     try:
         sc = _load(scenario, set_)
         prediction = predict(sc)
-        facts = explanation(sc)
+        suspects = prediction.suspects()
+        facts = explanation(sc, prediction, suspects)
     except FormationLabError as exc:
         _fail(exc)
         return
     if as_json:
         typer.echo(json.dumps(facts, indent=2, ensure_ascii=False))
         return
-    typer.echo(prediction.explain())
+    typer.echo(prediction.explain(suspects))
     typer.echo(
         "critical values (linear model, on the engine's dt grid): "
         + _critical("T*", facts["critical_control_period_s"], "no control period converges")
@@ -346,6 +347,16 @@ def explain(
         + _critical("τ*", facts["critical_latency_s"], "no latency converges")
         + " (own and neighbour latency scaled together)"
     )
+    modes = facts["margins"]["modes"]
+    if modes:
+        typer.echo(
+            "per mode (Laplacian eigenvalue: own T*, τ*, gain margin): "
+            + "; ".join(
+                f"{m['laplacian_eigenvalue']:.3g}: {_seconds(m['critical_control_period_s'])}, "
+                f"{_seconds(m['critical_latency_s'])}, ×{_seconds(m['gain_margin'], '')}"
+                for m in modes
+            )
+        )
     if facts["responsible"]:
         typer.echo(f"responsible: {facts['responsible']}")
     for warning in facts["warnings"]:
@@ -360,6 +371,10 @@ def explain(
             "closed form (modes, continuous time: a sampled controller loses about T/2 of "
             "the delay margin): " + bounds.explain(g.control_period, latency)
         )
+
+
+def _seconds(value: float | None, unit: str = " s") -> str:
+    return "none below the cap" if value is None else f"{value:.3g}{unit}"
 
 
 def _critical(name: str, value: float | None, none_converges: str) -> str:

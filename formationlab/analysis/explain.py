@@ -18,7 +18,7 @@ import math
 from typing import Any
 
 from formationlab.analysis.bounds import critical_values, mode_margins, within
-from formationlab.analysis.predict import predict
+from formationlab.analysis.predict import Prediction, predict
 from formationlab.analysis.stability import closed_form
 from formationlab.scenario import Scenario
 
@@ -54,11 +54,14 @@ def _number(value: float | None, digits: int = 6) -> float | None:
     return round(float(value), digits)
 
 
-def explanation(scenario: Scenario) -> dict[str, Any]:
+def explanation(
+    scenario: Scenario, prediction: Prediction | None = None, suspects: list | None = None
+) -> dict[str, Any]:
     """The verdict, rates, critical values, margins, the factor responsible and what the model
-    linearized about (keys: see ``docs/analysis.md``)."""
-    p = predict(scenario)
-    suspects = p.suspects()
+    linearized about (keys: see ``docs/analysis.md``). ``prediction`` and its ``suspects``,
+    when the caller has them already, are not computed again."""
+    p = predict(scenario) if prediction is None else prediction
+    suspects = p.suspects() if suspects is None else suspects
     bounds = critical_values(scenario)
     g = scenario.compile().timing
     latency = max(g.latency_own, g.latency_neighbour)
