@@ -178,3 +178,24 @@ def test_explain_and_run_agree_on_the_cruising_line(latency):
     t20, t45 = np.searchsorted(r.t, [20.0, 45.0])
     grows = r.diverged or e[t45] > e[t20]
     assert (predict(sc).verdict == "diverges") == grows
+
+
+def test_bounds_shrink_with_team_size_and_speed_and_lambda_one_is_two_pi_over_n_squared():
+    """The paper's conclusion: a larger team swings more, fixed by moving slower."""
+    import math
+
+    def team(n, speed):
+        motion = {"kind": "constant_velocity", "velocity": [speed, 0.0]} if speed else {}
+        return parse_scenario({
+            "robots": {"count": n}, "motion": motion,
+            "formation": {"shape": "line", "spacing": 1.5},
+            "comms": {"latency_own": 0.1, "latency_neighbour": 0.1},
+        })  # fmt: skip
+
+    by_size = [critical_values(team(n, 0.5)).latency for n in (3, 5, 8)]
+    assert by_size[0] > by_size[1] > by_size[2]
+    by_speed = [critical_values(team(5, v)) for v in (0.0, 0.5, 1.0)]
+    assert by_speed[0].latency > by_speed[1].latency > by_speed[2].latency
+    assert by_speed[0].control_period > by_speed[1].control_period > by_speed[2].control_period
+    lam = sorted(closed_form(team(40, 0.0).compile()).eigenvalues)[1]
+    assert lam == pytest.approx((2 * math.pi / 40) ** 2, rel=0.01)
