@@ -22,9 +22,6 @@ __all__ = ["is_loopback", "serve"]
 #: Idle sessions (tab closed or gone) are dropped after this long.
 IDLE_S = 120
 
-#: The verdict process starts this long after the server [s].
-PREDICTOR_WARMUP_S = 3.0
-
 
 def is_loopback(host: str) -> bool:
     """Whether ``host`` only listens on this machine (127.0.0.0/8, ::1, localhost)."""
@@ -54,7 +51,7 @@ def serve(
     """
     import panel as pn
 
-    from formationlab.dashboard.app import DashboardApp, _verdict_text
+    from formationlab.dashboard.app import DashboardApp
     from formationlab.session import Session
     from formationlab.simulation import to_scenario
 
@@ -67,17 +64,25 @@ def serve(
 
     # Verdicts are computed in a process of their own, for all pages: beside the frames and
     # outside the server's GIL, so that a change never stalls a page's animation (measured:
-    # 210 → 140 ms from a change to its first frame). It starts (imports, compiles) a few
-    # seconds after the server, not while the first page loads.
+    # 210 → 140 ms from a change to its first frame). It is forked before the server runs (a
+    # copy of this process with its modules imported: ready at once, no second import
+    # competing with the first page); spawned where there is no fork.
+    methods = multiprocessing.get_all_start_methods()
+    spawn = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
     predictor = ProcessPoolExecutor(
-        1,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_exit_with_parent,
-        initargs=(os.getpid(),),
+        1, mp_context=spawn, initializer=_predictor_process, initargs=(os.getpid(), 0)
+    )
+    # T* and τ* are searches (tens of solves): a process of their own, at a lower priority,
+    # so that they take the CPU from neither the frames nor the verdicts (measured: sharing
+    # one process, a change to its first frame 80 → 175 ms; niced together, verdicts 1.5 s)
+    searcher = ProcessPoolExecutor(
+        1, mp_context=spawn, initializer=_predictor_process, initargs=(os.getpid(), 10)
     )
 
     def page() -> Any:
-        app = DashboardApp(first, autoplay=autoplay, workdir=folder, predictor=predictor)
+        app = DashboardApp(
+            first, autoplay=autoplay, workdir=folder, predictor=predictor, searcher=searcher
+        )
         return app.layout
 
     server = pn.serve(
@@ -98,7 +103,9 @@ def serve(
         import webbrowser
 
         server.io_loop.add_callback(lambda: webbrowser.open(url))
-    server.io_loop.call_later(PREDICTOR_WARMUP_S, lambda: predictor.submit(_verdict_text, first))
+    # start (fork) both now, before the server's threads run: a no-op, nothing to compute yet
+    predictor.submit(os.getpid).result()
+    searcher.submit(os.getpid).result()
     server.start()
     # a terminated server stops as an interrupted one does (and takes its predictor along)
     signal.signal(signal.SIGTERM, _interrupt)
@@ -108,18 +115,27 @@ def serve(
         pass
     finally:
         server.stop()
-        predictor.shutdown(wait=False, cancel_futures=True)
+        for executor in (predictor, searcher):
+            # a search in progress would hold the exit until it ends (the executor joins its
+            # workers at exit): stop them (no public way before Python 3.14's terminate_workers)
+            for process in list(getattr(executor, "_processes", {}).values()):
+                process.terminate()
+            executor.shutdown(wait=False, cancel_futures=True)
 
 
 def _interrupt(*_: Any) -> None:
     raise KeyboardInterrupt
 
 
-def _exit_with_parent(parent: int) -> None:
-    """In the predictor process: exit when the server is gone, however it ended (a killed
-    server cannot shut its workers down, and they would outlive it holding its scenarios)."""
+def _predictor_process(parent: int, niceness: int) -> None:
+    """A predictor process's set-up: its priority (``os.nice``), and an exit when the server
+    is gone, however it ended (a killed server cannot shut its workers down, and they would
+    outlive it holding its scenarios)."""
     import threading
     import time
+
+    if niceness:
+        os.nice(niceness)
 
     def watch() -> None:
         while os.getppid() == parent:

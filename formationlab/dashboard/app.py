@@ -114,6 +114,9 @@ class DashboardApp:
     predictor : concurrent.futures.Executor, optional
         Where the verdict is computed, beside the frames, so that a change never stalls the
         animation (the server shares one among its pages). Without one, at once.
+    searcher : concurrent.futures.Executor, optional
+        Where the critical values T* and τ* are searched (slower, at a lower priority, so
+        that they take CPU from neither the frames nor the verdict); default: ``predictor``.
     """
 
     def __init__(
@@ -122,6 +125,7 @@ class DashboardApp:
         autoplay: bool = False,
         workdir: Path | None = None,
         predictor: Executor | None = None,
+        searcher: Executor | None = None,
     ):
         self.workdir = Path(workdir) if workdir else Path.cwd()
         self.session = Session(scenario)
@@ -141,6 +145,7 @@ class DashboardApp:
         self._pending: list[Any] = []  # chunks not yet in the time-series plots
         self._latest: Any = None  # the last row simulated, not yet drawn
         self._predictor = predictor
+        self._searcher = searcher if searcher is not None else predictor
         self._build()
         if autoplay:
             self.play()
@@ -661,15 +666,18 @@ class DashboardApp:
 
     def _show_verdict(self, at_once: bool = False) -> None:
         """The predictor's verdict for the setting in force, then its critical values T* and
-        τ* (slower: a search), each computed by the predictor executor as soon as the one
-        before is shown (a newer change supersedes both); at once without an executor or a
-        live page, or when ``at_once``."""
+        τ* (slower: a search), each computed beside the frames as soon as the one before is
+        shown (a newer change supersedes both); the verdict at once when ``at_once``, and
+        both at once without an executor or a live page."""
         scenario, changes = self.session.scenario, self._changes
         doc = pn.state.curdoc
-        if at_once or self._predictor is None or doc is None or doc.session_context is None:
+        if self._predictor is None or doc is None or doc.session_context is None:
             self.verdict.object = _verdict_text(scenario) + _bounds_text(scenario)
             return
-        self.verdict.object = "*predicting…*  \n" + self.verdict.object.split("  \n", 1)[-1]
+        if at_once:  # the verdict now (nothing moves yet), the search beside the page
+            self.verdict.object = _verdict_text(scenario)
+        else:
+            self.verdict.object = "*predicting…*  \n" + self.verdict.object.split("  \n", 1)[-1]
 
         def shown(text: str, then: Any) -> None:
             if changes != self._changes:  # superseded by a newer change
@@ -690,9 +698,10 @@ class DashboardApp:
                 except Exception:  # the page closed meanwhile
                     LOG.debug("verdict for a closed page dropped")
 
-            self._predictor.submit(job, scenario).add_done_callback(done)
+            where = self._predictor if job is _verdict_text else self._searcher
+            where.submit(job, scenario).add_done_callback(done)
 
-        ask(_verdict_text)
+        ask(_bounds_text if at_once else _verdict_text)
 
     def _show_metrics(self) -> None:
         """The run's metrics so far (a few headline ones; the files have them all)."""
@@ -751,7 +760,9 @@ def _verdict_text(scenario: Any) -> str:
         p = predict(scenario)
     except FormationLabError as exc:
         return f"predictor: {exc}"
-    suspects = p.suspects()
+    # what each suspect factor contributes matters when it does not converge well; skipping
+    # them otherwise is most of the work for a large team (3 more models of 101 modes each)
+    suspects = p.suspects() if p.verdict != "converges" else []
     lines = p.explain(suspects).splitlines()
     responsible = p.responsible(suspects)
     if responsible:
