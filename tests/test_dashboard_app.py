@@ -8,8 +8,6 @@ import time
 import numpy as np
 import pytest
 
-pytest.importorskip("panel")
-
 from formationlab.dashboard.app import IN_FLIGHT, RESEND_S, DashboardApp
 from formationlab.metrics import formation_error
 from formationlab.session import Chunk
