@@ -84,3 +84,21 @@ def test_a_scenario_travels_to_a_worker_without_its_compiled_form():
     back = pickle.loads(data)
     assert back == sc and back._compiled is None
     np.testing.assert_array_equal(back.compile().frame, sc.compile().frame)
+
+
+def test_a_series_update_due_after_the_team_was_drawn_still_has_its_rows(tmp_path):
+    """At a slow speed a frame can take no tick: the series (due 0.1 s after their last update)
+    then flush rows whose team was drawn by an earlier frame."""
+    from formationlab.dashboard.app import SERIES_S
+
+    app = DashboardApp("line-forward", workdir=tmp_path)
+    _playing(app)
+    app._take(app.session.advance(3))
+    app._series_at = time.perf_counter()  # series just updated: not due
+    app._send()  # the team is drawn, the rows wait for the series
+    assert app._latest is None and app._pending
+    time.sleep(SERIES_S + 0.01)
+    app._send()  # nothing new simulated, the series are due
+    assert not app._pending
+    assert app.err_src.data["t"][-1] == pytest.approx(app.session.time - 0.01)
+    assert len(app.trail_src.data["x"]) == 5

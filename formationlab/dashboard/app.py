@@ -554,7 +554,7 @@ class DashboardApp:
         if self._pending and (done or now - self._series_at >= SERIES_S):
             self._series_at = now
             self._stream_series(self._pending)
-            self._stream_trail(self._latest)
+            self._stream_trail(self._pending[-1].log[-1])
             self._pending = []
         if self._latest is not None:
             self._draw_team(self._latest)
