@@ -33,9 +33,9 @@ import numpy as np
 from formationlab.analysis.predict import (
     _moving_axes,
     _setting,
-    _spectrum,
     adjacency_modes,
     mode_setting,
+    top_eigenvalue,
     transition_matrix,
 )
 from formationlab.scenario import Scenario
@@ -96,15 +96,14 @@ def critical_values(scenario: Scenario) -> CriticalValues:
         for axis in _moving_axes(setting):  # at rest one model; cruising, along and across
             modes = adjacency_modes(axis)
             if modes is None:
-                M, _ = transition_matrix(axis)
-                if np.max(np.abs(_spectrum(M))) >= 1.0 - 1e-12:
+                if not _stable(top_eigenvalue(transition_matrix(axis)[0])):
                     return False
                 continue
             # mode by mode, the one that failed last first: an unstable setting is told by one
             order = failed_last.setdefault(axis.lateral, list(range(len(modes))))
             for k in list(order):
                 M, _ = transition_matrix(mode_setting(axis, modes[k]))
-                if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0 - 1e-12:
+                if not _stable(top_eigenvalue(M, small=True)):
                     order.remove(k)
                     order.insert(0, k)
                     return False
@@ -166,12 +165,12 @@ def mode_margins(scenario: Scenario) -> list[dict[str, Any]]:
 
         def radius(setting, mu=mu) -> float:
             return max(
-                float(np.max(np.abs(np.linalg.eigvals(transition_matrix(mode_setting(a, mu))[0]))))
+                abs(top_eigenvalue(transition_matrix(mode_setting(a, mu))[0], small=True))
                 for a in _moving_axes(setting)
             )
 
         def converges(setting, radius=radius) -> bool:
-            return radius(setting) < 1.0 - 1e-12
+            return _stable(radius(setting))
 
         bounds = _search(s, converges)
 
@@ -191,6 +190,10 @@ def mode_margins(scenario: Scenario) -> list[dict[str, Any]]:
             "gain_margin": None if gain is None else max(gain, 0) / 100.0,
         })  # fmt: skip
     return out
+
+
+def _stable(eigenvalue: complex | float) -> bool:
+    return abs(eigenvalue) < 1.0 - 1e-12
 
 
 def _rounded(value: float | None) -> float | None:

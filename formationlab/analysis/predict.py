@@ -38,6 +38,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -424,12 +425,16 @@ def adjacency_modes(s: _Setting) -> np.ndarray | None:
 
 def mode_setting(s: _Setting, mu: float) -> _Setting:
     """The one-robot linear model of adjacency mode ``mu`` (see :func:`adjacency_modes`)."""
-    import dataclasses
-
     return dataclasses.replace(
         s, n=1, ptr=np.array([0, 1]), idx=np.array([0]), ring=False,
         degree=float(np.diff(s.ptr)[0]), weight=float(mu),
     )  # fmt: skip
+
+
+def top_eigenvalue(M: np.ndarray, small: bool = False) -> complex:
+    """The eigenvalue of largest modulus of ``M`` (``small``: a mode's model, solved dense)."""
+    eig = np.linalg.eigvals(M) if small else _spectrum(M)
+    return complex(eig[int(np.argmax(np.abs(eig)))])
 
 
 def _dominant(s: _Setting, modal: bool = True) -> tuple[complex, float]:
@@ -439,15 +444,12 @@ def _dominant(s: _Setting, modal: bool = True) -> tuple[complex, float]:
     for axis in _moving_axes(s):
         modes = adjacency_modes(axis) if modal else None
         if modes is None:
-            M, T = transition_matrix(axis)
-            eig = _spectrum(M)
-            candidates = [complex(eig[int(np.argmax(np.abs(eig)))])]
+            candidates = [top_eigenvalue(transition_matrix(axis)[0])]
         else:
-            candidates = []
-            for mu in modes:
-                M, T = transition_matrix(mode_setting(axis, mu))
-                eig = np.linalg.eigvals(M)
-                candidates.append(complex(eig[int(np.argmax(np.abs(eig)))]))
+            candidates = [
+                top_eigenvalue(transition_matrix(mode_setting(axis, mu))[0], small=True)
+                for mu in modes
+            ]
         top = max(candidates, key=abs)
         if abs(top) > abs(best):
             best = top
@@ -458,8 +460,6 @@ def _moving_axes(s: _Setting) -> list[_Setting]:
     """The models to solve: one for a team at rest; for a team cruising straight with scalar
     gains, the axis along the motion (a double integrator) and the one across it (with the
     heading's dynamics, :func:`_lateral_plant`)."""
-    import dataclasses
-
     if s.lateral or s.speed == 0.0 or s.hand <= 0.0 or not _decoupled(s):
         return [s]
     return [s, dataclasses.replace(s, lateral=True)]

@@ -750,13 +750,18 @@ class DashboardApp:
 _LAST_COMPILED: list[Any] = []
 
 
+def _compile_after_last(scenario: Any) -> None:
+    """Compile ``scenario`` lending the pieces of this process's last one."""
+    scenario.compile(previous=_LAST_COMPILED[0] if _LAST_COMPILED else None)
+    _LAST_COMPILED[:] = [scenario.compile()]
+
+
 def _verdict_text(scenario: Any) -> str:
     """The verdict pane's text: the prediction and what changes without each suspect."""
     from formationlab.analysis import predict
 
     try:
-        scenario.compile(previous=_LAST_COMPILED[0] if _LAST_COMPILED else None)
-        _LAST_COMPILED[:] = [scenario.compile()]
+        _compile_after_last(scenario)
         p = predict(scenario)
     except FormationLabError as exc:
         return f"predictor: {exc}"
@@ -775,6 +780,7 @@ def _bounds_text(scenario: Any) -> str:
     from formationlab.analysis.bounds import critical_values, within
 
     try:
+        _compile_after_last(scenario)
         b = critical_values(scenario)
     except FormationLabError as exc:
         return f"  \ncritical values: {exc}"
