@@ -235,11 +235,14 @@ def test_a_gain_change_updates_the_verdict_and_the_running_simulation(server, pa
     _wait(lambda: "critical: T*: none converges · τ* = " in _text(page, "fl-verdict"))
     assert "responsible: latency" in _text(page, "fl-verdict")
     # the frames drawn now were computed with all three changes (their 'gen' column), and the
-    # page tells the server which frame it has painted (the flow control's invisible span)
+    # page tells the server which frame it has painted (the flow control's PaintedFrame)
     robots = "for (const d of Bokeh.documents) for (const m of d.all_models) if (m.type === "
     _wait(lambda: page.execute_script(robots + "'ColumnDataSource' && m.data && 'gen' in m.data)"
                                       " return m.data.gen[0] >= 3; return false;"))  # fmt: skip
-    painted = page.execute_script(robots + "'Span' && !m.visible) return m.location; return 0;")
+    painted = page.execute_script(
+        "for (const d of Bokeh.documents) for (const m of d.all_models)"
+        " if (m.type.endsWith('PaintedFrame')) return m.seq; return 0;"
+    )
     assert painted > 0
     _wait(lambda: _sim_time(page) > 8.0)
     _click(page, "fl-pause")

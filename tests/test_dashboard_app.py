@@ -29,7 +29,7 @@ def test_frames_wait_for_the_browser_but_the_simulation_does_not(tmp_path):
     assert app._sent == IN_FLIGHT  # two frames out, then nothing until the browser answers
     t_held = app.session.time
     assert t_held > 0.1  # ... while the team went on moving at 1x
-    app.painted.location = app._sent  # the browser reports it painted them
+    app.painted.seq = app._sent  # the browser reports it painted them
     time.sleep(0.02)
     app.frame()
     assert app._sent == IN_FLIGHT + 1
@@ -102,3 +102,30 @@ def test_a_series_update_due_after_the_team_was_drawn_still_has_its_rows(tmp_pat
     assert not app._pending
     assert app.err_src.data["t"][-1] == pytest.approx(app.session.time - 0.01)
     assert len(app.trail_src.data["x"]) == 5
+
+
+def test_the_verdict_comes_first_then_what_is_responsible_then_the_bounds():
+    """The verdict pane's parts, computed one after the other beside the frames: the verdict
+    alone first (fast for a large team), the suspects only for a setting that does not
+    converge well, the searched critical values last."""
+    import formationlab as fl
+    from formationlab.dashboard.app import (
+        VERDICT_STAGES,
+        _bounds_text,
+        _responsible_text,
+        _verdict_text,
+    )
+
+    assert VERDICT_STAGES == (_verdict_text, _responsible_text, _bounds_text)
+    bad = fl.get_scenario("line-forward").with_overrides(
+        {"comms.latency_own": 0.25, "comms.latency_neighbour": 0.25, "law.kf": 4.0}
+    )
+    first = _verdict_text(bad)
+    assert first.startswith("**predicted: diverges**") and "responsible" not in first
+    second = _responsible_text(pickle.loads(pickle.dumps(bad)))  # as the process gets it
+    assert "without the latency: converges" in second
+    assert second.endswith("**responsible: latency**")
+    assert "critical:** T*: none converges · τ* = " in _bounds_text(bad)
+    good = fl.get_scenario("line-forward")
+    assert _verdict_text(good).startswith("**predicted: converges**")
+    assert _responsible_text(good) == ""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -176,3 +177,33 @@ def test_a_large_ring_is_predicted_mode_by_mode():
     modes = adjacency_modes(_setting(sc))
     assert len(modes) == 101 and modes.max() == pytest.approx(2.0)
     assert predict(sc).verdict in ("converges", "oscillates")
+
+
+@pytest.mark.parametrize(
+    ("law", "speed", "own", "nbr"),
+    [("coupled", 0.0, 0.0, 0.0), ("coupled", 0.5, 0.137, 0.05), ("passivity", 1.0, 0.03, 0.2)],
+)
+def test_every_mode_matrix_comes_from_two_builds(law, speed, own, nbr):
+    """A mode's matrix is affine in its adjacency eigenvalue μ (no same-tick coupling within
+    a mode), so mode_family's two builds equal building each mode, along and across."""
+    from formationlab.analysis.predict import (
+        _moving_axes,
+        _setting,
+        adjacency_modes,
+        mode_family,
+        mode_setting,
+        transition_matrix,
+    )
+
+    sc = parse_scenario({
+        "robots": {"count": 6}, "law": {"name": law, "kf": 1.7},
+        "motion": {"kind": "constant_velocity", "velocity": [speed, 0.0]},
+        "comms": {"latency_own": own, "latency_neighbour": nbr},
+    })  # fmt: skip
+    axes = _moving_axes(_setting(sc))
+    assert len(axes) == (2 if speed else 1)
+    for axis in axes:
+        matrix = mode_family(axis)
+        for mu in adjacency_modes(axis):
+            built, _ = transition_matrix(mode_setting(axis, mu))
+            np.testing.assert_allclose(matrix(mu), built, rtol=0, atol=1e-12)

@@ -34,6 +34,7 @@ from formationlab.analysis.predict import (
     _moving_axes,
     _setting,
     adjacency_modes,
+    mode_family,
     mode_setting,
     top_eigenvalue,
     transition_matrix,
@@ -101,9 +102,9 @@ def critical_values(scenario: Scenario) -> CriticalValues:
                 continue
             # mode by mode, the one that failed last first: an unstable setting is told by one
             order = failed_last.setdefault(axis.lateral, list(range(len(modes))))
+            matrix = mode_family(axis)
             for k in list(order):
-                M, _ = transition_matrix(mode_setting(axis, modes[k]))
-                if not _stable(top_eigenvalue(M, small=True)):
+                if not _stable(top_eigenvalue(matrix(modes[k]), small=True)):
                     order.remove(k)
                     order.insert(0, k)
                     return False

@@ -41,6 +41,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -431,6 +432,19 @@ def mode_setting(s: _Setting, mu: float) -> _Setting:
     )  # fmt: skip
 
 
+def mode_family(s: _Setting) -> Callable[[float], np.ndarray]:
+    """The tick-to-tick matrix of each adjacency mode of ``s``, as a function of the mode μ.
+
+    In a mode's one-robot model no input depends on another input of the same tick (the
+    modes decouple only for synchronous updates: ``H = 0`` in :func:`transition_matrix`),
+    so its matrix is affine in the weight μ, ``M(μ) = M(0) + μ (M(1) − M(0))``: two builds
+    serve every mode (a 200-robot ring has 101), equal to building each up to rounding.
+    """
+    m0 = transition_matrix(mode_setting(s, 0.0))[0]
+    m1 = transition_matrix(mode_setting(s, 1.0))[0] - m0
+    return lambda mu: m0 + mu * m1
+
+
 def top_eigenvalue(M: np.ndarray, small: bool = False) -> complex:
     """The eigenvalue of largest modulus of ``M`` (``small``: a mode's model, solved dense)."""
     eig = np.linalg.eigvals(M) if small else _spectrum(M)
@@ -446,10 +460,8 @@ def _dominant(s: _Setting, modal: bool = True) -> tuple[complex, float]:
         if modes is None:
             candidates = [top_eigenvalue(transition_matrix(axis)[0])]
         else:
-            candidates = [
-                top_eigenvalue(transition_matrix(mode_setting(axis, mu))[0], small=True)
-                for mu in modes
-            ]
+            matrix = mode_family(axis)
+            candidates = [top_eigenvalue(matrix(mu), small=True) for mu in modes]
         top = max(candidates, key=abs)
         if abs(top) > abs(best):
             best = top

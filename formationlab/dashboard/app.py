@@ -23,6 +23,8 @@ from typing import Any, ClassVar
 import numpy as np
 import panel as pn
 import yaml
+from bokeh.core.properties import Int
+from bokeh.model import DataModel
 from bokeh.models import ColumnDataSource, CustomJS, LabelSet, Span
 from bokeh.plotting import figure
 
@@ -98,6 +100,15 @@ class _Checkbox(_AtOnce, pn.widgets.Checkbox):
 def _css(path: str) -> str:
     """The CSS class that names a control in the page (browser tests find it by this)."""
     return "fl-" + path.replace(".", "-").replace("_", "-")
+
+
+class PaintedFrame(DataModel):
+    """The last frame the page has painted (its ``seq``), as the page reports it.
+
+    A model no plot draws: setting it costs the page no repaint (an invisible annotation,
+    tried first, had its plot repainted at every report: a second paint per frame)."""
+
+    seq = Int(0)
 
 
 class DashboardApp:
@@ -282,9 +293,13 @@ class DashboardApp:
             sizing_mode="stretch_width",
             tools="pan,wheel_zoom,box_zoom,reset,save",
         )
-        for segment in cs.geometry.segments:
-            plan.line(
-                [segment[0], segment[2]], [segment[1], segment[3]], line_width=3, color="#444"
+        segments = np.asarray(cs.geometry.segments, dtype=float).reshape(-1, 4)
+        if len(segments):  # one renderer for every wall, however many
+            plan.multi_line(
+                [list(s[[0, 2]]) for s in segments],
+                [list(s[[1, 3]]) for s in segments],
+                line_width=3,
+                color="#444",
             )
         for feature in cs.geometry.features.values():
             if feature.kind == "obstacle":
@@ -302,18 +317,17 @@ class DashboardApp:
             {"x": [], "y": [], "hx": [], "hy": [], "r": [], "c": [], "label": [], "seq": [],
              "gen": []}
         )  # fmt: skip
-        # Flow control: the browser reports the last frame it has painted (an invisible span
-        # whose location the page sets), and the server sends a new frame only while fewer
+        # Flow control: the browser reports the last frame it has painted (a data model the
+        # page sets, drawn by nothing), and the server sends a new frame only while fewer
         # than IN_FLIGHT are unpainted. A slow browser then gets fewer, current frames instead
         # of a queue of stale ones that grows without bound.
-        self.painted = Span(location=0, dimension="width", visible=False)
-        plan.add_layout(self.painted)
+        self.painted = PaintedFrame()
         self.robot_src.js_on_change(
             "data",
             CustomJS(
                 args={"painted": self.painted},
                 code="const seq = cb_obj.data.seq.length ? cb_obj.data.seq[0] : 0;"
-                "requestAnimationFrame(() => { painted.location = seq; });",
+                "requestAnimationFrame(() => { painted.seq = seq; });",
             ),
         )
         plan.circle(
@@ -363,7 +377,29 @@ class DashboardApp:
         err.legend.location = "top_right"
         self.err_fig = err
         shown = min(n, 12)  # per-robot series for a readable number of robots
+        self.shown = shown
         self.robot_err_src = ColumnDataSource({"t": [], **{f"e{i}": [] for i in range(shown)}})
+        self.motion_src = ColumnDataSource(
+            {"t": [], **{f"{k}{i}": [] for i in range(shown) for k in ("th", "v", "F", "tau")}}
+        )
+
+        # the other plots in tabs whose figures are made when first shown (lazy) and drawn
+        # only while in view (dynamic): a page opens faster with fewer models to build
+        def lazy(make: Any) -> Any:
+            return pn.param.ParamFunction(make, lazy=True)
+
+        heading = "heading θ [rad] and speed v [m/s]"
+        more = pn.Tabs(
+            ("per-robot error", lazy(lambda: self._robot_plot(err))),
+            ("heading and speed", lazy(lambda: self._motion_plot(err, "th", "v", heading))),
+            ("F and τ", lazy(lambda: self._motion_plot(err, "F", "tau", "F [N] and τ [N·m]"))),
+            dynamic=True,
+            css_classes=["fl-plots"],
+        )
+        return [pn.pane.Bokeh(plan), pn.pane.Bokeh(err), more]
+
+    def _robot_plot(self, err: Any) -> Any:
+        """The per-robot error plot (on the error plot's time axis)."""
         rob = figure(
             title="per-robot error [m]",
             height=240,
@@ -371,36 +407,18 @@ class DashboardApp:
             y_axis_type="log",
             x_range=err.x_range,
         )
-        self.motion_src = ColumnDataSource(
-            {"t": [], **{f"{k}{i}": [] for i in range(shown) for k in ("th", "v", "F", "tau")}}
-        )
-        head = figure(
-            title="heading θ [rad] and speed v [m/s]",
-            height=240,
-            sizing_mode="stretch_width",
-            x_range=err.x_range,
-        )
-        force = figure(
-            title="F [N] and τ [N·m]", height=240, sizing_mode="stretch_width", x_range=err.x_range
-        )
-        for i in range(shown):
+        for i in range(self.shown):
+            rob.line("t", f"e{i}", source=self.robot_err_src, color=self.colors[i])
+        return pn.pane.Bokeh(rob)
+
+    def _motion_plot(self, err: Any, solid: str, dashed: str, title: str) -> Any:
+        """Two of each robot's motion series, solid and dashed (heading and speed, F and τ)."""
+        fig = figure(title=title, height=240, sizing_mode="stretch_width", x_range=err.x_range)
+        for i in range(self.shown):
             c = self.colors[i]
-            rob.line("t", f"e{i}", source=self.robot_err_src, color=c)
-            head.line("t", f"th{i}", source=self.motion_src, color=c)
-            head.line("t", f"v{i}", source=self.motion_src, color=c, line_dash="dashed")
-            force.line("t", f"F{i}", source=self.motion_src, color=c)
-            force.line("t", f"tau{i}", source=self.motion_src, color=c, line_dash="dashed")
-        self.shown = shown
-        # the other plots in tabs that are built when first shown: the browser draws only
-        # the one in view
-        more = pn.Tabs(
-            ("per-robot error", pn.pane.Bokeh(rob)),
-            ("heading and speed", pn.pane.Bokeh(head)),
-            ("F and τ", pn.pane.Bokeh(force)),
-            dynamic=True,
-            css_classes=["fl-plots"],
-        )
-        return [pn.pane.Bokeh(plan), pn.pane.Bokeh(err), more]
+            fig.line("t", f"{solid}{i}", source=self.motion_src, color=c)
+            fig.line("t", f"{dashed}{i}", source=self.motion_src, color=c, line_dash="dashed")
+        return pn.pane.Bokeh(fig)
 
     # ----------------------------------------------------------------------- actions
 
@@ -512,7 +530,7 @@ class DashboardApp:
             self._error(str(exc))
             self.pause()
         self._last_wall = now
-        unpainted = self._sent - int(self.painted.location)
+        unpainted = self._sent - self.painted.seq
         if unpainted < IN_FLIGHT or now - self._sent_at > RESEND_S or self.session.finished:
             self._sent_at = now
             self._send()
@@ -665,43 +683,50 @@ class DashboardApp:
         )
 
     def _show_verdict(self, at_once: bool = False) -> None:
-        """The predictor's verdict for the setting in force, then its critical values T* and
-        τ* (slower: a search), each computed beside the frames as soon as the one before is
-        shown (a newer change supersedes both); the verdict at once when ``at_once``, and
-        both at once without an executor or a live page."""
+        """The predictor's verdict for the setting in force, then what is responsible when
+        it does not converge well (a few more models), then its critical values T* and τ*
+        (a search, the slowest): each computed beside the frames as soon as the one before
+        is shown, each shown as it comes (a newer change supersedes them all); the verdict
+        at once when ``at_once``, and all at once without an executor or a live page."""
         scenario, changes = self.session.scenario, self._changes
         doc = pn.state.curdoc
         if self._predictor is None or doc is None or doc.session_context is None:
-            self.verdict.object = _verdict_text(scenario) + _bounds_text(scenario)
+            self.verdict.object = "".join(stage(scenario) for stage in VERDICT_STAGES)
             return
-        if at_once:  # the verdict now (nothing moves yet), the search beside the page
+        # (what computes the next part, where); the first part replaces the pane's text
+        stages = [(_verdict_text, self._predictor), (_responsible_text, self._predictor),
+                  (_bounds_text, self._searcher)]  # fmt: skip
+        if at_once:  # the verdict now (nothing moves yet), the rest beside the page
             self.verdict.object = _verdict_text(scenario)
+            stages = stages[1:]
         else:
             self.verdict.object = "*predicting…*  \n" + self.verdict.object.split("  \n", 1)[-1]
 
-        def shown(text: str, then: Any) -> None:
+        def shown(text: str, k: int) -> None:
             if changes != self._changes:  # superseded by a newer change
                 return
-            self.verdict.object = text if then is _verdict_text else self.verdict.object + text
-            if then is _verdict_text:
-                ask(_bounds_text)
+            first = stages[k][0] is _verdict_text
+            self.verdict.object = text if first else self.verdict.object + text
+            if k + 1 < len(stages):
+                ask(k + 1)
 
-        def ask(job: Any) -> None:
+        def ask(k: int) -> None:
+            job, where = stages[k]
+
             def done(future: Future) -> None:
                 if future.exception() is not None:
                     LOG.error("the predictor failed: %s", future.exception())
-                    text = f"predictor failed: {future.exception()}"
+                    text = f"  \npredictor failed: {future.exception()}"
                 else:
                     text = future.result()
                 try:
-                    doc.add_next_tick_callback(partial(shown, text, job))
+                    doc.add_next_tick_callback(partial(shown, text, k))
                 except Exception:  # the page closed meanwhile
                     LOG.debug("verdict for a closed page dropped")
 
-            where = self._predictor if job is _verdict_text else self._searcher
             where.submit(job, scenario).add_done_callback(done)
 
-        ask(_bounds_text if at_once else _verdict_text)
+        ask(0)
 
     def _show_metrics(self) -> None:
         """The run's metrics so far (a few headline ones; the files have them all)."""
@@ -756,23 +781,49 @@ def _compile_after_last(scenario: Any) -> None:
     _LAST_COMPILED[:] = [scenario.compile()]
 
 
-def _verdict_text(scenario: Any) -> str:
-    """The verdict pane's text: the prediction and what changes without each suspect."""
+#: The predictor process's last prediction, with its scenario: the verdict pane's second part
+#: asks again for the prediction its first part made.
+_LAST_PREDICTION: list[Any] = []
+
+
+def _prediction(scenario: Any) -> Any:
+    """The prediction for ``scenario`` (compiled reusing this process's last scenario)."""
     from formationlab.analysis import predict
 
+    if _LAST_PREDICTION and _LAST_PREDICTION[0] == scenario:
+        return _LAST_PREDICTION[1]
+    _compile_after_last(scenario)
+    p = predict(scenario)
+    _LAST_PREDICTION[:] = [scenario, p]
+    return p
+
+
+def _verdict_text(scenario: Any) -> str:
+    """The verdict pane's first part: the prediction (verdict, decay, oscillation)."""
     try:
-        _compile_after_last(scenario)
-        p = predict(scenario)
+        p = _prediction(scenario)
     except FormationLabError as exc:
         return f"predictor: {exc}"
-    # what each suspect factor contributes matters when it does not converge well; skipping
-    # them otherwise is most of the work for a large team (3 more models of 101 modes each)
-    suspects = p.suspects() if p.verdict != "converges" else []
-    lines = p.explain(suspects).splitlines()
+    return f"**predicted: {p.verdict}**  \n" + "  \n".join(p.explain([]).splitlines())
+
+
+def _responsible_text(scenario: Any) -> str:
+    """The verdict pane's second part, when the setting does not converge well: what the
+    verdict becomes without each suspect factor, and the one responsible. Empty otherwise
+    (for a large team the suspects are most of the work: 3 more models of 101 modes each).
+    """
+    try:
+        p = _prediction(scenario)
+    except FormationLabError:
+        return ""  # the first part said why
+    if p.verdict == "converges":
+        return ""
+    suspects = p.suspects()
+    lines = [f"{what}: {other.summary()}" for what, other in suspects]
     responsible = p.responsible(suspects)
     if responsible:
         lines.append(f"**responsible: {responsible}**")
-    return f"**predicted: {p.verdict}**  \n" + "  \n".join(lines)
+    return "".join(f"  \n{line}" for line in lines)
 
 
 def _bounds_text(scenario: Any) -> str:
@@ -801,6 +852,10 @@ def _bounds_text(scenario: Any) -> str:
         + " · "
         + show("τ*", b.latency, latency)
     )
+
+
+#: The verdict pane's parts, in the order they are computed and shown.
+VERDICT_STAGES = (_verdict_text, _responsible_text, _bounds_text)
 
 
 def _cell(value: Any) -> str:
