@@ -282,20 +282,26 @@ def compare(
 @app.command()
 def reproduce(
     out: Annotated[str, typer.Option("--out", help="output directory")] = "runs/reproduce",
-    quick: Annotated[bool, typer.Option("--quick", help="shorter runs (a rough pass)")] = False,
+    seeds: Annotated[int, typer.Option("--seeds", help="seeds per cell (2 to 100)")] = 3,
+    quick: Annotated[
+        bool, typer.Option("--quick", help="two seeds (the fewest an interval needs)")
+    ] = False,
 ) -> None:
-    """Reproduce the paper's Results section: each claim next to what we measure."""
+    """Reproduce the paper's Results and Conclusion: each claim, quoted, against what we
+    measure in both forms of the laws, with intervals over seeds and one verdict rule."""
+    from formationlab.reproduce import CLAIMS, check_seeds
     from formationlab.reproduce import reproduce as run_reproduce
 
     try:
+        check_seeds(seeds, "--seeds")
         # the folder is checked, created and locked before the simulations run
         with RunDir(out, field="--out") as folder, _stages(True) as progress:
             task = progress.add_task("reproducing the paper", total=None)
             rep = run_reproduce(
-                duration_scale=0.5 if quick else 1.0,
+                seeds=2 if quick else seeds,
                 progress=lambda text: progress.update(task, description=text),
             )
-            progress.update(task, description="writing results.csv, claims.csv, report.html")
+            progress.update(task, description="writing the report")
             rep.write_files(folder.path)
     except FormationLabError as exc:
         _fail(exc)
@@ -304,10 +310,12 @@ def reproduce(
         _fail(_write_error(exc, out))
         return
     table = Table(title="the paper's claims", header_style="bold", show_lines=True)
-    for col in ("id", "claim", "verdict", "measured"):
+    for col in ("id", "claim", *rep.forms):
         table.add_column(col, overflow="fold")
-    for claim, finding in rep.findings:
-        table.add_row(claim.id, claim.text, finding.verdict, finding.measured)
+    for claim in CLAIMS:
+        table.add_row(claim.id, claim.sentence, *(
+            " — ".join(filter(None, rep.verdicts[(claim.id, form)])) for form in rep.forms
+        ))  # fmt: skip
     _out.print(table)
     _out.print(f"report: {Path(out) / 'report.html'}", highlight=False)
 

@@ -171,6 +171,7 @@ def door_crossing(
     seed: int = 1,
     duration: float | None = None,
     name: str | None = None,
+    shape: str = "wedge",
     **gains: Any,
 ) -> dict[str, Any]:
     """Five robots in a 2 m wedge cross a door in a wall (paper Fig. 5).
@@ -197,6 +198,10 @@ def door_crossing(
     Parameters
     ----------
     law : {"coupled", "passivity", "saturated"}
+    shape : str
+        The formation before and after the door: the paper's §IV designs the crossing for the
+        reverse V (``wedge``, the default); its Fig. 11's caption names the diamond, which is
+        2.8 m wide (3.4 m with the discs) and crosses as the same narrow wedge.
     door_width : float
         Clear width of the door [m].
     narrow_half_angle_deg : float
@@ -237,16 +242,16 @@ def door_crossing(
         "path": [{"kind": "forward", "distance": DOOR_PATH_M}],
     }
     return {
-        "name": _named("door-crossing", law, name),
+        "name": _named("door-crossing" + ("" if shape == "wedge" else f"-{shape}"), law, name),
         "description": (
-            f"Five robots in a 2 m wedge cross a {door_width:g} m door: "
+            f"Five robots in a 2 m {shape} cross a {door_width:g} m door: "
             f"{narrow_half_angle_deg:g}° wedge from robot 1 6 m before it until robots 4, 5 "
             f"are 6 m past (paper Fig. 5), {law} law{_gains_text(gains)}"
         ),
         "robots": _robots(),
         "law": _law(law, gains),
         "formation": {
-            "shape": "wedge",
+            "shape": shape,
             "spacing": SPACING_M,
             "half_angle_deg": WEDGE_HALF_ANGLE_DEG,
         },
@@ -270,7 +275,7 @@ def door_crossing(
                     "feature": "door",
                     "distance": DOOR_APPROACH_M,
                 },
-                "formation": {"half_angle_deg": narrow_half_angle_deg},
+                "formation": _narrow(shape, narrow_half_angle_deg),
                 "transition": transition,
             },
             {
@@ -280,7 +285,7 @@ def door_crossing(
                     "feature": "door",
                     "distance": DOOR_DEPART_M,
                 },
-                "formation": {"half_angle_deg": WEDGE_HALF_ANGLE_DEG},
+                "formation": _narrow(shape, WEDGE_HALF_ANGLE_DEG, back=True),
                 "transition": transition,
             },
         ],
@@ -292,6 +297,35 @@ def door_crossing(
 # --------------------------------------------------------------------------------------------
 # Obstacle avoidance (Fig. 6)
 # --------------------------------------------------------------------------------------------
+
+
+def _narrow(shape: str, half_angle_deg: float, back: bool = False) -> dict[str, Any]:
+    """A door switch's formation: the wedge's arms at ``half_angle_deg``; from another shape,
+    the narrow wedge (``back``: that shape again)."""
+    if shape == "wedge":
+        return {"half_angle_deg": half_angle_deg}
+    return {"shape": shape} if back else {"shape": "wedge", "half_angle_deg": half_angle_deg}
+
+
+def _avoid_formation(shape: str, avoid_shape: str) -> dict[str, Any]:
+    """The formation the team takes around the obstacle. From the paper's wedge, the shape
+    as numbered (the design above). From another shape, the same slots with the robots
+    assigned to them so that the morph moves the team least (the straight slot paths of a
+    least-total-distance assignment do not cross): numbered as registered, the diamond's
+    centre robot (5) would drive through robot 4 to the column's tail."""
+    if shape == "wedge":
+        return {"shape": avoid_shape}
+    import numpy as np
+    import scipy.optimize
+
+    from formationlab.formations import SHAPES
+
+    half = math.radians(WEDGE_HALF_ANGLE_DEG)
+    start = SHAPES.get(shape).builder(N_ROBOTS, SPACING_M, half)
+    goal = SHAPES.get(avoid_shape).builder(N_ROBOTS, SPACING_M, half)
+    cost = np.linalg.norm(start[:, None, :] - goal[None, :, :], axis=2)
+    _, slot = scipy.optimize.linear_sum_assignment(cost)
+    return {"shape": "custom", "offsets": [[float(x), float(y)] for x, y in goal[slot]]}
 
 
 def obstacle_route(
@@ -330,6 +364,7 @@ def obstacle_avoidance(
     seed: int = 1,
     duration: float | None = None,
     name: str | None = None,
+    shape: str = "wedge",
     **gains: Any,
 ) -> dict[str, Any]:
     """Five robots in a 2 m wedge pass an 8 m × 8 m square obstacle as a column (paper Fig. 6).
@@ -366,6 +401,9 @@ def obstacle_avoidance(
     Parameters
     ----------
     law : {"coupled", "passivity", "saturated"}
+    shape : str
+        The formation before and after the obstacle: the reverse V (``wedge``) of §IV by
+        default; Fig. 12's caption names the diamond.
     sidestep : float
         Lateral offset of the passing lane [m].
     avoid_shape : str
@@ -409,16 +447,16 @@ def obstacle_avoidance(
         ],
     }
     return {
-        "name": _named("obstacle-avoidance", law, name),
+        "name": _named("obstacle-avoidance" + ("" if shape == "wedge" else f"-{shape}"), law, name),
         "description": (
-            f"Five robots in a 2 m wedge pass an 8 m × 8 m obstacle as a {avoid_shape} on a "
+            f"Five robots in a 2 m {shape} pass an 8 m × 8 m obstacle as a {avoid_shape} on a "
             f"{sidestep:g} m sidestep: switch at 6√2 m, restore when robot 5 is 4 m past "
             f"(paper Fig. 6), {law} law{_gains_text(gains)}"
         ),
         "robots": _robots(),
         "law": _law(law, gains),
         "formation": {
-            "shape": "wedge",
+            "shape": shape,
             "spacing": SPACING_M,
             "half_angle_deg": WEDGE_HALF_ANGLE_DEG,
             "centre": "centroid",
@@ -442,7 +480,7 @@ def obstacle_avoidance(
                     "feature": "obstacle",
                     "distance": OBSTACLE_APPROACH_M,
                 },
-                "formation": {"shape": avoid_shape},
+                "formation": _avoid_formation(shape, avoid_shape),
                 "transition": avoid_transition,
             },
             {
@@ -452,7 +490,7 @@ def obstacle_avoidance(
                     "feature": "obstacle",
                     "distance": OBSTACLE_DEPART_M,
                 },
-                "formation": {"shape": "wedge"},
+                "formation": {"shape": shape},
                 "transition": restore_transition,
             },
         ],

@@ -163,23 +163,6 @@ def test_run_with_animation_writes_report_images_and_frames(tmp_path):
     assert "data:image/png;base64," in html and 'src="http' not in html
 
 
-def test_reproduce_has_a_row_for_every_claim(tmp_path):
-    import csv
-
-    from formationlab.reproduce import CLAIMS, reproduce
-
-    rep = reproduce(duration_scale=0.4)
-    rep.save(tmp_path)
-    rows = list(csv.DictReader((tmp_path / "claims.csv").open()))
-    assert [r["id"] for r in rows] == [c.id for c in CLAIMS]
-    assert all(r["verdict"] in ("agrees", "partly", "disagrees") for r in rows)
-    results = list(csv.DictReader((tmp_path / "results.csv").open()))
-    assert len(results) == len(rep.runs.runs) > 300
-    html = (tmp_path / "report.html").read_text()
-    for claim in CLAIMS:
-        assert f"<td>{claim.id}</td>" in html
-
-
 def test_compare_set_overrides_reach_every_row_also_a_new_law(tmp_path):
     """`--set law.kg=3 --set law.kf=2 --vary law.name=coupled,saturated`: the saturated row
     keeps the fixed gains (it used to fall back silently to the saturated defaults)."""

@@ -116,7 +116,7 @@ def test_the_verdict_comes_first_then_what_is_responsible_then_the_bounds():
         _verdict_text,
     )
 
-    assert VERDICT_STAGES == (_verdict_text, _responsible_text, _bounds_text)
+    assert (_verdict_text, _responsible_text, _bounds_text) == VERDICT_STAGES
     bad = fl.get_scenario("line-forward").with_overrides(
         {"comms.latency_own": 0.25, "comms.latency_neighbour": 0.25, "law.kf": 4.0}
     )
