@@ -331,6 +331,13 @@ def explain(
     scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
     set_: Annotated[list[str] | None, typer.Option("--set", help="override")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="one JSON object (see docs)")] = False,
+    roa: Annotated[
+        bool | None,
+        typer.Option(
+            "--roa/--no-roa",
+            help="estimate how large an initial error converges (simulated; default: near a bound)",
+        ),
+    ] = None,
 ) -> None:
     """Predict (linear model) whether a setting converges, oscillates or diverges, and why;
     the critical control period T* and latency τ*, the margins, the factor responsible."""
@@ -340,7 +347,7 @@ def explain(
         sc = _load(scenario, set_)
         prediction = predict(sc)
         suspects = prediction.suspects()
-        facts = explanation(sc, prediction, suspects)
+        facts = explanation(sc, prediction, suspects, region=roa)
     except FormationLabError as exc:
         _fail(exc)
         return
@@ -369,6 +376,16 @@ def explain(
         typer.echo(f"responsible: {facts['responsible']}")
     for warning in facts["warnings"]:
         typer.echo(f"warning: {warning}")
+    region = facts["region_of_attraction"]
+    if region is not None:
+        reach = region["initial_error_m"]
+        typer.echo(
+            "region of attraction (simulated along one pattern of initial errors): "
+            + ("even the smallest tried does not converge" if reach is None else
+               f"an initial formation error up to {reach:.3g} m converges"
+               + (" (all tried)" if region["lower_bound"] else
+                  f", larger fails (tried up to {region['tested_up_to_m']:.3g} m)"))
+        )  # fmt: skip
     typer.echo("linearized about: " + facts["operating_point"]["description"])
     compiled = sc.compile()
     bounds = closed_form(compiled)

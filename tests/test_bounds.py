@@ -9,6 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from formationlab.analysis import closed_form, critical_values, explanation
+from formationlab.catalogue import get_scenario
 from formationlab.cli import app
 from formationlab.metrics import formation_error
 from formationlab.scenario import parse_scenario
@@ -99,6 +100,27 @@ def test_explain_json_has_every_field_with_its_type():
     assert any("τ*" in w for w in data["warnings"]) == (
         abs(0.3 / data["critical_latency_s"] - 1) <= 0.1
     )
+    assert data["region_of_attraction"] is None  # diverges: nothing to estimate by default
+
+
+def test_near_a_bound_the_region_of_attraction_is_estimated_and_shrinks_toward_it():
+    """Within 10 % of τ* explain estimates (by simulation) how large an initial error still
+    converges; further from the bound a larger one does; past it, none."""
+    from formationlab.analysis.region import region_of_attraction
+
+    sc = get_scenario("line-forward")
+    tau = critical_values(sc).latency
+    near = explanation(sc.with_overrides({"comms.latency_own": 0.93 * tau,
+                                          "comms.latency_neighbour": 0.93 * tau}))  # fmt: skip
+    region = near["region_of_attraction"]
+    assert region["initial_error_m"] is not None and not region["lower_bound"]
+    assert 0.2 < region["initial_error_m"] < region["tested_up_to_m"]
+    farther = region_of_attraction(sc.with_overrides(
+        {"comms.latency_own": 0.5 * tau, "comms.latency_neighbour": 0.5 * tau}))  # fmt: skip
+    assert farther.initial_error_m > 1.5 * region["initial_error_m"]
+    past = region_of_attraction(sc.with_overrides(
+        {"comms.latency_own": 1.1 * tau, "comms.latency_neighbour": 1.1 * tau}))  # fmt: skip
+    assert past.initial_error_m is None
 
 
 def test_a_setting_near_its_bound_is_warned_about():

@@ -55,11 +55,16 @@ def _number(value: float | None, digits: int = 6) -> float | None:
 
 
 def explanation(
-    scenario: Scenario, prediction: Prediction | None = None, suspects: list | None = None
+    scenario: Scenario,
+    prediction: Prediction | None = None,
+    suspects: list | None = None,
+    region: bool | None = None,
 ) -> dict[str, Any]:
     """The verdict, rates, critical values, margins, the factor responsible and what the model
     linearized about (keys: see ``docs/analysis.md``). ``prediction`` and its ``suspects``,
-    when the caller has them already, are not computed again."""
+    when the caller has them already, are not computed again. ``region``: estimate how large
+    an initial error still converges (by simulation, :mod:`~formationlab.analysis.region`);
+    by default only for a setting within 10 % of a bound."""
     p = predict(scenario) if prediction is None else prediction
     suspects = p.suspects() if suspects is None else suspects
     bounds = critical_values(scenario)
@@ -98,6 +103,11 @@ def explanation(
         )
     if latency and within(latency, bounds.latency):
         warnings.append(f"the latency {latency:g} s is within 10 % of τ* = {bounds.latency:.4g} s")
+    attraction = None
+    if region or (region is None and warnings and p.verdict != "diverges"):
+        from formationlab.analysis.region import region_of_attraction
+
+        attraction = region_of_attraction(scenario).as_dict()
     return {
         "scenario": scenario.name,
         "verdict": p.verdict,
@@ -114,6 +124,7 @@ def explanation(
         "responsible": p.responsible(suspects),
         "without": {what: other.verdict for what, other in suspects},
         "warnings": warnings,
+        "region_of_attraction": attraction,
         "operating_point": operating_point(scenario),
         "not_modelled": ["packet loss", "actuator limits", "sensor noise", "turning"],
     }
