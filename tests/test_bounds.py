@@ -94,7 +94,7 @@ def test_explain_json_has_every_field_with_its_type():
     assert all((m["gain_margin"] > 1) == (m["spectral_radius"] < 1) for m in modes)
     assert any(m["spectral_radius"] > 1 for m in modes)
     assert data["operating_point"] == {
-        "kind": "straight", "speed_m_s": 0.5, "hand_m": 0.5,
+        "kind": "straight", "speed_m_s": 0.5, "hand_m": 0.5, "backward": False,
         "description": data["operating_point"]["description"],
     }  # fmt: skip
     assert any("τ*" in w for w in data["warnings"]) == (
@@ -173,12 +173,20 @@ def test_the_bounds_of_a_cruising_team_match_simulation(law, speed):
         pytest.param({"robots": {"count": 3}}, id="N=3"),
         pytest.param({"robots": {"count": 12}}, id="N=12"),
         pytest.param({"comms": {"order": "sequential"}}, id="sequential"),
+        # backward: the robots turn round first, then the model of the turned team holds
+        pytest.param(
+            {"motion": {"kind": "constant_velocity", "velocity": [-0.5, 0.0]}}, id="backward"
+        ),
     ],
 )
 def test_the_bounds_of_other_cruising_teams_match_simulation(sections):
+    from formationlab.analysis.explain import moving_backward
     from formationlab.analysis.validate import compare
 
-    for check in compare(_cruising("coupled", 0.5, **sections)):
+    sc = _cruising("coupled", 0.5, **sections)
+    assert moving_backward(sc) == ("motion" in sections)
+
+    for check in compare(sc):
         assert abs(check.error) < 0.05, (check.what, check.predicted, check.simulated)
 
 

@@ -22,7 +22,7 @@ from formationlab.analysis.predict import Prediction, predict
 from formationlab.analysis.stability import closed_form
 from formationlab.scenario import Scenario
 
-__all__ = ["explanation", "operating_point"]
+__all__ = ["explanation", "moving_backward", "operating_point"]
 
 
 def operating_point(scenario: Scenario) -> dict[str, Any]:
@@ -39,13 +39,35 @@ def operating_point(scenario: Scenario) -> dict[str, Any]:
         why = "a point robot" if s.hand <= 0.0 else "gains that are not multiples of I"
         text = f"the formation at rest ({why}: the motion is not modelled)"
         return {"kind": "rest", "speed_m_s": s.speed, "hand_m": s.hand, "description": text}
+    backward = moving_backward(scenario)
+    turned = (
+        " — it moves backward: the robots turn round first (steered at a hand point ahead of "
+        "the axle, their heading is unstable backward) and are modelled turned round"
+        if backward
+        else ""
+    )
     return {
         "kind": "straight",
         "speed_m_s": s.speed,
         "hand_m": s.hand,
+        "backward": backward,
         "description": f"the formation cruising straight at {s.speed:g} m/s (hand point "
-        f"L = {s.hand:g} m; turns and the path's speed changes are not modelled)",
+        f"L = {s.hand:g} m; turns and the path's speed changes are not modelled){turned}",
     }
+
+
+def moving_backward(scenario: Scenario) -> bool:
+    """Whether the reference moves against the formation's heading (a path of ``backward``
+    primitives, or a constant velocity pointing behind ``motion.start``'s heading)."""
+    mo = scenario.motion
+    if mo.kind == "path":
+        kinds = {p.get("kind") if isinstance(p, dict) else getattr(p, "kind", None)
+                 for p in mo.path}  # fmt: skip
+        return kinds == {"backward"}
+    if mo.kind == "constant_velocity":
+        heading = mo.start[2]
+        return mo.velocity[0] * math.cos(heading) + mo.velocity[1] * math.sin(heading) < 0
+    return False
 
 
 def _number(value: float | None, digits: int = 6) -> float | None:
