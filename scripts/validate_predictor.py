@@ -40,8 +40,8 @@ CASES = [
     ("coupled, straight 0.5 m/s, N = 12", team("coupled", straight(0.5), n=12)),
     ("coupled, straight 0.5 m/s, sequential", team("coupled", straight(0.5), order="sequential")),
     ("coupled, backward 0.5 m/s (turned round)", team("coupled", straight(-0.5))),
-    ("coupled, arc R = 5 m at 0.5 m/s (not modelled)", team("coupled", arc(0.5, 5.0))),
-    ("passivity, arc R = 5 m at 0.5 m/s (not modelled)", team("passivity", arc(0.5, 5.0))),
+    ("coupled, arc R = 5 m at 0.5 m/s", team("coupled", arc(0.5, 5.0))),
+    ("passivity, arc R = 5 m at 0.5 m/s", team("passivity", arc(0.5, 5.0))),
 ]  # fmt: skip
 
 

@@ -156,8 +156,8 @@ def mode_margins(scenario: Scenario) -> list[dict[str, Any]]:
     included."""
     s = _setting(scenario)
     modes = adjacency_modes(s)
-    if modes is None:
-        return []
+    if modes is None or any(a.speeds is not None for a in _moving_axes(s)):
+        return []  # no modes, or on an arc, where the robots differ: the modes are not it
     if len(modes) > MAX_MODES:
         modes = modes[np.unique(np.linspace(0, len(modes) - 1, MAX_MODES).round().astype(int))]
     degree = float(np.diff(s.ptr)[0])

@@ -39,6 +39,14 @@ def operating_point(scenario: Scenario) -> dict[str, Any]:
         why = "a point robot" if s.hand <= 0.0 else "gains that are not multiples of I"
         text = f"the formation at rest ({why}: the motion is not modelled)"
         return {"kind": "rest", "speed_m_s": s.speed, "hand_m": s.hand, "description": text}
+    from formationlab.analysis.predict import _turns, arc_speeds
+
+    arcs = [
+        {"radius_m": radius, "turn": "left" if side > 0 else "right",
+         "robot_speeds_m_s": [round(v, 4) for v in speeds]}
+        for (radius, side), speeds in zip(sorted(set(_turns(scenario))), arc_speeds(scenario),
+                                          strict=True)
+    ]  # fmt: skip
     backward = moving_backward(scenario)
     turned = (
         " — it moves backward: the robots turn round first (steered at a hand point ahead of "
@@ -46,14 +54,25 @@ def operating_point(scenario: Scenario) -> dict[str, Any]:
         if backward
         else ""
     )
-    return {
-        "kind": "straight",
+    where = []
+    if s.straight:
+        where.append(f"cruising straight at {s.speed:g} m/s")
+    for arc in arcs:
+        speeds = arc["robot_speeds_m_s"]
+        where.append(f"on the {arc['radius_m']:g} m {arc['turn']} arc (each robot at its own "
+                     f"speed, {min(speeds):.3g}–{max(speeds):.3g} m/s)")  # fmt: skip
+    kind = "+".join(k for k, on in (("straight", s.straight), ("arc", bool(arcs))) if on)
+    out = {
+        "kind": kind,
         "speed_m_s": s.speed,
         "hand_m": s.hand,
         "backward": backward,
-        "description": f"the formation cruising straight at {s.speed:g} m/s (hand point "
-        f"L = {s.hand:g} m; turns and the path's speed changes are not modelled){turned}",
+        "description": f"the formation {' and '.join(where)} (hand point L = {s.hand:g} m; "
+        f"the worst decides; the path's speed changes are not modelled){turned}",
     }
+    if arcs:
+        out["arcs"] = arcs
+    return out
 
 
 def moving_backward(scenario: Scenario) -> bool:
@@ -148,5 +167,10 @@ def explanation(
         "warnings": warnings,
         "region_of_attraction": attraction,
         "operating_point": operating_point(scenario),
-        "not_modelled": ["packet loss", "actuator limits", "sensor noise", "turning"],
+        "not_modelled": [
+            "packet loss",
+            "actuator limits",
+            "sensor noise",
+            "speed changes along a path",
+        ],
     }

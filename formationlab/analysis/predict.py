@@ -52,7 +52,9 @@ from formationlab.scenario import Scenario
 
 __all__ = ["Prediction", "predict", "transition_matrix"]
 
-_DENSE_LIMIT = 1500
+#: Largest lifted model solved densely; larger ones by ARPACK for the few eigenvalues of largest
+#: modulus (a 5-robot team on an arc with 0.25 s latency, 515 states: 0.25 s dense, 30 ms)
+_DENSE_LIMIT = 300
 #: Ticks a latency may span in the sampling suspect of :meth:`Prediction.explain`.
 _FAST_TICKS = 20
 
@@ -79,6 +81,9 @@ class _Setting:
     speed: float = 0.0  # the operating point: the reference's cruise speed [m/s] ...
     hand: float = 0.0  # ... and the hand point's distance L (0: no heading dynamics) [m]
     lateral: bool = False  # this model is of the axis across the motion (see _lateral_plant)
+    speeds: tuple[float, ...] | None = None  # per robot, on an arc (each at its own radius)
+    straight: bool = True  # the reference cruises straight somewhere (not only on arcs) ...
+    arcs: tuple[tuple[float, ...], ...] = ()  # ... and each robot's speed on each of its arcs
     degree: float | None = None  # a mode's model: every robot's degree ...
     weight: float | None = None  # ... and the weight of its one (self) edge, an eigenvalue of A
 
@@ -109,6 +114,8 @@ def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
         sequential=scenario.comms.order == "sequential",
         ring=scenario.topology == "ring",
         speed=cruise_speed(scenario),
+        straight=_cruises_straight(scenario),
+        arcs=arc_speeds(scenario),
         hand=_hand_distance(scenario),
     )
 
@@ -122,6 +129,42 @@ def cruise_speed(scenario: Scenario) -> float:
     if mo.kind == "path":
         return float(mo.cruise_speed)
     return 0.0
+
+
+def _turns(scenario: Scenario) -> list[tuple[float, float]]:
+    """The path's arcs as (radius, +1 for a left turn or −1 for a right one)."""
+    mo = scenario.motion
+    if mo.kind != "path":
+        return []
+    out = []
+    for primitive in mo.path:
+        kind = primitive.get("kind") if isinstance(primitive, dict) else primitive.kind
+        if kind in ("turn_left", "turn_right"):
+            radius = primitive["radius"] if isinstance(primitive, dict) else primitive.radius
+            out.append((float(radius), 1.0 if kind == "turn_left" else -1.0))
+    return out
+
+
+def _cruises_straight(scenario: Scenario) -> bool:
+    """Whether the reference moves straight anywhere (a path not made of arcs only)."""
+    mo = scenario.motion
+    return mo.kind != "path" or len(_turns(scenario)) < len(mo.path)
+
+
+def arc_speeds(scenario: Scenario) -> tuple[tuple[float, ...], ...]:
+    """Each robot's speed on each distinct arc of the path: its slot turns about the arc's
+    centre (at ``(0, ±R)`` in the formation frame, left +) at the formation's rate v/R, so a
+    robot at distance ρ_i from the centre moves at ``v ρ_i / R`` (on a 5 m arc the outer
+    robot of a 6 m wide line is four times as fast as the inner one)."""
+    turns = sorted(set(_turns(scenario)))
+    if not turns:
+        return ()
+    v = cruise_speed(scenario)
+    slots = np.asarray(scenario.shapes()[0], dtype=float)
+    return tuple(
+        tuple(float(x) for x in v * np.hypot(slots[:, 0], radius - side * slots[:, 1]) / radius)
+        for radius, side in turns
+    )
 
 
 def _hand_distance(scenario: Scenario) -> float:
@@ -183,29 +226,28 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     kp, kd, fp, fd = gains
     n, P, dt = s.n, s.steps, s.dt
     T = P * dt
-    if s.lateral:  # d = 1 (see _moving_axes)
-        plant_a, plant_b, w_row = _lateral_plant(s.speed, s.hand)
+    speeds = s.speeds if s.speeds is not None else (s.speed,) * n
+    if s.lateral:  # d = 1 (see _moving_axes); on an arc each robot at its own speed
+        lateral = [_lateral_plant(v, s.hand) for v in speeds]
+        plants = [(a.tobytes(), b.tobytes(), len(a), d) for a, b, _ in lateral]
+        w_rows = [w for _, _, w in lateral]
     else:  # the double integrator ḧ = ν per axis
         plant_a = np.kron(np.array([[0.0, 1.0], [0.0, 0.0]]), np.eye(d))
         plant_b = np.vstack([np.zeros((d, d)), np.eye(d)])
-        w_row = None
-    zdim = len(plant_a)
+        plants = [(plant_a.tobytes(), plant_b.tobytes(), len(plant_a), d)] * n
+        w_rows = [None] * n
+    zdim = plants[0][2]
     q_max = max(math.ceil(max(s.lat_own, s.lat_nbr) / P), 0)
     n_z = n * zdim * (q_max + 1)
     n_u = n * d * q_max
     n_x = n * d if s.filter_A is not None else 0
     dim = n_z + n_u + n_x
 
-    plant = (plant_a.tobytes(), plant_b.tobytes(), zdim, d)
+    def a_of(robot: int, steps: int) -> np.ndarray:
+        return _held(plants[robot], steps * dt)[0]
 
-    def zoh(steps: int) -> tuple[np.ndarray, np.ndarray]:
-        return _held(plant, steps * dt)
-
-    def a_of(steps: int) -> np.ndarray:
-        return zoh(steps)[0]
-
-    def b_of(steps: int) -> np.ndarray:
-        return zoh(steps)[1]
+    def b_of(robot: int, steps: int) -> np.ndarray:
+        return _held(plants[robot], steps * dt)[1]
 
     def z_col(robot: int, q: int) -> int:
         return q * n * zdim + robot * zdim
@@ -220,14 +262,14 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
         cu = np.zeros((zdim, n * d))
         if back <= 0:
             s_ = -back
-            cx[:, z_col(robot, 0) : z_col(robot, 0) + zdim] = a_of(s_)
-            cu[:, robot * d : robot * d + d] = b_of(s_)
+            cx[:, z_col(robot, 0) : z_col(robot, 0) + zdim] = a_of(robot, s_)
+            cu[:, robot * d : robot * d + d] = b_of(robot, s_)
             return cx, cu
         q = math.ceil(back / P)
         s_ = q * P - back
-        cx[:, z_col(robot, q) : z_col(robot, q) + zdim] = a_of(s_)
+        cx[:, z_col(robot, q) : z_col(robot, q) + zdim] = a_of(robot, s_)
         if s_ > 0:
-            cx[:, u_col(robot, q) : u_col(robot, q) + d] += b_of(s_)
+            cx[:, u_col(robot, q) : u_col(robot, q) + d] += b_of(robot, s_)
         return cx, cu
 
     G = np.zeros((n * d, dim))
@@ -239,8 +281,8 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
         rows = slice(i * d, i * d + d)
         ox, _ = sample(i, s.lat_own)
         E_own[rows] = ox[pos]
-        if w_row is not None:
-            W[rows] = w_row @ ox
+        if w_rows[i] is not None:
+            W[rows] = w_rows[i] @ ox
         deg = s.ptr[i + 1] - s.ptr[i] if s.degree is None else s.degree
         w = 1.0 if s.weight is None else s.weight
         G[rows] -= (kp + deg * fp) @ ox[pos] + (kd + deg * fd) @ ox[vel]
@@ -256,11 +298,10 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     U = np.linalg.solve(np.eye(n * d) - H, G + H @ W) + W
 
     M = np.zeros((dim, dim))
-    A_T, B_T = a_of(P), b_of(P)
     for i in range(n):
         zi = slice(z_col(i, 0), z_col(i, 0) + zdim)
-        M[zi, zi] += A_T
-        M[zi] += B_T @ U[i * d : i * d + d]
+        M[zi, zi] += a_of(i, P)
+        M[zi] += b_of(i, P) @ U[i * d : i * d + d]
     for q in range(1, q_max + 1):
         M[q * n * zdim : (q + 1) * n * zdim, (q - 1) * n * zdim : q * n * zdim] = np.eye(n * zdim)
     if q_max:
@@ -411,6 +452,8 @@ def adjacency_modes(s: _Setting) -> np.ndarray | None:
     deg = np.diff(s.ptr)
     if s.sequential or s.degree is not None or not np.all(deg == deg[0]):
         return None
+    if s.speeds is not None and len(set(s.speeds)) > 1:  # robots on an arc differ
+        return None
     if s.ring and s.n >= 2:
         mu = 2.0 * np.cos(2.0 * np.pi * np.arange(s.n) / s.n)  # the ring's Fourier modes
     elif s.n <= _MODES_LIMIT:
@@ -469,12 +512,16 @@ def _dominant(s: _Setting, modal: bool = True) -> tuple[complex, float]:
 
 
 def _moving_axes(s: _Setting) -> list[_Setting]:
-    """The models to solve: one for a team at rest; for a team cruising straight with scalar
-    gains, the axis along the motion (a double integrator) and the one across it (with the
-    heading's dynamics, :func:`_lateral_plant`)."""
+    """The models to solve: one for a team at rest; for a team that moves, with scalar gains,
+    the axis along the motion (a double integrator) and the one across it (with the
+    heading's dynamics, :func:`_lateral_plant`) where it cruises straight, and across it on
+    each arc of its path, every robot at its own speed (:func:`arc_speeds`). The worst
+    decides: an operating point held long enough shows its instability."""
     if s.lateral or s.speed == 0.0 or s.hand <= 0.0 or not _decoupled(s):
         return [s]
-    return [s, dataclasses.replace(s, lateral=True)]
+    across = [dataclasses.replace(s, lateral=True)] if s.straight else []
+    across += [dataclasses.replace(s, lateral=True, speeds=speeds) for speeds in s.arcs]
+    return [s, *across]
 
 
 def predict(scenario: Scenario, gains: dict | None = None) -> Prediction:
