@@ -11,11 +11,12 @@ Examples
 >>> [c.id for c in CLAIMS][:3]
 ['C1', 'C2', 'C3']
 >>> sum(c.effect is not None for c in CLAIMS)
-20
+21
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,7 +28,30 @@ if TYPE_CHECKING:
 from formationlab.paper import BEHAVIOURS, LAWS
 from formationlab.paper import FORMATIONS as SHAPES
 
-__all__ = ["CLAIMS", "FINISH_TOL_M", "LARGE_SWING_RAD", "Cell", "Claim", "Need"]
+__all__ = ["CLAIMS", "CONDITIONS", "FINISH_TOL_M", "FORMS", "LARGE_SWING_RAD", "Cell", "Claim",
+           "Need"]  # fmt: skip
+
+#: Conditions the paper's Results section blames, as scenario overrides. The values sit inside
+#: the default coupled gains' bounds (T* ≈ 0.5 s, τ* ≈ 0.36 s for N = 5) but close enough to
+#: them to show their effect. ``matched_decay`` is not a blamed condition: every law's gains
+#: scaled so that its predicted decay rate is the coupled law's (laws compared like for like).
+CONDITIONS: dict[str, dict[str, Any]] = {
+    "ideal": {},
+    "slow_sampling": {"integration.control_period": 0.25},
+    "latency": {"comms.latency_own": 0.2, "comms.latency_neighbour": 0.2},
+    "sequential": {"comms.order": "sequential"},
+    "sequential+slow_sampling": {"comms.order": "sequential", "integration.control_period": 0.25},
+    "high_kf": {"law.kf": 2.0},
+    "latency+high_kf": {"comms.latency_own": 0.2, "comms.latency_neighbour": 0.2, "law.kf": 2.0},
+    "large_error": {"initial.offset": [-4.0, 3.0]},
+    "matched_decay": {},
+}
+
+#: The two forms of every law: the paper's equations as printed, and ours (DESIGN §3).
+FORMS: dict[str, dict[str, Any]] = {
+    "paper": {"law.feedforward": False},
+    "ours": {"law.feedforward": True},
+}
 
 #: The smallest effect that counts is reproduce.MIN_EFFECT; effects are clipped to ± this
 #: (a diverged run against a converged one is "very large").
@@ -301,6 +325,34 @@ def _c20(cell: Cell) -> float:
     )  # fmt: skip
 
 
+def _c21(cell: Cell) -> float:
+    return min(
+        _log_ratio(
+            cell.get("coupled", s, "turn_right", "late_max_error_m"),
+            cell.get("coupled", s, "turn_right", "late_max_error_m", "retuned"),
+        )
+        for s in ("column", "wedge")
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _retuned_gains(form: str, condition: str) -> tuple[tuple[str, float], ...]:
+    """Eq. 3's gains as `formationlab tune` sets them for the column turning right in
+    ``form`` under ``condition`` (robust to 1.2 × its period and latency; deterministic)."""
+    from formationlab import paper
+    from formationlab.analysis.tune import tune
+    from formationlab.simulation import to_scenario
+
+    sc = to_scenario(paper.behaviour("column", "turn_right"))
+    result = tune(sc.with_overrides({**FORMS[form], **CONDITIONS[condition]}), maxiter=8,
+                  margin=1.2, verify=False)  # fmt: skip
+    return tuple(sorted(result.gains.items()))
+
+
+def _retuned(law: str, form: str, condition: str) -> dict[str, Any]:
+    return {f"law.{name}": value for name, value in _retuned_gains(form, condition)}
+
+
 def _scaled(law: str, names: tuple[str, ...], factor: float) -> dict[str, Any]:
     from formationlab.laws import get_law
 
@@ -433,10 +485,14 @@ CLAIMS: tuple[Claim, ...] = (
           untestable="\"like human behaviors\" names no measure (C1 and C4 test the rest)"),
     Claim("N2", "The movement of this formation can finish 24m.", "§V ¶1", "Eq. 3, line",
           untestable="describes the paper's set-up: forward and backward are 24 m here too"),
-    Claim("N3", "After adjusting the parameters for these factors, Figs. 7 and 8 have very "
-          "well performance.", "§V ¶1, Figs. 7–8", "Eq. 3, column and reverse V turning right",
-          untestable="the figures are not in our copy of the paper; C2 shows no bad turn to "
-                     "fix, and `formationlab tune` adjusts gains for latency (docs/analysis.md)"),
+    Claim("C21", "After adjusting the parameters for these factors, Figs. 7 and 8 have very "
+          "well performance.", "§V ¶1, Figs. 7–8",
+          "Eq. 3, column and reverse V turning right, gains from `formationlab tune` for the "
+          "condition", "log(late error at default gains / re-tuned), the smaller of the two",
+          _c21, ("ideal", "slow_sampling", "latency"),
+          needs=(Need("retuned", (("coupled", "column", "turn_right"),
+                                  ("coupled", "wedge", "turn_right")),
+                      ("ideal", "slow_sampling", "latency"), _retuned),)),
     Claim("N4", "Hence, it is possible for the formation control of practical two-wheel mobile "
           "robots.", "§V ¶4", "Eq. 5", untestable="practicality on hardware"),
     Claim("N5", "In addition, K_f is adjusted to get the best performance.", "§V ¶4", "Eq. 5",

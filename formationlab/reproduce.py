@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from formationlab.claims import CLAIMS, Cell, Claim
+from formationlab.claims import CLAIMS, CONDITIONS, FORMS, Cell, Claim
 from formationlab.errors import ConfigError
 from formationlab.paper import BEHAVIOURS, LAWS
 from formationlab.paper import FORMATIONS as SHAPES
@@ -53,28 +53,6 @@ __all__ = [
     "check_seeds",
     "reproduce",
 ]
-
-#: Conditions the paper's Results section blames, as scenario overrides. The values sit inside
-#: the default coupled gains' bounds (T* ≈ 0.5 s, τ* ≈ 0.36 s for N = 5) but close enough to
-#: them to show their effect. ``matched_decay`` is not a blamed condition: every law's gains
-#: scaled so that its predicted decay rate is the coupled law's (laws compared like for like).
-CONDITIONS: dict[str, dict[str, Any]] = {
-    "ideal": {},
-    "slow_sampling": {"integration.control_period": 0.25},
-    "latency": {"comms.latency_own": 0.2, "comms.latency_neighbour": 0.2},
-    "sequential": {"comms.order": "sequential"},
-    "sequential+slow_sampling": {"comms.order": "sequential", "integration.control_period": 0.25},
-    "high_kf": {"law.kf": 2.0},
-    "latency+high_kf": {"comms.latency_own": 0.2, "comms.latency_neighbour": 0.2, "law.kf": 2.0},
-    "large_error": {"initial.offset": [-4.0, 3.0]},
-    "matched_decay": {},
-}
-
-#: The two forms of every law: the paper's equations as printed, and ours (DESIGN §3).
-FORMS: dict[str, dict[str, Any]] = {
-    "paper": {"law.feedforward": False},
-    "ours": {"law.feedforward": True},
-}
 
 #: The smallest effect that counts: a ratio of 1.25 (25 %) between the two sides of a claim,
 #: or a 25 % margin to the threshold a claim states.

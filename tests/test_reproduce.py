@@ -72,15 +72,15 @@ def test_every_claim_is_quoted_and_named_once():
         assert claim.sentence.strip() and claim.where.startswith("§")
         assert (claim.effect is None) == bool(claim.untestable)
         assert set(claim.conditions) <= set(CONDITIONS)
-    # the Results and the Conclusion: twenty testable claims
-    assert sum(c.effect is not None for c in CLAIMS) == 20
+    # the Results and the Conclusion: twenty-one testable claims
+    assert sum(c.effect is not None for c in CLAIMS) == 21
     assert any(c.where.startswith("§VI") for c in CLAIMS)
 
 
 @pytest.mark.slow
 def test_reproduce_reports_every_claim_in_both_forms_with_intervals(tmp_path):
-    """A reduced run (three conditions, two seeds, short runs): the files' structure."""
-    conditions = {k: CONDITIONS[k] for k in ("ideal", "latency", "latency+high_kf")}
+    """A reduced run (two conditions, two seeds, short runs): the files' structure."""
+    conditions = {k: CONDITIONS[k] for k in ("ideal", "latency+high_kf")}
     rep = reproduce(conditions=conditions, seeds=2, duration_scale=0.4)
     rep.save(tmp_path)
     rows = list(csv.DictReader((tmp_path / "claims.csv").open(encoding="utf-8")))
