@@ -223,26 +223,28 @@ def _c9(cell: Cell) -> float:
     )
 
 
-def _c10(cell: Cell) -> float:
-    # "PAx̂ corrected": the observer's weight P (from Q) cut to a quarter, where Eq. 4 fails
+def _improvement(cell: Cell, law: str, cases: list[tuple[str, str]], variant: str) -> float:
+    """How much ``variant`` lowers the late error of every case, the least of them
+    (log(as is / variant), positive when it helps)."""
     return min(
         _log_ratio(
-            cell.get("passivity", "column", b, "late_max_error_m"),
-            cell.get("passivity", "column", b, "late_max_error_m", "q_quarter"),
+            cell.get(law, shape, b, "late_max_error_m"),
+            cell.get(law, shape, b, "late_max_error_m", variant),
         )
-        for b in ("forward", "backward")
+        for shape, b in cases
     )
+
+
+def _c10(cell: Cell) -> float:
+    # "PAx̂ corrected": the observer's weight P (from Q) cut to a quarter, where Eq. 4 fails
+    return _improvement(cell, "passivity", [("column", "forward"), ("column", "backward")],
+                        "q_quarter")  # fmt: skip
 
 
 def _c11(cell: Cell) -> float:
     # Figs. 9-10: Eq. 4 adjusted (K_F reduced, PAx̂ corrected) against as it was
-    return min(
-        _log_ratio(
-            cell.get("passivity", "column", b, "late_max_error_m"),
-            cell.get("passivity", "column", b, "late_max_error_m", "eq4_adjusted"),
-        )
-        for b in ("forward", "backward")
-    )
+    return _improvement(cell, "passivity", [("column", "forward"), ("column", "backward")],
+                        "eq4_adjusted")  # fmt: skip
 
 
 def _c12(cell: Cell) -> float:
@@ -326,13 +328,8 @@ def _c20(cell: Cell) -> float:
 
 
 def _c21(cell: Cell) -> float:
-    return min(
-        _log_ratio(
-            cell.get("coupled", s, "turn_right", "late_max_error_m"),
-            cell.get("coupled", s, "turn_right", "late_max_error_m", "retuned"),
-        )
-        for s in ("column", "wedge")
-    )
+    return _improvement(cell, "coupled", [("column", "turn_right"), ("wedge", "turn_right")],
+                        "retuned")  # fmt: skip
 
 
 @functools.lru_cache(maxsize=32)
