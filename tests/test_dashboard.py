@@ -220,6 +220,22 @@ def test_the_page_loads_plays_and_the_first_frame_comes_quickly(server, page):
     rate = (_sim_time(page) - t0) / (time.perf_counter() - w0)
     assert 0.5 < rate < 1.5, rate  # 1× real time
     _shoot(page, "dashboard-door.png")
+    # the plots in tabs are made when first shown: heading and speed is not on the page
+    # until its tab is, then draws every robot's series
+    titles = (
+        "const out = []; for (const d of Bokeh.documents) for (const m of d.all_models)"
+        " if (m.type === 'Figure' && m.title) out.push(m.title.text); return out;"
+    )
+    assert not any(t.startswith("heading") for t in page.execute_script(titles))
+    show = _FIND.replace("return m;", "m.active = 1; return m.tabs[1].title;")
+    assert page.execute_script(show, "fl-plots") == "heading and speed"
+    _wait(lambda: any(t.startswith("heading") for t in page.execute_script(titles)))
+    drawn = (
+        "for (const d of Bokeh.documents) for (const m of d.all_models)"
+        " if (m.type === 'ColumnDataSource' && m.data && 'th0' in m.data) return m.data.t.length;"
+        " return 0;"
+    )
+    _wait(lambda: page.execute_script(drawn) > 3)
     assert _severe(page) == []
 
 
