@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +67,19 @@ def server(tmp_path_factory):
     assert url == f"http://127.0.0.1:{port}/"
     yield {"url": url, "proc": proc, "work": work, "port": port, "started": started}
     proc.terminate()
-    proc.wait(20)
+    try:
+        proc.wait(20)
+    except subprocess.TimeoutExpired:
+        # seen once in CI (Dec 17): say where it was (faulthandler on SIGUSR1), then stop it
+        proc.send_signal(signal.SIGUSR1)
+        time.sleep(2.0)
+        proc.kill()
+        proc.wait(20)
+        warnings.warn(
+            "the dashboard server did not stop within 20 s of SIGTERM; its log ends:\n"
+            + log.read_text()[-6000:],
+            stacklevel=1,
+        )
 
 
 def _browser():

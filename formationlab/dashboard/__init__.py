@@ -7,6 +7,7 @@ One Python process serves every tab; each tab is its own :class:`~formationlab.s
 
 from __future__ import annotations
 
+import faulthandler
 import ipaddress
 import logging
 import multiprocessing
@@ -109,6 +110,9 @@ def serve(
     server.start()
     # a terminated server stops as an interrupted one does (and takes its predictor along)
     signal.signal(signal.SIGTERM, _interrupt)
+    # `kill -USR1` prints every thread's stack to the log: a server that will not stop can
+    # say where it is
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     try:
         server.io_loop.start()
     except KeyboardInterrupt:
