@@ -108,8 +108,10 @@ def serve(
     predictor.submit(os.getpid).result()
     searcher.submit(os.getpid).result()
     server.start()
-    # a terminated server stops as an interrupted one does (and takes its predictor along)
-    signal.signal(signal.SIGTERM, _interrupt)
+    # a terminated server stops as an interrupted one does (and takes its predictor along),
+    # but through the event loop: an exception raised by the handler wherever the main
+    # thread happens to be (inside a lock of the executors, say) could leave the exit stuck
+    server.io_loop.asyncio_loop.add_signal_handler(signal.SIGTERM, server.io_loop.stop)
     # `kill -USR1` prints every thread's stack to the log: a server that will not stop can
     # say where it is
     faulthandler.register(signal.SIGUSR1, all_threads=True)
@@ -125,10 +127,6 @@ def serve(
             for process in list(getattr(executor, "_processes", {}).values()):
                 process.terminate()
             executor.shutdown(wait=False, cancel_futures=True)
-
-
-def _interrupt(*_: Any) -> None:
-    raise KeyboardInterrupt
 
 
 def _predictor_process(parent: int, niceness: int) -> None:
