@@ -241,13 +241,9 @@ def _cases(conditions: dict[str, dict[str, Any]], forms: tuple[str, ...], seeds:
         return bases[(law, shape, behaviour)]
 
     def make(form, seed, law, shape, behaviour, condition, variant="", extra=None):
-        sc = base(law, shape, behaviour).with_overrides({"seed": seed})
-        over = (
-            {**FORMS[form], **conditions[condition], **matched.get((form, law), {})}
-            if (condition == "matched_decay")
-            else {**FORMS[form], **conditions[condition]}
-        )
-        over.update(extra or {})
+        sc = base(law, shape, behaviour)
+        gains = matched.get((form, law), {}) if condition == "matched_decay" else {}
+        over = {"seed": seed, **FORMS[form], **conditions[condition], **gains, **(extra or {})}
         if duration_scale != 1.0:
             over["integration.duration"] = sc.integration.duration * duration_scale
         return (form, seed, law, shape, behaviour, condition, variant), sc.with_overrides(over)
@@ -279,7 +275,7 @@ def _cases(conditions: dict[str, dict[str, Any]], forms: tuple[str, ...], seeds:
                                 behaviour,
                                 condition,
                                 need.variant,
-                                {**conditions[condition], **extra},
+                                extra,
                             )
 
 

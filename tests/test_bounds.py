@@ -196,13 +196,13 @@ def test_the_bounds_of_a_team_turning_on_an_arc_match_simulation(law):
     """A 6 m wide line circling on a 5 m arc at 0.5 m/s: each robot at its own speed
     (0.2–0.8 m/s) in the model across the motion. Before, with every robot at the cruise
     speed, coupled's were 3.8 % high and passivity's τ* 5.4 % low."""
-    from formationlab.analysis.predict import arc_speeds
+    from formationlab.analysis.predict import arcs
     from formationlab.analysis.validate import compare
 
     arc = {"kind": "path", "cruise_speed": 0.5, "max_accel": 10.0,
            "path": [{"kind": "turn_left", "radius": 5.0, "angle_deg": 360.0}] * 2}  # fmt: skip
     sc = _cruising(law, 0.5, motion=arc)
-    assert sorted(arc_speeds(sc)[0]) == pytest.approx([0.2, 0.35, 0.5, 0.65, 0.8])
+    assert sorted(arcs(sc)[0][2]) == pytest.approx([0.2, 0.35, 0.5, 0.65, 0.8])
     assert explanation(sc, region=False)["operating_point"]["kind"] == "arc"
     for check in compare(sc):
         assert abs(check.error) < 0.05, (check.what, check.predicted, check.simulated)

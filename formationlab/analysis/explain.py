@@ -39,13 +39,12 @@ def operating_point(scenario: Scenario) -> dict[str, Any]:
         why = "a point robot" if s.hand <= 0.0 else "gains that are not multiples of I"
         text = f"the formation at rest ({why}: the motion is not modelled)"
         return {"kind": "rest", "speed_m_s": s.speed, "hand_m": s.hand, "description": text}
-    from formationlab.analysis.predict import _turns, arc_speeds
+    from formationlab.analysis.predict import arcs as path_arcs
 
     arcs = [
         {"radius_m": radius, "turn": "left" if side > 0 else "right",
          "robot_speeds_m_s": [round(v, 4) for v in speeds]}
-        for (radius, side), speeds in zip(sorted(set(_turns(scenario))), arc_speeds(scenario),
-                                          strict=True)
+        for radius, side, speeds in path_arcs(scenario)
     ]  # fmt: skip
     backward = moving_backward(scenario)
     turned = (
@@ -80,9 +79,7 @@ def moving_backward(scenario: Scenario) -> bool:
     primitives, or a constant velocity pointing behind ``motion.start``'s heading)."""
     mo = scenario.motion
     if mo.kind == "path":
-        kinds = {p.get("kind") if isinstance(p, dict) else getattr(p, "kind", None)
-                 for p in mo.path}  # fmt: skip
-        return kinds == {"backward"}
+        return {p["kind"] for p in mo.path} == {"backward"}  # validated primitives, as dicts
     if mo.kind == "constant_velocity":
         heading = mo.start[2]
         return mo.velocity[0] * math.cos(heading) + mo.velocity[1] * math.sin(heading) < 0

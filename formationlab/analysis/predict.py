@@ -115,7 +115,7 @@ def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
         ring=scenario.topology == "ring",
         speed=cruise_speed(scenario),
         straight=_cruises_straight(scenario),
-        arcs=arc_speeds(scenario),
+        arcs=tuple(speeds for _, _, speeds in arcs(scenario)),
         hand=_hand_distance(scenario),
     )
 
@@ -136,13 +136,11 @@ def _turns(scenario: Scenario) -> list[tuple[float, float]]:
     mo = scenario.motion
     if mo.kind != "path":
         return []
-    out = []
-    for primitive in mo.path:
-        kind = primitive.get("kind") if isinstance(primitive, dict) else primitive.kind
-        if kind in ("turn_left", "turn_right"):
-            radius = primitive["radius"] if isinstance(primitive, dict) else primitive.radius
-            out.append((float(radius), 1.0 if kind == "turn_left" else -1.0))
-    return out
+    return [
+        (float(p["radius"]), 1.0 if p["kind"] == "turn_left" else -1.0)
+        for p in mo.path  # validated primitives, as dicts
+        if p["kind"] in ("turn_left", "turn_right")
+    ]
 
 
 def _cruises_straight(scenario: Scenario) -> bool:
@@ -151,20 +149,22 @@ def _cruises_straight(scenario: Scenario) -> bool:
     return mo.kind != "path" or len(_turns(scenario)) < len(mo.path)
 
 
-def arc_speeds(scenario: Scenario) -> tuple[tuple[float, ...], ...]:
-    """Each robot's speed on each distinct arc of the path: its slot turns about the arc's
-    centre (at ``(0, ±R)`` in the formation frame, left +) at the formation's rate v/R, so a
-    robot at distance ρ_i from the centre moves at ``v ρ_i / R`` (on a 5 m arc the outer
-    robot of a 6 m wide line is four times as fast as the inner one)."""
+def arcs(scenario: Scenario) -> list[tuple[float, float, tuple[float, ...]]]:
+    """Each distinct arc of the path as (radius, side: +1 left, every robot's speed on it).
+    A robot's slot turns about the arc's centre (at ``(0, ±R)`` in the formation frame) at
+    the formation's rate v/R, so a robot at distance ρ_i from the centre moves at
+    ``v ρ_i / R`` (on a 5 m arc the outer robot of a 6 m wide line is four times as fast as
+    the inner one)."""
     turns = sorted(set(_turns(scenario)))
     if not turns:
-        return ()
+        return []
     v = cruise_speed(scenario)
     slots = np.asarray(scenario.shapes()[0], dtype=float)
-    return tuple(
-        tuple(float(x) for x in v * np.hypot(slots[:, 0], radius - side * slots[:, 1]) / radius)
+    return [
+        (radius, side,
+         tuple(float(x) for x in v * np.hypot(slots[:, 0], radius - side * slots[:, 1]) / radius))
         for radius, side in turns
-    )
+    ]  # fmt: skip
 
 
 def _hand_distance(scenario: Scenario) -> float:
@@ -515,7 +515,7 @@ def _moving_axes(s: _Setting) -> list[_Setting]:
     """The models to solve: one for a team at rest; for a team that moves, with scalar gains,
     the axis along the motion (a double integrator) and the one across it (with the
     heading's dynamics, :func:`_lateral_plant`) where it cruises straight, and across it on
-    each arc of its path, every robot at its own speed (:func:`arc_speeds`). The worst
+    each arc of its path, every robot at its own speed (:func:`arcs`). The worst
     decides: an operating point held long enough shows its instability."""
     if s.lateral or s.speed == 0.0 or s.hand <= 0.0 or not _decoupled(s):
         return [s]
