@@ -388,7 +388,7 @@ def explain(
         )  # fmt: skip
     typer.echo("linearized about: " + facts["operating_point"]["description"])
     compiled = sc.compile()
-    bounds = closed_form(compiled)
+    bounds = closed_form(compiled) if facts["margins"]["closed_form_modes"] else None
     if bounds is not None:
         g = compiled.timing
         latency = max(g.latency_own, g.latency_neighbour)

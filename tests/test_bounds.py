@@ -8,7 +8,7 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from formationlab.analysis import closed_form, critical_values, explanation
+from formationlab.analysis import closed_form, critical_values, explanation, predict
 from formationlab.catalogue import get_scenario
 from formationlab.cli import app
 from formationlab.metrics import formation_error
@@ -247,3 +247,62 @@ def test_bounds_shrink_with_team_size_and_speed_and_lambda_one_is_two_pi_over_n_
     assert by_speed[0].control_period > by_speed[1].control_period > by_speed[2].control_period
     lam = sorted(closed_form(team(40, 0.0).compile()).eigenvalues)[1]
     assert lam == pytest.approx((2 * math.pi / 40) ** 2, rel=0.01)
+
+
+# --------------------------------------------------------------------------- a wrong inversion
+
+
+def test_an_inversion_too_strong_by_c_on_both_axes_is_every_gain_times_c():
+    """m̂ = 2m and Ĵ = 2J: the hand gets 2ν along and across its heading, the same linear
+    team as the exact inversion with every gain doubled (same T*, τ* and spectrum)."""
+    gains = {"kg": 1.0, "dg": 2.0, "kf": 0.5, "df": 2.0}
+    wrong = _scenario(model={"assumed_m": 20.0, "assumed_J": 2.0})
+    doubled = _scenario(law={"name": "coupled", **{k: 2 * v for k, v in gains.items()}})
+    assert predict(wrong).spectral_radius == pytest.approx(predict(doubled).spectral_radius,
+                                                           abs=1e-12)  # fmt: skip
+    assert critical_values(wrong) == critical_values(doubled)
+    assert (
+        critical_values(wrong).control_period
+        < critical_values(_cruising("coupled", 0.0)).control_period
+    )
+
+
+MISMATCHED = [
+    pytest.param("coupled", 0.5, {"model": {"assumed_J": 2.0}}, id="J-cruising"),
+    pytest.param("coupled", 0.0, {"model": {"assumed_m": 20.0}}, id="m-at-rest"),
+    pytest.param("coupled", 1.0, {"model": {"assumed_L": 0.35}}, id="L-1m/s",
+                 marks=pytest.mark.slow),
+    pytest.param("passivity", 0.5, {"model": {"assumed_m": 15.0, "assumed_J": 0.6}},
+                 id="passivity-m-J", marks=pytest.mark.slow),
+    # one robot carries a payload the controller does not know of: no modes, the full team
+    pytest.param("coupled", 0.5, {"model": {"assumed_m": 10.0},
+                                  "robots": {"count": 5, "overrides": {3: {"m": 5.0}}}},
+                 id="one-robot-lighter", marks=pytest.mark.slow),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("law", "speed", "sections"), MISMATCHED)
+def test_the_bounds_with_a_wrong_inversion_match_simulation(law, speed, sections):
+    """The inversion assumes other m, J, L than the robots': predicted T* and τ* within 5 %
+    of simulation (80 s runs: a mode near its bound grows slowly, so shorter runs err
+    stable — 40 s runs put passivity's τ* 7.5 % off, 160 s 1.8 %)."""
+    from formationlab.analysis.validate import compare
+
+    sc = _cruising(law, speed, integration={"duration": 80.0}, **sections)
+    assert explanation(sc, region=False)["operating_point"]["inversion"] is not None
+    for check in compare(sc):
+        assert abs(check.error) < 0.05, (check.what, check.predicted, check.simulated)
+
+
+def test_explain_names_a_wrong_inversion_and_what_an_exact_one_would_do():
+    """T = 0.2 s is stable with the exact inversion (T* = 0.42 s) but not when it assumes
+    2.2 × J: the wrong inversion is what the verdict blames."""
+    sc = _cruising("coupled", 0.5, model={"assumed_J": 2.2},
+                   integration={"control_period": 0.2})  # fmt: skip
+    facts = explanation(sc, region=False)
+    assert facts["operating_point"]["inversion"] == {"along": [1.0], "across": [2.2]}
+    assert facts["verdict"] == "diverges"
+    assert facts["without"]["without the m, J, L mismatch"] == "converges"
+    assert facts["responsible"] == "m, J, L mismatch"
+    assert facts["critical_control_period_s"] == pytest.approx(0.189)
+    assert facts["margins"]["closed_form_modes"] == []  # the closed form is of ḧ = ν

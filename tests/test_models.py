@@ -697,3 +697,54 @@ def test_worked_example_registers_a_model_that_passes_every_check(tmp_path, monk
         team = namespace["result"].metrics()["team"]
         assert team["final_error_m"] < 1e-3 and not team["diverged"]
     assert "drag_point" not in MODELS
+
+
+# --------------------------------------------------------------------------- a wrong inversion
+
+
+@pytest.mark.parametrize("name", ["unicycle", "diff_drive"])
+def test_a_wrong_inversion_scales_the_hand_acceleration_along_and_across_the_heading(name):
+    """With ``model.assumed_*`` the inversion uses m̂, Ĵ, L̂ while the robot moves with its own
+    m, J and its hand is measured at its own L: at rest (v = ω = 0) the hand gets
+    ḧ = R(θ) diag(m̂/m, L Ĵ/(L̂ J)) R(θ)ᵀ ν, differentiated along the model's dynamics."""
+    model = get_model(name)
+    rng = np.random.default_rng(7)
+    robots = [Robot(m=8.0, J=0.7, L=0.4), Robot(m=12.0, J=1.5, L=-0.6)]
+    params = model.params(assumed_m=10.0, assumed_J=1.1, assumed_L=0.5)
+    par = model.pack(robots, params, Limits())
+    heading = rng.uniform(-3.0, 3.0, 2)
+    state = model.from_hand(par, rng.uniform(-5, 5, (2, 2)), None, heading)
+    nu = rng.uniform(-1.0, 1.0, (2, 2))
+    u = actuate(model, par, state, nu)
+
+    def hand_velocity_at(t):
+        ds = model.dynamics(par, state, inputs_of(u))
+        return model.hand(par, state + t * ds)[:, 2:]
+
+    got = five_point_derivative(hand_velocity_at, 1e-4)
+    for i, robot in enumerate(robots):
+        along = 10.0 / robot.m
+        across = robot.L * 1.1 / (0.5 * robot.J)
+        c, s = math.cos(heading[i]), math.sin(heading[i])
+        rot = np.array([[c, -s], [s, c]])
+        want = rot @ np.diag([along, across]) @ rot.T @ nu[i]
+        assert got[i] == pytest.approx(want, rel=1e-6, abs=1e-9)
+
+
+def test_an_inversion_assuming_the_true_values_is_the_exact_one():
+    """Naming each robot's own m, J, L changes nothing, bit for bit; naming others does."""
+    base = {"robots": {"count": 4}, "initial": {"position_noise": 0.2}, "seed": 2,
+            "integration": {"duration": 5.0}}  # fmt: skip
+    exact = fl.simulate(fl.parse_scenario(base))
+    named = fl.simulate(fl.parse_scenario(
+        {**base, "model": {"assumed_m": 10.0, "assumed_J": 1.0, "assumed_L": 0.5}}
+    ))  # fmt: skip
+    assert np.array_equal(exact.log, named.log)
+    wrong = fl.simulate(fl.parse_scenario({**base, "model": {"assumed_m": 11.0}}))
+    assert not np.array_equal(exact.log, wrong.log)
+
+
+def test_an_assumed_hand_distance_of_zero_is_a_one_line_error():
+    with pytest.raises(fl.ScenarioError, match=r"model\.assumed_L.*≠ 0") as info:
+        fl.parse_scenario({"model": {"assumed_L": 0.0}})
+    assert "\n" not in str(info.value)

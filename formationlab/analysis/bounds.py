@@ -91,7 +91,7 @@ def _largest_stable(stable: Callable[[int], bool], start: int, cap: int) -> int 
 def critical_values(scenario: Scenario) -> CriticalValues:
     """T* and τ* of ``scenario`` on its linear model (see the module docstring)."""
     s = _setting(scenario)
-    failed_last: dict[bool, list[int]] = {}
+    failed_last: dict[tuple[bool, int], list[int]] = {}
 
     def converges(setting) -> bool:
         for axis in _moving_axes(setting):  # at rest one model; cruising, along and across
@@ -101,7 +101,7 @@ def critical_values(scenario: Scenario) -> CriticalValues:
                     return False
                 continue
             # mode by mode, the one that failed last first: an unstable setting is told by one
-            order = failed_last.setdefault(axis.lateral, list(range(len(modes))))
+            order = failed_last.setdefault((axis.lateral, axis.axis), list(range(len(modes))))
             matrix = mode_family(axis)
             for k in list(order):
                 if not _stable(top_eigenvalue(matrix(modes[k]), small=True)):

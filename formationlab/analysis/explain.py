@@ -18,7 +18,7 @@ import math
 from typing import Any
 
 from formationlab.analysis.bounds import critical_values, mode_margins, within
-from formationlab.analysis.predict import Prediction, predict
+from formationlab.analysis.predict import Prediction, inversion_scales, predict
 from formationlab.analysis.stability import closed_form
 from formationlab.scenario import Scenario
 
@@ -28,10 +28,29 @@ __all__ = ["explanation", "moving_backward", "operating_point"]
 def operating_point(scenario: Scenario) -> dict[str, Any]:
     """What the linear model is linearized about: the team at rest, or cruising straight at
     the reference's speed (then the axis across the motion carries the heading's dynamics and
-    the engine's inversion at the delayed measurement; see ``predict._lateral_plant``)."""
-    from formationlab.analysis.predict import _decoupled, _setting
+    the engine's inversion at the delayed measurement; see ``predict._lateral_plant``), and
+    what a wrong inversion (``model.assumed_*``) does to each axis."""
+    from formationlab.analysis.predict import _setting
 
     s = _setting(scenario)
+    point = _moving_point(scenario, s)
+    if s.inversion is not None:  # how much of ν the hand gets along / across its heading
+        along, across = (sorted({round(x[k], 6) for x in s.inversion}) for k in (0, 1))
+        point["inversion"] = {"along": along, "across": across}
+        point["description"] += (
+            f"; the inversion's m, J, L are wrong: the hand gets ×{_span(along)} of ν along "
+            f"its heading and ×{_span(across)} across it"
+        )
+    return point
+
+
+def _span(values: list[float]) -> str:
+    return f"{values[0]:g}" if len(values) == 1 else f"{values[0]:g}–{values[-1]:g}"
+
+
+def _moving_point(scenario: Scenario, s: Any) -> dict[str, Any]:
+    from formationlab.analysis.predict import _decoupled
+
     if s.speed == 0.0:
         return {"kind": "rest", "speed_m_s": 0.0, "hand_m": s.hand,
                 "description": "the formation at rest, hand points on their slots"}  # fmt: skip
@@ -118,7 +137,8 @@ def explanation(
         "modes": mode_margins(scenario),
         "closed_form_modes": [],
     }
-    modes = closed_form(scenario.compile())
+    # the closed form is of the exact inversion (ḧ = ν)
+    modes = closed_form(scenario.compile()) if inversion_scales(scenario) is None else None
     if modes is not None:  # per Laplacian mode, the continuous-time closed form at rest
         for k, lam in enumerate(modes.eigenvalues):
             margins["closed_form_modes"].append(

@@ -22,9 +22,12 @@ The operating point is the reference's cruise: a team at rest is a double integr
 axis; a team of hand-point robots cruising straight at v has, across the motion, the heading's
 dynamics and the engine's inversion at the delayed measurement (:func:`_lateral_plant`).
 
-Not modelled: packet loss, actuator limits, sensor noise, saturation beyond the small-error
-slope, turning (an arc is treated as straight), speed changes and backward motion, and
-feed-forward off on a moving reference.
+An inversion that assumes the wrong m, J or L (``model.assumed_*``) scales the input of each
+axis (:func:`inversion_scales`).
+
+Not modelled: packet loss (see :mod:`~formationlab.analysis.loss` for its mean-square
+stability), actuator limits, sensor noise, saturation beyond the small-error slope, speed
+changes along a path, and feed-forward off on a moving reference.
 
 Examples
 --------
@@ -86,6 +89,9 @@ class _Setting:
     arcs: tuple[tuple[float, ...], ...] = ()  # ... and each robot's speed on each of its arcs
     degree: float | None = None  # a mode's model: every robot's degree ...
     weight: float | None = None  # ... and the weight of its one (self) edge, an eigenvalue of A
+    inversion: tuple[tuple[float, float], ...] | None = None  # per robot (α, β), see below
+    heading: float = 0.0  # the reference's heading at the operating point [rad]
+    axis: int = 0  # a one-axis model's axis: 0 along the heading, 1 across it
 
 
 def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
@@ -117,7 +123,37 @@ def _setting(scenario: Scenario, gains: dict | None = None) -> _Setting:
         straight=_cruises_straight(scenario),
         arcs=tuple(speeds for _, _, speeds in arcs(scenario)),
         hand=_hand_distance(scenario),
+        inversion=inversion_scales(scenario),
+        heading=float(scenario.motion.start[2]),
     )
+
+
+def inversion_scales(scenario: Scenario) -> tuple[tuple[float, float], ...] | None:
+    """Per robot ``(α, β)``: how much of ν the hand gets along and across its heading when the
+    inversion assumes m̂, Ĵ, L̂ (``model.assumed_*``) for a robot of m, J, L whose hand is
+    measured at L. From ḧ = (F/m − Lω²) e_θ + (vω + Lτ/J) e_θ⊥ with Eq. 2's F and τ:
+    ``α = m̂/m``, ``β = L Ĵ / (L̂ J)`` (the rest is of second order about the operating
+    point, or a constant offset on an arc). None when the inversion is exact.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> inversion_scales(parse_scenario({"model": {"assumed_m": 12.0, "assumed_J": 0.5}}))[0]
+    (1.2, 0.5)
+    """
+    from formationlab.models.unicycle import AssumedParams, assumed
+
+    params = scenario.model.params()
+    if not isinstance(params, AssumedParams) or _hand_distance(scenario) == 0.0:
+        return None
+    robots = scenario.robots
+    believed = assumed(robots, params)
+    true = np.array([[r.m, r.J, r.L] for r in robots], dtype=float)
+    along = believed[:, 0] / true[:, 0]
+    across = true[:, 2] * believed[:, 1] / (believed[:, 2] * true[:, 1])
+    if np.allclose(along, 1.0, rtol=0, atol=1e-12) and np.allclose(across, 1.0, rtol=0, atol=1e-12):
+        return None
+    return tuple((float(a), float(b)) for a, b in zip(along, across, strict=True))
 
 
 def cruise_speed(scenario: Scenario) -> float:
@@ -178,7 +214,9 @@ def _hand_distance(scenario: Scenario) -> float:
     return float(hands.pop())
 
 
-def _lateral_plant(v: float, L: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _lateral_plant(
+    v: float, L: float, gain: float = 1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The hand point across the motion of a unicycle cruising at ``v``, linearized.
 
     State (e, ė, δθ): lateral error, its rate, heading deviation. The hand moves sideways at
@@ -186,12 +224,28 @@ def _lateral_plant(v: float, L: float) -> tuple[np.ndarray, np.ndarray, np.ndarr
     robot's *measured* state: its ``τ`` cancels ``v'ω'`` of the measurement (latency_own old,
     held over the period), while the robot turns with ``vω`` now, so
     ``ë = ν + v δω(t) − v δω'``: the plant gets ``v/L (ė − v δθ)`` and the held input
-    ``−v/L (ė' − v δθ')`` (returned as the row W on the measured state).
+    ``−v/L (ė' − v δθ')`` (returned as the row W on the measured state: the applied input
+    is ``u = ν + W z'``, entering through B). An inversion with wrong J or L (``gain`` = β
+    of :func:`inversion_scales`) scales its whole τ, so B: ``ë = v δω + β (ν − v δω')``.
     """
     a = np.array([[0.0, 1.0, 0.0], [0.0, v / L, -v * v / L], [0.0, 1.0 / L, -v / L]])
-    b = np.array([[0.0], [1.0], [0.0]])
+    b = np.array([[0.0], [gain], [0.0]])
     w = -(v / L) * np.array([[0.0, 1.0, -v]])
     return a, b, w
+
+
+def _input_matrices(s: _Setting, d: int) -> list[np.ndarray]:
+    """Per robot, the hand's acceleration per unit ν on this model's axes (d × d): I for an
+    exact inversion; on one axis, α along the heading or β across it; on both, the
+    reference heading's rotation of diag(α, β)."""
+    if s.inversion is None:
+        return [np.eye(d)] * s.n
+    if d == 1:
+        k = 1 if s.lateral else s.axis
+        return [np.array([[scales[k]]]) for scales in s.inversion]
+    c, sn = math.cos(s.heading), math.sin(s.heading)
+    rot = np.array([[c, -sn], [sn, c]])
+    return [rot @ np.diag(scales) @ rot.T for scales in s.inversion]
 
 
 def _decoupled(s: _Setting) -> bool:
@@ -227,14 +281,19 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     n, P, dt = s.n, s.steps, s.dt
     T = P * dt
     speeds = s.speeds if s.speeds is not None else (s.speed,) * n
+    inputs = _input_matrices(s, d)
     if s.lateral:  # d = 1 (see _moving_axes); on an arc each robot at its own speed
-        lateral = [_lateral_plant(v, s.hand) for v in speeds]
+        lateral = [
+            _lateral_plant(v, s.hand, float(b[0, 0])) for v, b in zip(speeds, inputs, strict=True)
+        ]
         plants = [(a.tobytes(), b.tobytes(), len(a), d) for a, b, _ in lateral]
         w_rows = [w for _, _, w in lateral]
-    else:  # the double integrator ḧ = ν per axis
+    else:  # the double integrator ḧ = ν per axis (ḧ = B_i ν with a wrong inversion)
         plant_a = np.kron(np.array([[0.0, 1.0], [0.0, 0.0]]), np.eye(d))
-        plant_b = np.vstack([np.zeros((d, d)), np.eye(d)])
-        plants = [(plant_a.tobytes(), plant_b.tobytes(), len(plant_a), d)] * n
+        plants = [
+            (plant_a.tobytes(), np.vstack([np.zeros((d, d)), b]).tobytes(), len(plant_a), d)
+            for b in inputs
+        ]
         w_rows = [None] * n
     zdim = plants[0][2]
     q_max = max(math.ceil(max(s.lat_own, s.lat_nbr) / P), 0)
@@ -384,7 +443,8 @@ class Prediction:
 
     def suspects(self) -> list[tuple[str, Prediction]]:
         """What the verdict becomes without each suspect factor: latency, a slow controller,
-        the sequential order, K_F — (what, prediction without it)."""
+        the sequential order, the inversion's wrong m, J, L, K_F — (what, prediction
+        without it)."""
         sc = self.scenario
         found = []
         if sc.comms.latency_own or sc.comms.latency_neighbour:
@@ -405,6 +465,9 @@ class Prediction:
                 )
         if sc.comms.order == "sequential":
             found.append(("in synchronous order", {"comms.order": "synchronous"}))
+        if inversion_scales(sc) is not None:
+            exact = {f"model.assumed_{k}": None for k in ("m", "J", "L")}
+            found.append(("without the m, J, L mismatch", exact))
         law = sc.law.resolved()
         if "kf" in law:
             found.append(("with K_F = 0", {"law.kf": 0.0}))
@@ -454,6 +517,8 @@ def adjacency_modes(s: _Setting) -> np.ndarray | None:
         return None
     if s.speeds is not None and len(set(s.speeds)) > 1:  # robots on an arc differ
         return None
+    if s.inversion is not None and len(set(s.inversion)) > 1:  # their inversions differ
+        return None
     if s.ring and s.n >= 2:
         mu = 2.0 * np.cos(2.0 * np.pi * np.arange(s.n) / s.n)  # the ring's Fourier modes
     elif s.n <= _MODES_LIMIT:
@@ -472,6 +537,8 @@ def mode_setting(s: _Setting, mu: float) -> _Setting:
     return dataclasses.replace(
         s, n=1, ptr=np.array([0, 1]), idx=np.array([0]), ring=False,
         degree=float(np.diff(s.ptr)[0]), weight=float(mu),
+        speeds=None if s.speeds is None else s.speeds[:1],  # the robots are alike here
+        inversion=None if s.inversion is None else s.inversion[:1],
     )  # fmt: skip
 
 
@@ -515,12 +582,17 @@ def _moving_axes(s: _Setting) -> list[_Setting]:
     """The models to solve: one for a team at rest; for a team that moves, with scalar gains,
     the axis along the motion (a double integrator) and the one across it (with the
     heading's dynamics, :func:`_lateral_plant`) where it cruises straight, and across it on
-    each arc of its path, every robot at its own speed (:func:`arcs`). The worst
-    decides: an operating point held long enough shows its instability."""
-    if s.lateral or s.speed == 0.0 or s.hand <= 0.0 or not _decoupled(s):
+    each arc of its path, every robot at its own speed (:func:`arcs`); at rest, the axes
+    along and across the heading when the inversion treats them differently
+    (:func:`inversion_scales`). The worst decides: an operating point held long enough
+    shows its instability."""
+    if s.lateral or not _decoupled(s):
         return [s]
-    across = [dataclasses.replace(s, lateral=True)] if s.straight else []
-    across += [dataclasses.replace(s, lateral=True, speeds=speeds) for speeds in s.arcs]
+    if s.speed == 0.0 or s.hand <= 0.0:  # at rest the axes differ only by the inversion
+        alike = s.inversion is None or all(a == b for a, b in s.inversion)
+        return [s] if alike else [s, dataclasses.replace(s, axis=1)]
+    across = [dataclasses.replace(s, lateral=True, axis=1)] if s.straight else []
+    across += [dataclasses.replace(s, lateral=True, axis=1, speeds=v) for v in s.arcs]
     return [s, *across]
 
 

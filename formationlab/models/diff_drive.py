@@ -39,7 +39,7 @@ import numba as nb
 import numpy as np
 from pydantic import Field
 
-from formationlab._schema import NonNegFloat, PosFloat, Strict
+from formationlab._schema import NonNegFloat, PosFloat
 from formationlab.layout import U_F, U_IN0, U_IN1, U_SATURATED, U_TAU
 from formationlab.models.base import (
     ACTUATE_SIGNATURE,
@@ -54,6 +54,8 @@ from formationlab.models.unicycle import (
     P_M,
     P_TMAX,
     STATE_COLUMNS,
+    AssumedParams,
+    assumed,
     body_limits,
     hand_point,
     hand_velocity,
@@ -82,10 +84,13 @@ P_B = 6  # track b [m]
 P_TW = 7  # wheel torque limit [N·m] (inf: none)
 P_WW = 8  # wheel speed at which the driving torque reaches 0 [rad/s] (inf: none)
 P_C = 9  # viscous wheel friction c [N·m·s/rad]
-N_PAR = 10
+P_MA = 10  # the m, J, L the inversion assumes (see AssumedParams)
+P_JA = 11
+P_LA = 12
+N_PAR = 13
 
 
-class DiffDriveParams(Strict):
+class DiffDriveParams(AssumedParams):
     """Team-wide parameters of the differential-drive robot (the ``model:`` section)."""
 
     wheel_radius: PosFloat = Field(0.1, description="wheel radius r [m]")
@@ -111,7 +116,7 @@ def pack(robots: Sequence[Any], params: DiffDriveParams, limits: Any) -> np.ndar
     --------
     >>> from formationlab.scenario import Limits, Robot
     >>> pack([Robot()], DiffDriveParams(), Limits(torque=5.0))[0].tolist()
-    [10.0, 1.0, 0.5, inf, 5.0, 0.1, 0.5, inf, inf, 0.0]
+    [10.0, 1.0, 0.5, inf, 5.0, 0.1, 0.5, inf, inf, 0.0, 10.0, 1.0, 0.5]
     """
     f_max, t_max = body_limits(limits)
     tw = math.inf if params.wheel_torque_max is None else params.wheel_torque_max
@@ -123,6 +128,7 @@ def pack(robots: Sequence[Any], params: DiffDriveParams, limits: Any) -> np.ndar
         par[i, P_R], par[i, P_B] = params.wheel_radius, params.track
         par[i, P_TW], par[i, P_WW] = tw, ww
         par[i, P_C] = params.rolling_friction
+    par[:, P_MA : P_LA + 1] = assumed(robots, params)
     return par
 
 
@@ -309,13 +315,13 @@ def _diff_drive_actuate_one(par, s, nu_x, nu_y, u):
     w = s[4]
     c = math.cos(s[2])
     sn = math.sin(s[2])
-    L = par[P_L]
+    L = par[P_LA]
     r = par[P_R]
     b = par[P_B]
     fric = par[P_C]
-    # Eq. 2 (ḧ = ν) plus the friction at this state
-    force = par[P_M] * (nu_x * c + nu_y * sn + L * w * w) + 2.0 * fric * v / (r * r)
-    torque = (par[P_J] / L) * (-nu_x * sn + nu_y * c - v * w) + fric * b * b * w / (2.0 * r * r)
+    # Eq. 2 (ḧ = ν) plus the friction at this state, with the m, J, L the inversion assumes
+    force = par[P_MA] * (nu_x * c + nu_y * sn + L * w * w) + 2.0 * fric * v / (r * r)
+    torque = (par[P_JA] / L) * (-nu_x * sn + nu_y * c - v * w) + fric * b * b * w / (2.0 * r * r)
     f_max = par[P_FMAX]
     t_max = par[P_TMAX]
     f = min(f_max, max(-f_max, force))

@@ -16,8 +16,9 @@ from typing import Any
 
 import numba as nb
 import numpy as np
+from pydantic import Field, field_validator
 
-from formationlab._schema import Strict
+from formationlab._schema import Finite, PosFloat, Strict
 from formationlab.layout import U_F, U_IN0, U_IN1, U_SATURATED, U_TAU
 from formationlab.models.base import (
     ACTUATE_SIGNATURE,
@@ -179,6 +180,10 @@ P_J = 1
 P_L = 2
 P_FMAX = 3
 P_TMAX = 4
+# what the inversion (Eq. 2) assumes m, J, L to be (the true ones unless model.assumed_* say)
+P_MA = 5
+P_JA = 6
+P_LA = 7
 
 
 @nb.njit(cache=True, inline="always")
@@ -204,9 +209,9 @@ def _unicycle_actuate_one(par, s, nu_x, nu_y, u):
     w = s[4]
     c = math.cos(s[2])
     sn = math.sin(s[2])
-    L = par[P_L]
-    force = par[P_M] * (nu_x * c + nu_y * sn + L * w * w)
-    torque = (par[P_J] / L) * (-nu_x * sn + nu_y * c - v * w)
+    L = par[P_LA]
+    force = par[P_MA] * (nu_x * c + nu_y * sn + L * w * w)
+    torque = (par[P_JA] / L) * (-nu_x * sn + nu_y * c - v * w)
     f_max = par[P_FMAX]
     t_max = par[P_TMAX]
     u[U_IN0] = min(f_max, max(-f_max, force))
@@ -268,9 +273,54 @@ def unicycle_view(par, s, i0, i1, out):
 # --- the registered model -------------------------------------------------------------------
 
 
-class UnicycleParams(Strict):
-    """The unicycle has no team-wide parameters: m, J, L come from ``robots``, limits from
-    ``limits``."""
+class AssumedParams(Strict):
+    """What the controller's inversion (Eq. 2) believes every robot's m, J, L to be.
+
+    The robot moves with its own ``m``, ``J`` (from ``robots``) and its hand point is measured
+    at its own ``L``; the inversion computes F and τ with these instead. A wrong mass scales
+    the hand's acceleration along the heading by ``assumed_m / m``, a wrong J or L the one
+    across it by ``L·assumed_J / (assumed_L·J)`` (docs/analysis.md).
+    """
+
+    assumed_m: PosFloat | None = Field(
+        None, description="mass the inversion assumes for every robot [kg]; null: each robot's m"
+    )
+    assumed_J: PosFloat | None = Field(
+        None,
+        description="moment of inertia the inversion assumes [kg·m²]; null: each robot's J",
+    )
+    assumed_L: Finite | None = Field(
+        None,
+        description="hand distance the inversion assumes [m], ≠ 0 (the hand is still measured "
+        "at each robot's L); null: each robot's L",
+    )
+
+    @field_validator("assumed_L")
+    @classmethod
+    def _nonzero(cls, value: float | None) -> float | None:
+        if value == 0:
+            raise ValueError("a hand-point distance ≠ 0 m (the inversion divides by it)")
+        return value
+
+
+class UnicycleParams(AssumedParams):
+    """The unicycle's team-wide parameters: only what the inversion assumes (m, J, L come
+    from ``robots``, limits from ``limits``)."""
+
+
+def assumed(robots: Sequence[Any], params: AssumedParams) -> np.ndarray:
+    """Per robot, the (m, J, L) the inversion uses, shape ``(N, 3)``."""
+    return np.array(
+        [
+            [
+                r.m if params.assumed_m is None else params.assumed_m,
+                r.J if params.assumed_J is None else params.assumed_J,
+                r.L if params.assumed_L is None else params.assumed_L,
+            ]
+            for r in robots
+        ],
+        dtype=float,
+    )
 
 
 def body_limits(limits: Any) -> tuple[float, float]:
@@ -282,7 +332,8 @@ def body_limits(limits: Any) -> tuple[float, float]:
 
 def _pack(robots: Sequence[Any], params: UnicycleParams, limits: Any) -> np.ndarray:
     f_max, t_max = body_limits(limits)
-    return np.array([[r.m, r.J, r.L, f_max, t_max] for r in robots], dtype=float)
+    true = np.array([[r.m, r.J, r.L, f_max, t_max] for r in robots], dtype=float)
+    return np.hstack([true, assumed(robots, params)])
 
 
 def _hand(par: np.ndarray, state: np.ndarray) -> np.ndarray:
