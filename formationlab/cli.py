@@ -355,6 +355,8 @@ def explain(
         typer.echo(json.dumps(facts, indent=2, ensure_ascii=False))
         return
     typer.echo(prediction.explain(suspects))
+    if facts["mean_square"] is not None:
+        typer.echo(_mean_square_text(facts["mean_square"]))
     typer.echo(
         "critical values (linear model, on the engine's dt grid): "
         + _critical("T*", facts["critical_control_period_s"], "no control period converges")
@@ -396,6 +398,24 @@ def explain(
             "closed form (modes, continuous time: a sampled controller loses about T/2 of "
             "the delay margin): " + bounds.explain(g.control_period, latency)
         )
+
+
+def _mean_square_text(ms: dict) -> str:
+    """The mean-square stability under packet loss, in words."""
+    head = f"under {ms['loss']:g} packet loss (mean square): "
+    if ms["stable"] is None:
+        return head + f"not computed — {ms['why_not']}"
+    rate = ms["decay_rate_per_s"]
+    how = (f"stable, the error's RMS decays ×1/e every {1 / rate:.3g} s" if ms["stable"] else
+           f"unstable, the error's RMS grows ×e every {-1 / rate:.3g} s" if rate < 0 else
+           "marginal")  # fmt: skip
+    crit = ms["critical_loss"]
+    where = (
+        "no loss below 1 makes it unstable" if crit is None else
+        "not even without loss" if crit == 0 else
+        f"it is lost from a loss of {crit:g}"
+    )  # fmt: skip
+    return head + f"{how}; {where}"
 
 
 def _seconds(value: float | None, unit: str = " s") -> str:

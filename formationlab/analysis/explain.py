@@ -105,6 +105,15 @@ def moving_backward(scenario: Scenario) -> bool:
     return False
 
 
+def _mean_square(scenario: Scenario) -> dict[str, Any] | None:
+    """Mean-square stability under the scenario's packet loss (None without loss)."""
+    if not scenario.comms.loss:
+        return None
+    from formationlab.analysis.loss import mean_square
+
+    return mean_square(scenario).as_dict()
+
+
 def _number(value: float | None, digits: int = 6) -> float | None:
     if value is None or not math.isfinite(value):
         return None
@@ -161,14 +170,23 @@ def explanation(
         )
     if latency and within(latency, bounds.latency):
         warnings.append(f"the latency {latency:g} s is within 10 % of τ* = {bounds.latency:.4g} s")
+    verdict, responsible = p.verdict, p.responsible(suspects)
+    mean_sq = _mean_square(scenario)
+    if mean_sq is not None and mean_sq["stable"] is False and verdict != "diverges":
+        # converging on average is not enough: the spread of the runs grows
+        verdict, responsible = "diverges", "packet loss"
+        warnings.append(
+            f"with {scenario.comms.loss:g} packet loss the error grows in mean square (from a "
+            f"loss of {mean_sq['critical_loss']:g}), though the loss-free model converges"
+        )
     attraction = None
-    if region or (region is None and warnings and p.verdict != "diverges"):
+    if region or (region is None and warnings and verdict != "diverges"):
         from formationlab.analysis.region import region_of_attraction
 
         attraction = region_of_attraction(scenario).as_dict()
     return {
         "scenario": scenario.name,
-        "verdict": p.verdict,
+        "verdict": verdict,
         "spectral_radius": _number(p.spectral_radius, 9),
         "tick_period_s": _number(p.period),
         "decay_rate_per_s": _number(-p.rate),
@@ -179,13 +197,13 @@ def explanation(
         "critical_latency_own_s": _number(bounds.latency_own),
         "critical_latency_neighbour_s": _number(bounds.latency_neighbour),
         "margins": margins,
-        "responsible": p.responsible(suspects),
+        "responsible": responsible,
         "without": {what: other.verdict for what, other in suspects},
         "warnings": warnings,
         "region_of_attraction": attraction,
         "operating_point": operating_point(scenario),
+        "mean_square": mean_sq,
         "not_modelled": [
-            "packet loss",
             "actuator limits",
             "sensor noise",
             "speed changes along a path",

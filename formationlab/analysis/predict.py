@@ -53,7 +53,7 @@ from formationlab.errors import ConfigError
 from formationlab.laws.base import filter_matrices
 from formationlab.scenario import Scenario
 
-__all__ = ["Prediction", "predict", "transition_matrix"]
+__all__ = ["Lifted", "Prediction", "lift", "predict", "transition_matrix"]
 
 #: Largest lifted model solved densely; larger ones by ARPACK for the few eigenvalues of largest
 #: modulus (a 5-robot team on an arc with 0.25 s latency, 515 states: 0.25 s dense, 30 ms)
@@ -273,8 +273,38 @@ def _held(plant: tuple[bytes, bytes, int, int], tau: float) -> tuple[np.ndarray,
     return phi, gamma
 
 
+@dataclass(frozen=True)
+class Lifted:
+    """The lifted model of one setting in pieces: ``M = base + inputs @ U`` with this tick's
+    applied inputs ``u = U X``. In synchronous order (no input depends on another of the
+    same tick) ``U = own + Σ_e gains_e @ messages_e``: each directed edge e (robot i hears
+    robot j) carries j's (position, velocity) error as sampled this tick, ``messages_e X``
+    (2d rows), weighted into i's input by ``gains_e`` (d × 2d) — what a lost message
+    replaces by the last one received (:mod:`~formationlab.analysis.loss`)."""
+
+    base: np.ndarray  # dim × dim
+    inputs: np.ndarray  # dim × n·d
+    own: np.ndarray  # n·d × dim: the inputs without the neighbours' messages
+    edges: tuple[tuple[int, int], ...]  # (i, j) per directed edge, in CSR order
+    messages: np.ndarray  # E × 2d × dim
+    gains: np.ndarray  # E × d × 2d
+    U: np.ndarray  # n·d × dim: the inputs with every message received
+    d: int
+    period: float
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return self.base + self.inputs @ self.U
+
+
 def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     """The tick-to-tick matrix M of the lifted linear model, and the tick period T."""
+    lifted = lift(s)
+    return lifted.matrix, lifted.period
+
+
+def lift(s: _Setting) -> Lifted:
+    """The lifted linear model of ``s`` (see the module docstring and :class:`Lifted`)."""
     d = 1 if _decoupled(s) else 2
     gains = [m[:d, :d] for m in (s.own_p, s.own_d, s.nbr_p, s.nbr_d)]
     kp, kd, fp, fd = gains
@@ -336,6 +366,7 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
     E_own = np.zeros((n * d, dim))
     W = np.zeros((n * d, dim))  # the input the inversion adds from the measured own state
     pos, vel = slice(0, d), slice(d, 2 * d)
+    edges, messages, edge_gains = [], [], []
     for i in range(n):
         rows = slice(i * d, i * d + d)
         ox, _ = sample(i, s.lat_own)
@@ -345,38 +376,52 @@ def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
         deg = s.ptr[i + 1] - s.ptr[i] if s.degree is None else s.degree
         w = 1.0 if s.weight is None else s.weight
         G[rows] -= (kp + deg * fp) @ ox[pos] + (kd + deg * fd) @ ox[vel]
+        if n_x:
+            G[rows, n_z + n_u + i * d : n_z + n_u + i * d + d] -= s.filter_out[:d, :d]
         for e in range(s.ptr[i], s.ptr[i + 1]):
             j = int(s.idx[e])
             moved = s.sequential and j < i
             jx, ju = sample(j, s.lat_nbr - (P if moved else 0))
-            G[rows] += w * (fp @ jx[pos] + fd @ jx[vel])
+            edges.append((i, j))
+            messages.append(np.vstack([jx[pos], jx[vel]]))
+            edge_gains.append(w * np.hstack([fp, fd]))
             H[rows] += w * (fp @ ju[pos] + fd @ ju[vel])
-        if n_x:
-            G[rows, n_z + n_u + i * d : n_z + n_u + i * d + d] -= s.filter_out[:d, :d]
+    own = G + W
+    for (i, _), msg, k in zip(edges, messages, edge_gains, strict=True):
+        G[i * d : i * d + d] += k @ msg
     # ν_k = G X_k + H u_k (a moved neighbour's applied input u = ν + W X): u_k = U X_k
     U = np.linalg.solve(np.eye(n * d) - H, G + H @ W) + W
 
-    M = np.zeros((dim, dim))
+    base = np.zeros((dim, dim))
+    into = np.zeros((dim, n * d))  # how this tick's applied inputs enter X_{k+1}
     for i in range(n):
         zi = slice(z_col(i, 0), z_col(i, 0) + zdim)
-        M[zi, zi] += a_of(i, P)
-        M[zi] += b_of(i, P) @ U[i * d : i * d + d]
+        base[zi, zi] += a_of(i, P)
+        into[zi, i * d : i * d + d] = b_of(i, P)
     for q in range(1, q_max + 1):
-        M[q * n * zdim : (q + 1) * n * zdim, (q - 1) * n * zdim : q * n * zdim] = np.eye(n * zdim)
+        base[q * n * zdim : (q + 1) * n * zdim, (q - 1) * n * zdim : q * n * zdim] = np.eye(
+            n * zdim
+        )
     if q_max:
-        M[n_z : n_z + n * d] = U
+        into[n_z : n_z + n * d] = np.eye(n * d)
         for q in range(2, q_max + 1):
             dst = slice(n_z + (q - 1) * n * d, n_z + q * n * d)
             src = slice(n_z + (q - 2) * n * d, n_z + (q - 1) * n * d)
-            M[dst, src] = np.eye(n * d)
+            base[dst, src] = np.eye(n * d)
     if n_x:
         phi, gamma = filter_matrices(s.filter_A[:d, :d], T)
         xs = n_z + n_u
         for i in range(n):
             r = slice(xs + i * d, xs + i * d + d)
-            M[r, r] = phi
-            M[r] += gamma @ E_own[i * d : i * d + d]
-    return M, T
+            base[r, r] = phi
+            base[r] += gamma @ E_own[i * d : i * d + d]
+    empty = np.zeros((0, 2 * d, dim))
+    return Lifted(
+        base=base, inputs=into, own=own, edges=tuple(edges),
+        messages=np.array(messages) if messages else empty,
+        gains=np.array(edge_gains) if edge_gains else np.zeros((0, d, 2 * d)),
+        U=U, d=d, period=T,
+    )  # fmt: skip
 
 
 def _spectrum(M: np.ndarray) -> np.ndarray:
@@ -491,10 +536,10 @@ class Prediction:
         sc = self.scenario
         for what, other in self.suspects() if suspects is None else suspects:
             lines.append(f"{what}: {other.summary()}")
-        if sc.comms.loss or sc.limits.force or sc.limits.torque:
-            lines.append(
-                "not modelled here: packet loss and actuator limits (simulate to see them)"
-            )
+        if sc.comms.loss:
+            lines.append("not modelled here: packet loss (see its mean-square stability)")
+        if sc.limits.force or sc.limits.torque:
+            lines.append("not modelled here: actuator limits (simulate to see them)")
         return "\n".join(lines)
 
 
