@@ -101,6 +101,7 @@ def test_explain_json_has_every_field_with_its_type():
         abs(0.3 / data["critical_latency_s"] - 1) <= 0.1
     )
     assert data["region_of_attraction"] is None  # diverges: nothing to estimate by default
+    assert data["mean_square"] is None  # no packet loss
 
 
 def test_near_a_bound_the_region_of_attraction_is_estimated_and_shrinks_toward_it():

@@ -112,11 +112,12 @@ def test_the_verdict_comes_first_then_what_is_responsible_then_the_bounds():
     from formationlab.dashboard.app import (
         VERDICT_STAGES,
         _bounds_text,
+        _loss_text,
         _responsible_text,
         _verdict_text,
     )
 
-    assert (_verdict_text, _responsible_text, _bounds_text) == VERDICT_STAGES
+    assert (_verdict_text, _responsible_text, _bounds_text, _loss_text) == VERDICT_STAGES
     bad = fl.get_scenario("line-forward").with_overrides(
         {"comms.latency_own": 0.25, "comms.latency_neighbour": 0.25, "law.kf": 4.0}
     )
@@ -129,3 +130,9 @@ def test_the_verdict_comes_first_then_what_is_responsible_then_the_bounds():
     good = fl.get_scenario("line-forward")
     assert _verdict_text(good).startswith("**predicted: converges**")
     assert _responsible_text(good) == ""
+    # under packet loss, last: its mean-square stability (empty without loss)
+    assert _loss_text(good) == ""
+    needy = good.with_overrides({"law.kg": 0.15, "law.dg": 0.2, "law.kf": 3.2, "law.df": 0.2,
+                                 "integration.control_period": 0.1, "comms.loss": 0.5})  # fmt: skip
+    assert "0.5 packet loss (mean square):** **diverges**" in _loss_text(needy)
+    assert "stable, RMS error" in _loss_text(needy.with_overrides({"comms.loss": 0.2}))

@@ -140,7 +140,7 @@ def test_linearization_exact_hypothesis(state, nu, m, J, L):
     assert np.all(np.abs(ha - nu) <= 1e-9 * (np.abs(nu).max() + 1.0))
     # the compiled version the engine runs agrees
     u = np.zeros((1, 5))
-    par = np.array([[m, J, L, np.inf, np.inf]])
+    par = np.array([[m, J, L, np.inf, np.inf, m, J, L]])  # the inversion assumes the true m, J, L
     model.unicycle_actuate(par, s[None].copy(), nu[None].copy(), u, 0, 1)
     assert u[0, 0] == pytest.approx(float(F), rel=1e-13, abs=1e-9)
     assert u[0, 1] == pytest.approx(float(tau), rel=1e-13, abs=1e-9)

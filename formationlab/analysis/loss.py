@@ -28,10 +28,13 @@ affine in δ.
 Examples
 --------
 >>> from formationlab.scenario import parse_scenario
->>> sc = parse_scenario({"comms": {"latency_own": 0.2, "latency_neighbour": 0.2, "loss": 0.3}})
->>> m = mean_square(sc)
->>> m.stable, round(m.critical_loss, 2)
-(True, 0.71)
+>>> needy = {"law": {"name": "coupled", "kg": 0.15, "dg": 0.2, "kf": 3.2, "df": 0.2},
+...          "integration": {"control_period": 0.1}}
+>>> m = mean_square(parse_scenario({**needy, "comms": {"loss": 0.3}}))
+>>> m.stable, m.critical_loss, round(m.decay_rate_per_s, 3)
+(True, 0.42, 0.061)
+>>> mean_square(parse_scenario({**needy, "comms": {"loss": 0.5}})).stable
+False
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from formationlab.analysis.predict import Lifted, _moving_axes, _setting, lift
+from formationlab.analysis.predict import Lifted, _decoupled, _moving_axes, _setting, lift
 from formationlab.scenario import Scenario
 
 __all__ = [
@@ -250,26 +253,24 @@ class _Loop:
         return self.A is None or self.small_gain(1.0) < 1.0
 
     def radius(self) -> float:
-        """ρ(𝓛), by bisection on λ to 1e-9 (relative)."""
+        """ρ(𝓛): where ρ(G(λ)) falls through 1 (Brent's method, to 1e-9 relative)."""
+        import scipy.optimize
+
         if self.dense is not None:
             return self.dense
         if self.A is None:
             return self.floor
-        if self.small_gain(max(1.0, self.floor * (1 + 1e-9))) < 1.0:
-            if self.floor >= 1.0:
-                return self.floor
-            lo, hi = max(self.floor, 1e-12), 1.0  # ρ(𝓛) in [floor, 1)
-        else:
-            lo, hi = max(1.0, self.floor), max(2.0, 2.0 * self.floor)
-            while self.small_gain(hi) >= 1.0:
-                lo, hi = hi, 2.0 * hi
-        while hi - lo > 1e-9 * hi:
-            mid = math.sqrt(lo * hi)
-            if self.small_gain(max(mid, self.floor * (1 + 1e-12))) >= 1.0:
-                lo = mid
-            else:
-                hi = mid
-        return float(hi)
+        lo = max(self.floor * (1 + 1e-12), 1e-12)
+        if self.small_gain(lo) < 1.0:
+            return self.floor  # the losses do not reach the slowest mode of the mean
+        hi = max(1.0, 2.0 * lo)
+        while self.small_gain(hi) >= 1.0:
+            lo, hi = hi, 2.0 * hi
+        return float(
+            scipy.optimize.brentq(
+                lambda value: self.small_gain(value) - 1.0, lo, hi, xtol=1e-12, rtol=1e-9
+            )
+        )
 
 
 def second_moment_radius(model: JumpModel, loss: float) -> float:
@@ -322,17 +323,23 @@ def _jump_models(scenario: Scenario) -> list[JumpModel] | str:
     """One jump model per axis of the operating point, or why there is none."""
     if scenario.comms.order != "synchronous":
         return "sequential order: a robot's input depends on this tick's arrivals of others"
-    models = []
-    for axis in _moving_axes(_setting(scenario)):
-        lifted = lift(axis)
-        states = len(lifted.base) + len(lifted.edges) * 2 * lifted.d
-        if states > MAX_STATES:
-            return (
-                f"{states} states with the held messages (more than {MAX_STATES}): too large "
-                "to solve for its second moment"
-            )
-        models.append(jump_model(lifted))
-    return models
+    axes = _moving_axes(_setting(scenario))
+    states = max(_states(axis) for axis in axes)
+    if states > MAX_STATES:
+        return (
+            f"{states} states with the held messages (more than {MAX_STATES}): too large to "
+            "solve for its second moment"
+        )
+    return [jump_model(lift(axis)) for axis in axes]
+
+
+def _states(s) -> int:
+    """The jump model's size, before building it (a large team's would not fit)."""
+    d = 1 if _decoupled(s) else 2
+    zdim = 3 if s.lateral else 2 * d
+    q_max = max(math.ceil(max(s.lat_own, s.lat_nbr) / s.steps), 0)
+    filtered = s.n * d if s.filter_A is not None else 0
+    return s.n * zdim * (q_max + 1) + s.n * d * q_max + filtered + len(s.idx) * 2 * d
 
 
 def mean_square(scenario: Scenario, critical: bool = True) -> MeanSquare:

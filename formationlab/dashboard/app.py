@@ -695,7 +695,7 @@ class DashboardApp:
             return
         # (what computes the next part, where); the first part replaces the pane's text
         stages = [(_verdict_text, self._predictor), (_responsible_text, self._predictor),
-                  (_bounds_text, self._searcher)]  # fmt: skip
+                  (_bounds_text, self._searcher), (_loss_text, self._searcher)]  # fmt: skip
         if at_once:  # the verdict now (nothing moves yet), the rest beside the page
             self.verdict.object = _verdict_text(scenario)
             stages = stages[1:]
@@ -854,8 +854,32 @@ def _bounds_text(scenario: Any) -> str:
     )
 
 
+def _loss_text(scenario: Any) -> str:
+    """The verdict pane's last part, under packet loss: its mean-square stability (without
+    the critical loss, a scan of a few dozen solves). Empty without loss."""
+    if not scenario.comms.loss:
+        return ""
+    from formationlab.analysis.loss import mean_square
+
+    try:
+        ms = mean_square(scenario, critical=False)
+    except FormationLabError as exc:
+        return f"  \nmean square: {exc}"
+    head = f"  \n**under {ms.loss:g} packet loss (mean square):** "
+    if ms.stable is None:
+        return head + f"not computed — {ms.why}"
+    rate = ms.decay_rate_per_s
+    if ms.stable:
+        return head + f"stable, RMS error ×1/e every {1 / rate:.3g} s"
+    return (
+        head
+        + "**diverges** — the spread of the runs grows"
+        + (f", ×e every {-1 / rate:.3g} s" if rate < 0 else "")
+    )
+
+
 #: The verdict pane's parts, in the order they are computed and shown.
-VERDICT_STAGES = (_verdict_text, _responsible_text, _bounds_text)
+VERDICT_STAGES = (_verdict_text, _responsible_text, _bounds_text, _loss_text)
 
 
 def _cell(value: Any) -> str:
