@@ -357,6 +357,14 @@ def explain(
     typer.echo(prediction.explain(suspects))
     if facts["mean_square"] is not None:
         typer.echo(_mean_square_text(facts["mean_square"]))
+    limits = facts["saturation"]
+    if limits is not None:
+        typer.echo(
+            "actuators (linear response to the initial error): |F| up to "
+            f"{limits['force_peak_N']:.3g} N, |τ| up to {limits['torque_peak_Nm']:.3g} N·m"
+            + (f"; the limits bind from {100 * limits['linear_up_to']:.3g} % of this error"
+               if limits["binds"] else "; no limit binds" if limits["linear_up_to"] else "")
+        )  # fmt: skip
     typer.echo(
         "critical values (linear model, on the engine's dt grid): "
         + _critical("T*", facts["critical_control_period_s"], "no control period converges")

@@ -105,6 +105,15 @@ def moving_backward(scenario: Scenario) -> bool:
     return False
 
 
+def _saturation(scenario: Scenario) -> dict[str, Any] | None:
+    """Peak F and τ of the linear response to the scenario's initial error, and whether a
+    limit binds (None where the model does not say)."""
+    from formationlab.analysis.saturation import saturation
+
+    found = saturation(scenario)
+    return None if found is None else found.as_dict()
+
+
 def _mean_square(scenario: Scenario) -> dict[str, Any] | None:
     """Mean-square stability under the scenario's packet loss (None without loss)."""
     if not scenario.comms.loss:
@@ -170,6 +179,14 @@ def explanation(
         )
     if latency and within(latency, bounds.latency):
         warnings.append(f"the latency {latency:g} s is within 10 % of τ* = {bounds.latency:.4g} s")
+    limits = _saturation(scenario)
+    if limits is not None and limits["binds"]:
+        warnings.append(
+            "the actuators saturate: the linear model asks for "
+            f"|F| up to {limits['force_peak_N']:.3g} N and |τ| up to "
+            f"{limits['torque_peak_Nm']:.3g} N·m; the verdict is exact for initial errors up "
+            f"to {100 * limits['linear_up_to']:.3g} % of this one"
+        )
     verdict, responsible = p.verdict, p.responsible(suspects)
     mean_sq = _mean_square(scenario)
     if mean_sq is not None and mean_sq["stable"] is False and verdict != "diverges":
@@ -203,8 +220,9 @@ def explanation(
         "region_of_attraction": attraction,
         "operating_point": operating_point(scenario),
         "mean_square": mean_sq,
+        "saturation": limits,
         "not_modelled": [
-            "actuator limits",
+            "actuator limits beyond where they start to bind (see saturation)",
             "sensor noise",
             "speed changes along a path",
         ],

@@ -289,6 +289,7 @@ class Lifted:
     messages: np.ndarray  # E × 2d × dim
     gains: np.ndarray  # E × d × 2d
     U: np.ndarray  # n·d × dim: the inputs with every message received
+    W: np.ndarray  # n·d × dim: of those, what the inversion adds from the measured state
     d: int
     period: float
 
@@ -420,7 +421,7 @@ def lift(s: _Setting) -> Lifted:
         base=base, inputs=into, own=own, edges=tuple(edges),
         messages=np.array(messages) if messages else empty,
         gains=np.array(edge_gains) if edge_gains else np.zeros((0, d, 2 * d)),
-        U=U, d=d, period=T,
+        U=U, W=W, d=d, period=T,
     )  # fmt: skip
 
 
