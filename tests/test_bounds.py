@@ -307,3 +307,18 @@ def test_explain_names_a_wrong_inversion_and_what_an_exact_one_would_do():
     assert facts["responsible"] == "m, J, L mismatch"
     assert facts["critical_control_period_s"] == pytest.approx(0.189)
     assert facts["margins"]["closed_form_modes"] == []  # the closed form is of ḧ = ν
+
+
+@pytest.mark.parametrize("law", ["coupled", "passivity"])
+def test_the_bounds_of_the_papers_form_cruising_match_simulation(law):
+    """Feed-forward off (the paper's own form: no ḧ^d, damping on the absolute hand
+    velocity): a cruising team settles lagging its slots (1 m for coupled at 0.5 m/s), but
+    about that lag the error's dynamics are the same, so are T* and τ* (judged by the shape
+    error, which the common lag leaves at zero)."""
+    from formationlab.analysis.validate import compare
+
+    sc = _cruising(law, 1.0, integration={"duration": 60.0})
+    paper = sc.with_overrides({"law.feedforward": False})
+    assert critical_values(paper) == critical_values(sc)
+    for check in compare(paper):
+        assert abs(check.error) < 0.05, (check.what, check.predicted, check.simulated)

@@ -25,9 +25,14 @@ dynamics and the engine's inversion at the delayed measurement (:func:`_lateral_
 An inversion that assumes the wrong m, J or L (``model.assumed_*``) scales the input of each
 axis (:func:`inversion_scales`).
 
+Feed-forward off (the paper's own form) changes only the equilibrium of a cruising team (it
+settles lagging its slots, ``D_G v / K_G`` for the coupled law), not the error's dynamics
+about it: the same model.
+
 Not modelled: packet loss (see :mod:`~formationlab.analysis.loss` for its mean-square
-stability), actuator limits, sensor noise, saturation beyond the small-error slope, speed
-changes along a path, and feed-forward off on a moving reference.
+stability), actuator limits (see :mod:`~formationlab.analysis.saturation` for where they
+bind), sensor noise, saturation beyond the small-error slope, speed changes along a path,
+and, on an arc without feed-forward, the team's offset from its slots' radii.
 
 Examples
 --------

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from formationlab.analysis.bounds import critical_values
-from formationlab.metrics import formation_error
+from formationlab.metrics import formation_error, shape_error
 from formationlab.scenario import Scenario
 
 __all__ = [
@@ -48,9 +48,11 @@ def period_override(value: float) -> dict[str, Any]:
     return {"integration.control_period": value}
 
 
-def _grows(result: Any) -> bool:
-    e = formation_error(result.log)
-    return bool(result.diverged or e[-1] > e[0])
+def _grows(result: Any, edges: np.ndarray | None = None) -> bool:
+    """Whether a run diverged or its error ended above where it started: the formation
+    error, or with ``edges`` the shape error over them (a common lag leaves it at zero)."""
+    e = formation_error(result.log) if edges is None else shape_error(result.log, edges)
+    return bool(result.diverged or not np.isfinite(e[-1]) or e[-1] > e[0])
 
 
 def simulated_bound(
@@ -66,11 +68,14 @@ def simulated_bound(
     from formationlab.simulation import simulate_batch
 
     dt = scenario.integration.dt
+    # without feed-forward (the paper's own form) a moving team settles lagging its slots:
+    # judge it by its shape
+    edges = None if scenario.law.feedforward else scenario.compile().topology.edges()
     lo, hi = low, high
     for _ in range(rounds):
         values = np.unique(np.round(np.linspace(lo, hi, per_round) / dt)) * dt
         runs = simulate_batch([scenario.with_overrides(override(float(v))) for v in values])
-        grew = [_grows(r) for r in runs]
+        grew = [_grows(r, edges) for r in runs]
         if not any(grew):
             return None if hi >= high else (float(values[-1]), hi)
         first = grew.index(True)
