@@ -382,6 +382,10 @@ class DashboardApp:
         self.motion_src = ColumnDataSource(
             {"t": [], **{f"{k}{i}": [] for i in range(shown) for k in ("th", "v", "F", "tau")}}
         )
+        # The tabs' sources are on the page from the start (the error plot's tags hold them;
+        # tags are drawn by nothing): streamed to while a tab's figure is being added, a
+        # source the page did not know yet broke the page ("reference … isn't known").
+        err.tags = [self.robot_err_src, self.motion_src]
 
         # the other plots in tabs whose figures are made when first shown (lazy) and drawn
         # only while in view (dynamic): a page opens faster with fewer models to build
