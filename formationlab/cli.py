@@ -33,8 +33,8 @@ app = typer.Typer(
     help="Decentralized formation control of multi-robot teams: simulate, compare, analyse.",
     pretty_exceptions_enable=False,
 )
-_out = Console()
-_err = Console(stderr=True)
+_out = Console(emoji=False)  # ":b:" in "a:b:n" is text, not an emoji
+_err = Console(stderr=True, emoji=False)
 
 
 def _fail(exc: Exception) -> None:
@@ -231,6 +231,69 @@ def run(
         _out.print(f"report: {Path(directory) / 'report.html'}", highlight=False)
     bad = team["diverged"] or team["collisions"] > 0 or team.get("world_collisions", 0) > 0
     raise typer.Exit(1 if bad else 0)
+
+
+@app.command()
+def sweep(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
+    grid: Annotated[
+        list[str] | None, typer.Option("--grid", help="key=a:b:n or key=v1,v2,… (repeat)")
+    ] = None,
+    random: Annotated[
+        list[str] | None, typer.Option("--random", help="key=lo:hi or key=log:lo:hi (repeat)")
+    ] = None,
+    samples: Annotated[int, typer.Option("--samples", help="points of the random axes")] = 0,
+    sampling: Annotated[
+        str, typer.Option("--sampling", help="random, latin (hypercube) or sobol")
+    ] = "random",
+    seeds: Annotated[int, typer.Option("--seeds", help="seeds per setting")] = 1,
+    out: Annotated[str | None, typer.Option("--out", help="output directory")] = None,
+    shard_size: Annotated[
+        int, typer.Option("--shard-size", help="runs per shard (one kernel call, one file)")
+    ] = 256,
+    predict: Annotated[
+        bool, typer.Option("--predict/--no-predict", help="the predictor's verdict per setting")
+    ] = True,
+    set_: Annotated[list[str] | None, typer.Option("--set", help="base override")] = None,
+) -> None:
+    """Run a grid (and random samples) of settings × seeds in shards into a Parquet dataset
+    DIR/runs/part-*.parquet; rerunning skips the shards already written.
+
+    Exits 1 when a shard failed twice (recorded in DIR/failed/; the others are written)."""
+    from formationlab.sweep import parse_axis, plan_runs, read_table
+    from formationlab.sweep import sweep as run_sweep
+
+    directory: Any = out
+    try:
+        sc = _load(scenario, set_)
+        axes = [parse_axis(g, "--grid") for g in grid or []]
+        axes += [parse_axis(r, "--random") for r in random or []]
+        if not axes:
+            raise ConfigError("--grid", None, "at least one --grid or --random axis")
+        total = len(plan_runs(sc, axes, seeds, samples, sampling))
+        directory = Path("runs") / f"{sc.name}-sweep" if out is None else out
+        counter = _Counter("sweep", f"sweeping {sc.name}: {total} runs", "runs")
+        with counter:
+            result = run_sweep(sc, axes, directory, seeds=seeds, samples=samples,
+                               sampling=sampling, shard_size=shard_size, predict=predict,
+                               progress=counter)  # fmt: skip
+        table = read_table(result.directory)
+    except FormationLabError as exc:
+        _fail(exc)
+        return
+    except OSError as exc:
+        _fail(_write_error(exc, directory))
+        return
+    diverged = sum(bool(v) for v in table.column("diverged").to_pylist())
+    _out.print(
+        f"{result.runs} runs ({result.shards_run} shards run, {result.shards_reused} reused"
+        f"{f', {len(result.failed)} failed' if result.failed else ''}); {diverged} diverged",
+        highlight=False,
+    )
+    _out.print(f"table: {result.directory / 'runs'}", highlight=False)
+    for key, error in result.failed.items():
+        _err.print(f"shard {key} failed: {error}", markup=False, highlight=False)
+    raise typer.Exit(1 if result.failed else 0)
 
 
 @app.command()

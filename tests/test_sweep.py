@@ -1,0 +1,190 @@
+"""Sweeps (formationlab.sweep, ``formationlab sweep``): the runs planned, the Parquet table
+written by shards, its independence of the sharding, resuming, failures, bad input."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import formationlab.sweep as sweep_module
+from formationlab.analysis import predict
+from formationlab.catalogue import get_scenario
+from formationlab.cli import app
+from formationlab.simulation import simulate
+from formationlab.sweep import parse_axis, plan_runs, read_table, sweep
+
+BASE = get_scenario("line-forward").with_overrides({"integration.duration": 4.0})
+GRID = [parse_axis("law.kf=0.1:2:3", "--grid"), parse_axis("comms.latency_own=0,0.2", "--grid")]
+
+
+def _rows(table) -> list[dict]:
+    return table.to_pylist()
+
+
+def _same(a: list[dict], b: list[dict]) -> bool:
+    """Equal row by row, NaN equal to NaN."""
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b, strict=True):
+        if x.keys() != y.keys():
+            return False
+        for k in x:
+            u, v = x[k], y[k]
+            if isinstance(u, float) and isinstance(v, float) and math.isnan(u) and math.isnan(v):
+                continue
+            if u != v:
+                return False
+    return True
+
+
+def test_axis_specs():
+    assert parse_axis("law.kf=0:1:3", "--grid").values == (0.0, 0.5, 1.0)
+    assert parse_axis("comms.order=synchronous,sequential", "--grid").values == (
+        "synchronous", "sequential")  # fmt: skip
+    # 0 and 0.2 are one column type
+    assert parse_axis("comms.latency_own=0,0.2", "--grid").values == (0.0, 0.2)
+    assert parse_axis("robots.count=3,5", "--grid").values == (3, 5)
+    r = parse_axis("law.kg=log:0.1:10", "--random")
+    assert (r.kind, r.low, r.high) == ("log_uniform", 0.1, 10.0)
+    assert parse_axis("law.kg=0.5:2", "--random").kind == "uniform"
+
+
+def test_the_runs_are_every_combination_times_every_sample_times_every_seed():
+    axes = [*GRID, parse_axis("law.kg=log:0.5:2", "--random")]
+    runs = plan_runs(BASE, axes, seeds=2, samples=4, sampling="latin")
+    assert len(runs) == 3 * 2 * 4 * 2
+    assert [r.index for r in runs] == list(range(len(runs)))
+    assert [r.seed for r in runs[:4]] == [BASE.seed, BASE.seed + 1] * 2  # the seed fastest
+    kg = np.array([r.values["law.kg"] for r in runs])
+    assert np.all((kg >= 0.5) & (kg <= 2.0)) and len(set(kg)) == 4
+    # a Latin hypercube: one sample in each quarter of the (log) range
+    quarters = np.floor(4 * np.log(np.unique(kg) / 0.5) / np.log(4.0))
+    assert sorted(quarters) == [0, 1, 2, 3]
+    assert plan_runs(BASE, axes, 2, 4, "latin") == runs  # the same draw from the same seed
+    sobol = plan_runs(BASE, axes, 1, 4, "sobol")
+    assert {r.values["law.kg"] for r in sobol} != set(kg)
+
+
+def test_the_table_is_the_runs_metrics_and_the_predictors_verdict(tmp_path):
+    result = sweep(BASE, GRID, tmp_path / "s", seeds=2)
+    rows = _rows(result.table())
+    runs = plan_runs(BASE, GRID, seeds=2)
+    assert [r["run"] for r in rows] == [r.index for r in runs]
+    for row, run in zip(rows, runs, strict=True):
+        assert row["law.kf"] == run.values["law.kf"] and row["seed"] == run.seed
+    # a row is the run's own metrics, as simulate gives them
+    probe = runs[7]
+    scenario = BASE.with_overrides({**probe.values, "seed": probe.seed})
+    team = simulate(scenario).metrics()["team"]
+    for key in ("final_error_m", "max_error_m", "control_effort", "diverged", "collisions"):
+        assert rows[7][key] == team[key], key
+    assert rows[7]["predicted_verdict"] == predict(scenario).verdict
+    assert (Path(result.directory) / "sweep.yaml").exists()
+
+
+def test_the_table_does_not_depend_on_the_shard_size_and_a_rerun_reuses_every_shard(tmp_path):
+    whole = sweep(BASE, GRID, tmp_path / "whole", seeds=2)
+    small = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5)
+    assert (whole.shards_run, small.shards_run) == (1, 3)
+    assert _same(_rows(whole.table()), _rows(small.table()))
+    again = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5)
+    assert (again.shards_run, again.shards_reused) == (0, 3)
+    # a lost shard is the only one run again
+    parts = sorted((tmp_path / "small" / "runs").glob("part-*.parquet"))
+    parts[1].unlink()
+    mtimes = {p: p.stat().st_mtime_ns for p in (parts[0], parts[2])}
+    resumed = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5)
+    assert (resumed.shards_run, resumed.shards_reused) == (1, 2)
+    assert all(p.stat().st_mtime_ns == t for p, t in mtimes.items())
+    assert _same(_rows(whole.table()), _rows(read_table(tmp_path / "small")))
+
+
+def test_a_failing_shard_is_retried_once_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    real = sweep_module.run_shard
+    calls = []
+
+    def flaky(base, runs, predict=True):
+        calls.append(runs[0].index)
+        if runs[0].index == 5:
+            raise RuntimeError("a worker lost its disk")
+        return real(base, runs, predict)
+
+    monkeypatch.setattr(sweep_module, "run_shard", flaky)
+    result = sweep(BASE, GRID, tmp_path / "s", seeds=2, shard_size=5, predict=False)
+    assert calls.count(5) == 2  # tried twice
+    assert len(result.failed) == 1 and "lost its disk" in next(iter(result.failed.values()))
+    assert (tmp_path / "s" / "failed" / f"{next(iter(result.failed))}.txt").exists()
+    assert sorted(r["run"] for r in _rows(result.table())) == [*range(5), *range(10, 12)]
+    monkeypatch.setattr(sweep_module, "run_shard", real)
+    healed = sweep(BASE, GRID, tmp_path / "s", seeds=2, shard_size=5, predict=False)
+    assert healed.failed == {} and healed.shards_run == 1
+    assert not list((tmp_path / "s" / "failed").glob("*.txt"))
+    assert [r["run"] for r in _rows(healed.table())] == list(range(12))
+
+
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [
+        (["--grid", "law.kf=1:2"], "--grid law.kf"),
+        (["--grid", "law.kff=1,2"], "law.kff"),
+        (["--random", "law.kf=2:1", "--samples", "3"], "--random law.kf"),
+        (["--random", "law.kf=1:2"], "--samples"),
+        (["--grid", "law.kf=1,2", "--sampling", "sobl"], "--sampling"),
+        (["--grid", "law.kf=1,2", "--seeds", "0"], "--seeds"),
+        ([], "--grid"),
+    ],
+)
+def test_bad_sweep_specs_are_one_line_exit_2_and_write_nothing(tmp_path, args, field):
+    out = tmp_path / "s"
+    res = CliRunner().invoke(app, ["sweep", "line-forward", *args, "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    lines = [line for line in res.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and field in lines[0], res.output
+    assert not out.exists()
+
+
+def test_the_cli_writes_the_table_and_reports(tmp_path):
+    out = tmp_path / "s"
+    res = CliRunner().invoke(app, ["sweep", "line-forward", "--grid", "law.kf=0.1,1",
+                                   "--seeds", "2", "--set", "integration.duration=3",
+                                   "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "4 runs (1 shards run, 0 reused); 0 diverged" in res.output
+    assert read_table(out).num_rows == 4
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_resumes_where_it_stopped(tmp_path):
+    """A sweep in a subprocess, killed once some shards are written, rerun: the finished
+    shards are not run again and the table is the uninterrupted sweep's."""
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "formationlab", "sweep", "line-forward", "--grid",
+           "law.kf=0.1:2:8", "--seeds", "2", "--shard-size", "2", "--no-predict",
+           "--set", "integration.duration=6", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parts = out / "runs"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(parts.glob("part-*.parquet"))) < 2:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    written = {p: p.stat().st_mtime_ns for p in parts.glob("part-*.parquet")}
+    assert 2 <= len(written) < 8, "the sweep was to be killed midway"
+    res = CliRunner().invoke(app, cmd[3:])
+    assert res.exit_code == 0, res.output
+    assert f"({8 - len(written)} shards run, {len(written)} reused)" in res.output
+    assert all(p.stat().st_mtime_ns == t for p, t in written.items())
+    assert not list(parts.glob(".*.tmp"))  # what the killed one was writing is gone
+    clean = sweep(get_scenario("line-forward").with_overrides({"integration.duration": 6.0}),
+                  [parse_axis("law.kf=0.1:2:8", "--grid")], tmp_path / "clean", seeds=2,
+                  shard_size=2, predict=False)  # fmt: skip
+    assert _same(_rows(read_table(out)), _rows(clean.table()))
