@@ -153,3 +153,29 @@ def test_explain_reports_mean_square_and_blames_the_loss():
     sequential = explanation(_sc(comms={"loss": 0.2, "order": "sequential"}), region=False)
     assert sequential["mean_square"]["stable"] is None
     assert "sequential" in sequential["mean_square"]["why_not"]
+
+
+@pytest.mark.parametrize("sections", [s.values[0] for s in SMALL])
+def test_the_model_sizes_are_known_before_building(sections):
+    """A large team's models are refused by their size, before they are built: the counts
+    are the built models' (lifted, and with a held message per directed edge)."""
+    from formationlab.analysis.loss import _states
+    from formationlab.analysis.predict import lift, lifted_size
+
+    comms = {**sections.get("comms", {}), "latency_own": 0.03, "latency_neighbour": 0.015}
+    sc = _sc(**{**sections, "comms": comms})
+    for axis, model in zip(_moving_axes(_setting(sc)), _jump_models(sc), strict=True):
+        assert lifted_size(axis) == len(lift(axis).base)
+        assert _states(axis) == model.dim
+
+
+def test_a_large_team_is_not_built_for_its_second_moment_or_its_peaks():
+    from formationlab.analysis.saturation import saturation
+    from formationlab.catalogue import get_scenario
+
+    sc = get_scenario("large-team").with_overrides({"comms.loss": 0.1})
+    ms = mean_square(sc)  # 1 200 states with the held messages
+    assert ms.stable is None and "too large" in ms.why
+    assert saturation(sc) is not None  # 400 states per axis: followed
+    late = sc.with_overrides({"comms.latency_own": 0.1, "comms.latency_neighbour": 0.1})
+    assert saturation(late) is None  # 6 400 states per axis: not built

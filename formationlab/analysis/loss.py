@@ -45,7 +45,14 @@ from typing import Any
 
 import numpy as np
 
-from formationlab.analysis.predict import Lifted, _decoupled, _moving_axes, _setting, lift
+from formationlab.analysis.predict import (
+    Lifted,
+    _decoupled,
+    _moving_axes,
+    _setting,
+    lift,
+    lifted_size,
+)
 from formationlab.scenario import Scenario
 
 __all__ = [
@@ -334,12 +341,10 @@ def _jump_models(scenario: Scenario) -> list[JumpModel] | str:
 
 
 def _states(s) -> int:
-    """The jump model's size, before building it (a large team's would not fit)."""
+    """The jump model's size, before building it (a large team's would not fit): the lifted
+    model's and a held message per directed edge."""
     d = 1 if _decoupled(s) else 2
-    zdim = 3 if s.lateral else 2 * d
-    q_max = max(math.ceil(max(s.lat_own, s.lat_nbr) / s.steps), 0)
-    filtered = s.n * d if s.filter_A is not None else 0
-    return s.n * zdim * (q_max + 1) + s.n * d * q_max + filtered + len(s.idx) * 2 * d
+    return lifted_size(s) + len(s.idx) * 2 * d
 
 
 def mean_square(scenario: Scenario, critical: bool = True) -> MeanSquare:

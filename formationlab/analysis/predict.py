@@ -58,7 +58,7 @@ from formationlab.errors import ConfigError
 from formationlab.laws.base import filter_matrices
 from formationlab.scenario import Scenario
 
-__all__ = ["Lifted", "Prediction", "lift", "predict", "transition_matrix"]
+__all__ = ["Lifted", "Prediction", "lift", "lifted_size", "predict", "transition_matrix"]
 
 #: Largest lifted model solved densely; larger ones by ARPACK for the few eigenvalues of largest
 #: modulus (a 5-robot team on an arc with 0.25 s latency, 515 states: 0.25 s dense, 30 ms)
@@ -301,6 +301,15 @@ class Lifted:
     @property
     def matrix(self) -> np.ndarray:
         return self.base + self.inputs @ self.U
+
+
+def lifted_size(s: _Setting) -> int:
+    """The number of states of :func:`lift`'s model, without building it."""
+    d = 1 if _decoupled(s) else 2
+    zdim = 3 if s.lateral else 2 * d
+    q_max = max(math.ceil(max(s.lat_own, s.lat_nbr) / s.steps), 0)
+    filtered = s.n * d if s.filter_A is not None else 0
+    return s.n * zdim * (q_max + 1) + s.n * d * q_max + filtered
 
 
 def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:

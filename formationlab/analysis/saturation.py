@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from formationlab.analysis.predict import _decoupled, _moving_axes, _setting, lift
+from formationlab.analysis.predict import _decoupled, _moving_axes, _setting, lift, lifted_size
 from formationlab.layout import FR_PSI
 from formationlab.scenario import Scenario
 
@@ -127,10 +127,10 @@ def saturation(scenario: Scenario) -> Saturation | None:
     peaks = {0: (0.0, 0.0), 1: (0.0, 0.0)}
     duration = scenario.integration.duration
     first = np.zeros((len(pos), 2))  # the first tick's ν, (along, across)
+    if any(lifted_size(axis) > MAX_STATES for axis, _ in jobs):
+        return None  # a large team's full model would not fit
     for axis, k in jobs:
         lifted = lift(axis)
-        if len(lifted.base) > MAX_STATES:
-            return None
         X = _initial_state(axis, lifted, pos[:, k], vel[:, k], heading if axis.lateral else None)
         first[:, k] = (lifted.U - lifted.W) @ X
         # the first period: the tick-0 input held while the reference moves off (its
