@@ -254,6 +254,13 @@ def sweep(
     predict: Annotated[
         bool, typer.Option("--predict/--no-predict", help="the predictor's verdict per setting")
     ] = True,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="a dask.distributed scheduler (tcp://host:8786)"),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="run on a local Dask cluster of N workers")
+    ] = None,
     set_: Annotated[list[str] | None, typer.Option("--set", help="base override")] = None,
 ) -> None:
     """Run a grid (and random samples) of settings × seeds in shards into a Parquet dataset
@@ -276,7 +283,8 @@ def sweep(
         with counter:
             result = run_sweep(sc, axes, directory, seeds=seeds, samples=samples,
                                sampling=sampling, shard_size=shard_size, predict=predict,
-                               progress=counter)  # fmt: skip
+                               progress=counter, scheduler=scheduler,
+                               workers=workers)  # fmt: skip
         table = read_table(result.directory)
     except FormationLabError as exc:
         _fail(exc)

@@ -335,18 +335,44 @@ def sweep(
     shard_size: int = SHARD_SIZE,
     predict: bool = True,
     progress: Progress | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
 ) -> SweepResult:
     """Run the sweep into ``out`` (see the module docstring); shards already written there are
     not run again. A shard that raises is retried once, then recorded in
-    ``DIR/failed/<shard>.txt`` while the sweep goes on."""
-    import yaml
+    ``DIR/failed/<shard>.txt`` while the sweep goes on.
+
+    ``scheduler`` (``tcp://host:8786``) runs the shards as tasks on that dask.distributed
+    cluster, ``workers`` on a LocalCluster of that many single-threaded worker processes
+    started here; the rows come back to this process, which writes them (no shared file
+    system needed). The table is the same either way."""
 
     from formationlab.rundir import check_path
 
     if shard_size < 1:
         raise ConfigError("--shard-size", shard_size, "at least 1")
+    if scheduler is not None and workers is not None:
+        raise ConfigError("--workers", workers, "either --scheduler or --workers, not both")
+    if workers is not None and workers < 1:
+        raise ConfigError("--workers", workers, "at least 1")
     runs = plan_runs(base, axes, seeds, samples, sampling)
     directory = check_path(out, "--out")
+    # the cluster first: a scheduler that cannot be reached is refused before a file is written
+    client, cluster = _client(scheduler, workers) if scheduler or workers else (None, None)
+    try:
+        return _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size,
+                      predict, progress, client)  # fmt: skip
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size, predict,
+           progress, client) -> SweepResult:  # fmt: skip
+    import yaml
+
     shards = _shards(base, runs, shard_size)
     parts = directory / "runs"
     parts.mkdir(parents=True, exist_ok=True)
@@ -362,20 +388,14 @@ def sweep(
     done = sum(len(s.runs) for s in shards if (parts / f"part-{s.key}.parquet").exists())
     if progress is not None:
         progress(done, len(runs))
-    ran, reused, failed = 0, 0, {}
-    for shard in shards:
-        path = parts / f"part-{shard.key}.parquet"
-        if path.exists():
-            reused += 1
-            continue
-        error = None
-        for _ in range(2):  # once more after a failure
+    todo = [s for s in shards if not (parts / f"part-{s.key}.parquet").exists()]
+    reused = len(shards) - len(todo)
+    ran, failed = 0, {}
+    for shard, rows, error in _execute(base, todo, predict, client):
+        if error is None:
             try:
-                rows = run_shard(base, shard.runs, predict)
-                _write_parquet(rows, path)
-                error = None
-                break
-            except Exception as exc:
+                _write_parquet(rows, parts / f"part-{shard.key}.parquet")
+            except OSError as exc:
                 error = f"{type(exc).__name__}: {exc}"
         if error is None:
             ran += 1
@@ -388,3 +408,67 @@ def sweep(
         if progress is not None:
             progress(done, len(runs))
     return SweepResult(directory, len(runs), ran, reused, failed)
+
+
+def _execute(base, shards, predict, client):
+    """(shard, rows, error) for each shard as it finishes: here, one after the other, or as
+    dask.distributed tasks; each tried twice before its error is given (and the sweep goes
+    on)."""
+    if not shards:
+        return
+    if client is None:
+        for shard in shards:
+            error = None
+            for _ in range(2):  # once more after a failure
+                try:
+                    rows = run_shard(base, shard.runs, predict)
+                except Exception as exc:
+                    error = f"{type(exc).__name__}: {exc}"
+                    continue
+                yield shard, rows, None
+                break
+            else:
+                yield shard, None, error
+        return
+    from distributed import as_completed
+
+    shared = client.scatter(base, broadcast=True)
+    futures = {
+        client.submit(run_shard, shared, shard.runs, predict, key=f"shard-{shard.key}",
+                      retries=1, pure=False): shard
+        for shard in shards
+    }  # fmt: skip
+    for future in as_completed(futures):
+        shard = futures[future]
+        try:
+            rows = future.result()
+        except Exception as exc:
+            yield shard, None, f"{type(exc).__name__}: {exc}"
+            continue
+        yield shard, rows, None
+
+
+def _client(scheduler: str | None, workers: int | None):
+    """A dask.distributed client: of the scheduler at ``scheduler``, or of a LocalCluster."""
+    import logging
+
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ConfigError(
+            "--scheduler" if scheduler else "--workers", scheduler or workers,
+            "dask.distributed installed (pip install 'formationlab[cluster]')",
+        ) from None  # fmt: skip
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout=10), None
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError("--scheduler", scheduler, "the address of a running scheduler",
+                              str(exc)) from None  # fmt: skip
+    if workers is None or workers < 1:
+        raise ConfigError("--workers", workers, "at least 1")
+    cluster = LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )  # fmt: skip
+    return Client(cluster), cluster

@@ -188,3 +188,83 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path):
                   [parse_axis("law.kf=0.1:2:8", "--grid")], tmp_path / "clean", seeds=2,
                   shard_size=2, predict=False)  # fmt: skip
     assert _same(_rows(read_table(out)), _rows(clean.table()))
+
+
+# --------------------------------------------------------------------------- on Dask
+
+
+def test_the_table_is_the_same_on_a_local_dask_cluster(tmp_path):
+    here = sweep(BASE, GRID, tmp_path / "here", seeds=2, shard_size=5)
+    there = sweep(BASE, GRID, tmp_path / "there", seeds=2, shard_size=5, workers=2)
+    assert there.shards_run == 3 and there.failed == {}
+    assert _same(_rows(here.table()), _rows(there.table()))
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real ``dask scheduler`` and ``dask worker`` pair on loopback, as a user starts them."""
+    dask = Path(sys.executable).with_name("dask")
+    file = tmp_path / "scheduler.json"
+    common = ["--no-dashboard"]
+    scheduler = subprocess.Popen(
+        [str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0",
+         "--scheduler-file", str(file), *common],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    procs = [scheduler]
+    try:
+        deadline = time.monotonic() + 60
+        while not file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        import json
+
+        address = json.loads(file.read_text())["address"]
+        procs.append(subprocess.Popen(
+            [str(dask), "worker", "--scheduler-file", str(file), "--nworkers", "2",
+             "--nthreads", "1", *common],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        ))  # fmt: skip
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+@pytest.mark.slow
+def test_the_table_is_the_same_on_a_real_scheduler_and_workers(tmp_path, dask_cluster):
+    assert dask_cluster.startswith("tcp://127.0.0.1:")
+    here = sweep(BASE, GRID, tmp_path / "here", seeds=2, shard_size=4)
+    res = CliRunner().invoke(app, ["sweep", "line-forward", "--grid", "law.kf=0.1:2:3",
+                                   "--grid", "comms.latency_own=0,0.2", "--seeds", "2",
+                                   "--shard-size", "4", "--set", "integration.duration=4",
+                                   "--scheduler", dask_cluster,
+                                   "--out", str(tmp_path / "there")])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "12 runs (3 shards run, 0 reused)" in res.output
+    assert _same(_rows(here.table()), _rows(read_table(tmp_path / "there")))
+
+
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [(["--workers", "0"], "--workers"),
+     (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
+     (["--workers", "2", "--scheduler", "tcp://127.0.0.1:9"], "--workers")],
+)  # fmt: skip
+def test_a_bad_cluster_is_one_line_exit_2_and_writes_nothing(tmp_path, args, field):
+    out = tmp_path / "s"
+    res = CliRunner().invoke(
+        app, ["sweep", "line-forward", "--grid", "law.kf=1,2", *args, "--out", str(out)]
+    )
+    assert res.exit_code == 2, res.output
+    lines = [line for line in res.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"error: {field}"), res.output
+    assert not out.exists()
