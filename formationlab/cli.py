@@ -252,8 +252,9 @@ def sweep(
         int, typer.Option("--shard-size", help="runs per shard (one kernel call, one file)")
     ] = 256,
     predict: Annotated[
-        bool, typer.Option("--predict/--no-predict", help="the predictor's verdict per setting")
-    ] = True,
+        str,
+        typer.Option("--predict", help="none, verdict (per setting) or bounds (also T*, τ*)"),
+    ] = "verdict",
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", help="a dask.distributed scheduler (tcp://host:8786)"),
@@ -299,6 +300,7 @@ def sweep(
         highlight=False,
     )
     _out.print(f"table: {result.directory / 'runs'}", highlight=False)
+    _out.print(f"summary: {result.directory / 'summary.html'}", highlight=False)
     for key, error in result.failed.items():
         _err.print(f"shard {key} failed: {error}", markup=False, highlight=False)
     raise typer.Exit(1 if result.failed else 0)

@@ -10,10 +10,11 @@ Every combination of the grid axes is run with every random sample and every see
 are grouped into shards of teams that share a kernel call (same law, robot count and time
 grid) and run as one batch; each shard is written as ``DIR/runs/part-<hash>.parquet`` (one
 row per run: its index, every varied value, the seed, every DESIGN §6 team metric, and the
-predictor's verdict and critical values for its setting), named by the hash of what it runs
-— so rerunning the same sweep skips the shards already written, and a killed sweep loses at
-most the shard in flight. ``DIR/sweep.yaml`` is the resolved sweep. The table does not depend
-on the shard size: each run is the same whoever it is batched with.
+predictor's verdict — on request its critical values too — for its setting), named by the
+hash of what it runs — so rerunning the same sweep skips the shards already written, and a
+killed sweep loses at most the shard in flight. ``DIR/sweep.yaml`` is the resolved sweep,
+``DIR/summary.html`` its pictures (:mod:`formationlab.viz.sweep_summary`). The table does
+not depend on the shard size: each run is the same whoever it is batched with.
 
 Examples
 --------
@@ -44,6 +45,7 @@ from formationlab.scenario import Scenario
 from formationlab.yamlio import YAMLSyntaxError, key_path, load_text
 
 __all__ = [
+    "PREDICTIONS",
     "SAMPLINGS",
     "Axis",
     "Run",
@@ -56,10 +58,14 @@ __all__ = [
 
 #: How the random axes are sampled.
 SAMPLINGS = ("random", "latin", "sobol")
+#: What the predictor adds to each row: nothing; its verdict and growth rate (a few
+#: milliseconds per setting); or also its T* and τ* (a search: up to seconds per setting
+#: with long latencies, where short periods make the lifted model large).
+PREDICTIONS = ("none", "verdict", "bounds")
 #: Runs per shard, at most (a shard is one kernel call and one Parquet file).
 SHARD_SIZE = 256
 #: Bump when a row's meaning changes: finished shards of an older layout are not reused.
-LAYOUT = 1
+LAYOUT = 2
 
 #: ``progress(done, total)``: runs finished so far out of all of them.
 Progress = Callable[[int, int], None]
@@ -227,7 +233,7 @@ class _Shard:
     key: str = ""
 
 
-def _shards(base: Scenario, runs: Sequence[Run], size: int) -> list[_Shard]:
+def _shards(base: Scenario, runs: Sequence[Run], size: int, predict: str) -> list[_Shard]:
     """Runs grouped by what lets them share a kernel call, in chunks of ``size``, each named
     by the hash of the base scenario, its runs and the row layout."""
     groups: dict[tuple, list[Run]] = {}
@@ -240,33 +246,38 @@ def _shards(base: Scenario, runs: Sequence[Run], size: int) -> list[_Shard]:
         for start in range(0, len(members), size):
             chunk = members[start : start + size]
             content = json.dumps(
-                [LAYOUT, base_text, [(r.index, r.values, r.seed) for r in chunk]],
+                [LAYOUT, predict, base_text, [(r.index, r.values, r.seed) for r in chunk]],
                 sort_keys=True, default=str,
             )  # fmt: skip
             out.append(_Shard(chunk, hashlib.sha256(content.encode()).hexdigest()[:20]))
     return out
 
 
-def _prediction_columns(scenario: Scenario) -> dict[str, Any]:
-    """The predictor's verdict and critical values for a run's setting (its seed aside)."""
+def _prediction_columns(scenario: Scenario, what: str) -> dict[str, Any]:
+    """The predictor's verdict (and with ``what = "bounds"`` its critical values) for a run's
+    setting (its seed aside)."""
     from formationlab.analysis import critical_values, predict
 
+    columns: dict[str, Any] = {"predicted_verdict": None, "predicted_rate_per_s": None}
+    if what == "bounds":
+        columns.update(predicted_T_star_s=None, predicted_tau_star_s=None)
     try:
         p = predict(scenario)
-        b = critical_values(scenario)
     except ConfigError:  # a law without a linear model
-        return {"predicted_verdict": None, "predicted_rate_per_s": None,
-                "predicted_T_star_s": None, "predicted_tau_star_s": None}  # fmt: skip
-    return {
-        "predicted_verdict": p.verdict,
-        "predicted_rate_per_s": float(p.rate),
-        "predicted_T_star_s": b.control_period,
-        "predicted_tau_star_s": b.latency,
-    }
+        return columns
+    columns.update(predicted_verdict=p.verdict, predicted_rate_per_s=float(p.rate))
+    if what == "bounds":
+        b = critical_values(scenario)
+        columns.update(predicted_T_star_s=b.control_period, predicted_tau_star_s=b.latency)
+    return columns
 
 
-def run_shard(base: Scenario, runs: Sequence[Run], predict: bool = True) -> list[dict[str, Any]]:
-    """Simulate one shard (one batched call) and return its rows."""
+def run_shard(
+    base: Scenario, runs: Sequence[Run], predict: str = "verdict"
+) -> list[dict[str, Any]]:
+    """Simulate one shard (one batched call) and return its rows (``predict``: see
+    :data:`PREDICTIONS`)."""
+    from formationlab.metrics import formation_error
     from formationlab.simulation import simulate_batch
 
     scenarios = [_scenario(base, r) for r in runs]
@@ -278,10 +289,14 @@ def run_shard(base: Scenario, runs: Sequence[Run], predict: bool = True) -> list
         row: dict[str, Any] = {"run": run.index, **run.values, "seed": run.seed}
         row.update(team)
         row["collided"] = bool(team["collisions"] or team.get("world_collisions"))
-        if predict:
+        # the criterion of formationlab.analysis.validate: diverged, or ended above the start
+        error = formation_error(result.log)
+        row["initial_error_m"] = float(error[0])
+        row["grew"] = bool(result.diverged or not np.isfinite(error[-1]) or error[-1] > error[0])
+        if predict != "none":
             setting = json.dumps(run.values, sort_keys=True, default=str)
             if setting not in predicted:
-                predicted[setting] = _prediction_columns(scenario)
+                predicted[setting] = _prediction_columns(scenario, predict)
             row.update(predicted[setting])
         rows.append(row)
     return rows
@@ -333,7 +348,7 @@ def sweep(
     samples: int = 0,
     sampling: str = "random",
     shard_size: int = SHARD_SIZE,
-    predict: bool = True,
+    predict: str = "verdict",
     progress: Progress | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
@@ -351,6 +366,10 @@ def sweep(
 
     if shard_size < 1:
         raise ConfigError("--shard-size", shard_size, "at least 1")
+    if predict not in PREDICTIONS:
+        from formationlab.errors import UnknownNameError
+
+        raise UnknownNameError("--predict", predict, list(PREDICTIONS))
     if scheduler is not None and workers is not None:
         raise ConfigError("--workers", workers, "either --scheduler or --workers, not both")
     if workers is not None and workers < 1:
@@ -373,7 +392,7 @@ def _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size, pr
            progress, client) -> SweepResult:  # fmt: skip
     import yaml
 
-    shards = _shards(base, runs, shard_size)
+    shards = _shards(base, runs, shard_size, predict)
     parts = directory / "runs"
     parts.mkdir(parents=True, exist_ok=True)
     for stale in parts.glob(".part-*.tmp"):  # what a killed sweep was writing
@@ -407,6 +426,10 @@ def _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size, pr
         done += len(shard.runs)
         if progress is not None:
             progress(done, len(runs))
+    if ran or not (directory / "summary.html").exists():
+        from formationlab.viz.sweep_summary import write_summary
+
+        write_summary(directory)
     return SweepResult(directory, len(runs), ran, reused, failed)
 
 

@@ -88,6 +88,13 @@ def test_the_table_is_the_runs_metrics_and_the_predictors_verdict(tmp_path):
     for key in ("final_error_m", "max_error_m", "control_effort", "diverged", "collisions"):
         assert rows[7][key] == team[key], key
     assert rows[7]["predicted_verdict"] == predict(scenario).verdict
+    assert "predicted_T_star_s" not in rows[7]  # the bounds only on request (a search each)
+    bounds = sweep(BASE, GRID[:1], tmp_path / "b", predict="bounds").table().to_pylist()
+    from formationlab.analysis import critical_values
+
+    b = critical_values(BASE.with_overrides({"law.kf": 2.0}))
+    assert (bounds[-1]["predicted_T_star_s"], bounds[-1]["predicted_tau_star_s"]) == (
+        b.control_period, b.latency)  # fmt: skip
     assert (Path(result.directory) / "sweep.yaml").exists()
 
 
@@ -112,20 +119,20 @@ def test_a_failing_shard_is_retried_once_recorded_and_the_sweep_goes_on(tmp_path
     real = sweep_module.run_shard
     calls = []
 
-    def flaky(base, runs, predict=True):
+    def flaky(base, runs, predict="verdict"):
         calls.append(runs[0].index)
         if runs[0].index == 5:
             raise RuntimeError("a worker lost its disk")
         return real(base, runs, predict)
 
     monkeypatch.setattr(sweep_module, "run_shard", flaky)
-    result = sweep(BASE, GRID, tmp_path / "s", seeds=2, shard_size=5, predict=False)
+    result = sweep(BASE, GRID, tmp_path / "s", seeds=2, shard_size=5, predict="none")
     assert calls.count(5) == 2  # tried twice
     assert len(result.failed) == 1 and "lost its disk" in next(iter(result.failed.values()))
     assert (tmp_path / "s" / "failed" / f"{next(iter(result.failed))}.txt").exists()
     assert sorted(r["run"] for r in _rows(result.table())) == [*range(5), *range(10, 12)]
     monkeypatch.setattr(sweep_module, "run_shard", real)
-    healed = sweep(BASE, GRID, tmp_path / "s", seeds=2, shard_size=5, predict=False)
+    healed = sweep(BASE, GRID, tmp_path / "s", seeds=2, shard_size=5, predict="none")
     assert healed.failed == {} and healed.shards_run == 1
     assert not list((tmp_path / "s" / "failed").glob("*.txt"))
     assert [r["run"] for r in _rows(healed.table())] == list(range(12))
@@ -140,6 +147,7 @@ def test_a_failing_shard_is_retried_once_recorded_and_the_sweep_goes_on(tmp_path
         (["--random", "law.kf=1:2"], "--samples"),
         (["--grid", "law.kf=1,2", "--sampling", "sobl"], "--sampling"),
         (["--grid", "law.kf=1,2", "--seeds", "0"], "--seeds"),
+        (["--grid", "law.kf=1,2", "--predict", "bound"], "--predict"),
         ([], "--grid"),
     ],
 )
@@ -168,7 +176,7 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path):
     shards are not run again and the table is the uninterrupted sweep's."""
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "formationlab", "sweep", "line-forward", "--grid",
-           "law.kf=0.1:2:8", "--seeds", "2", "--shard-size", "2", "--no-predict",
+           "law.kf=0.1:2:8", "--seeds", "2", "--shard-size", "2", "--predict", "none",
            "--set", "integration.duration=6", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     parts = out / "runs"
@@ -186,7 +194,7 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path):
     assert not list(parts.glob(".*.tmp"))  # what the killed one was writing is gone
     clean = sweep(get_scenario("line-forward").with_overrides({"integration.duration": 6.0}),
                   [parse_axis("law.kf=0.1:2:8", "--grid")], tmp_path / "clean", seeds=2,
-                  shard_size=2, predict=False)  # fmt: skip
+                  shard_size=2, predict="none")  # fmt: skip
     assert _same(_rows(read_table(out)), _rows(clean.table()))
 
 
@@ -268,3 +276,46 @@ def test_a_bad_cluster_is_one_line_exit_2_and_writes_nothing(tmp_path, args, fie
     lines = [line for line in res.output.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith(f"error: {field}"), res.output
     assert not out.exists()
+
+
+# --------------------------------------------------------------------------- summary.html
+
+
+def test_the_maps_predicted_boundary_is_the_closed_form_and_the_simulation_agrees(tmp_path):
+    """A coupled k_p × T grid (k_g varied; D_G = D_F = 0.5 so that 2 k_d / k_p binds): the
+    predictor's verdict turns to "diverges" exactly past the closed-form ZOH bound T*(k_g) of
+    the worst ring mode, and the simulated runs grow or not alike away from it."""
+    from formationlab.analysis.stability import sampling_bound
+    from formationlab.scenario import parse_scenario
+    from formationlab.viz.sweep_summary import grid_summary
+
+    base = parse_scenario({"law": {"name": "coupled", "kg": 1.0, "dg": 0.5, "kf": 0.5,
+                                   "df": 0.5},
+                           "initial": {"position_noise": 0.01},
+                           "integration": {"duration": 60.0}})  # fmt: skip
+    axes = [parse_axis("law.kg=0.5:3:6", "--grid"),
+            parse_axis("integration.control_period=0.05:0.6:12", "--grid")]  # fmt: skip
+    result = sweep(base, axes, tmp_path / "map")
+    rows = _rows(result.table())
+    g = grid_summary(rows, "law.kg", "integration.control_period")
+    checked = 0
+    for j, kg in enumerate(g["x"]):
+        bound = sampling_bound(kg, 0.5, 0.5, 0.5, 5)
+        for i, period in enumerate(g["y"]):
+            if abs(period - bound) <= 0.002:
+                continue  # on the engine's dt grid the bound is exact to a step
+            assert g["predicted_diverges"][i, j] == (period > bound), (kg, period, bound)
+            if abs(period - bound) > 0.3 * bound:  # near it a mode grows slowly
+                assert g["grew"][i, j] == (period > bound), (kg, period, bound)
+                checked += 1
+    assert checked > 40
+    html = (tmp_path / "map" / "summary.html").read_text(encoding="utf-8")
+    assert 'id="fig-summary_map"' in html and "data:image/png;base64," in html
+    assert html.count("<tr>") == 6 * 12 + 1  # a row per setting, and the header
+
+
+def test_a_one_axis_sweep_draws_curves_with_the_seeds_band(tmp_path):
+    result = sweep(BASE, [parse_axis("law.kf=0.1:2:3", "--grid")], tmp_path / "c", seeds=2)
+    html = (result.directory / "summary.html").read_text(encoding="utf-8")
+    assert 'id="fig-summary_curves"' in html
+    assert (result.directory / "summary_curves.png").stat().st_size > 10_000
