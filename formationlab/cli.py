@@ -235,26 +235,31 @@ def run(
 
 @app.command()
 def sweep(
-    scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
+    scenario: Annotated[
+        str, typer.Argument(help="built-in scenario name, scenario YAML or sweep file")
+    ],
     grid: Annotated[
         list[str] | None, typer.Option("--grid", help="key=a:b:n or key=v1,v2,… (repeat)")
     ] = None,
     random: Annotated[
         list[str] | None, typer.Option("--random", help="key=lo:hi or key=log:lo:hi (repeat)")
     ] = None,
-    samples: Annotated[int, typer.Option("--samples", help="points of the random axes")] = 0,
+    samples: Annotated[
+        int | None, typer.Option("--samples", help="points of the random axes")
+    ] = None,
     sampling: Annotated[
-        str, typer.Option("--sampling", help="random, latin (hypercube) or sobol")
-    ] = "random",
-    seeds: Annotated[int, typer.Option("--seeds", help="seeds per setting")] = 1,
+        str | None, typer.Option("--sampling", help="random, latin (hypercube) or sobol")
+    ] = None,
+    seeds: Annotated[int | None, typer.Option("--seeds", help="seeds per setting [1]")] = None,
     out: Annotated[str | None, typer.Option("--out", help="output directory")] = None,
     shard_size: Annotated[
-        int, typer.Option("--shard-size", help="runs per shard (one kernel call, one file)")
-    ] = 256,
+        int | None,
+        typer.Option("--shard-size", help="runs per shard (one kernel call, one file) [256]"),
+    ] = None,
     predict: Annotated[
-        str,
+        str | None,
         typer.Option("--predict", help="none, verdict (per setting) or bounds (also T*, τ*)"),
-    ] = "verdict",
+    ] = None,
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", help="a dask.distributed scheduler (tcp://host:8786)"),
@@ -265,27 +270,48 @@ def sweep(
     set_: Annotated[list[str] | None, typer.Option("--set", help="base override")] = None,
 ) -> None:
     """Run a grid (and random samples) of settings × seeds in shards into a Parquet dataset
-    DIR/runs/part-*.parquet; rerunning skips the shards already written.
+    DIR/runs/part-*.parquet, with DIR/summary.html; rerunning skips the shards already
+    written. SCENARIO may be a sweep file (base, axes, seeds, …; DIR/sweep.yaml is one): the
+    options then add axes or replace its settings.
 
     Exits 1 when a shard failed twice (recorded in DIR/failed/; the others are written)."""
-    from formationlab.sweep import parse_axis, plan_runs, read_table
+    from formationlab.sweep import (
+        is_sweep_file,
+        parse_axis,
+        plan_runs,
+        read_sweep_file,
+        read_table,
+    )
     from formationlab.sweep import sweep as run_sweep
+    from formationlab.yamlio import load_file
 
     directory: Any = out
     try:
-        sc = _load(scenario, set_)
-        axes = [parse_axis(g, "--grid") for g in grid or []]
+        given: dict[str, Any] = {}
+        axes = []
+        path = Path(scenario)
+        data = load_file(path) if path.suffix in (".yaml", ".yml") and path.is_file() else None
+        if is_sweep_file(data):
+            spec = read_sweep_file(data, source=str(path))
+            sc = spec.base.with_overrides(parse_sets(set_ or [])) if set_ else spec.base
+            axes, given = list(spec.axes), dict(spec.settings)
+        else:
+            sc = _load(scenario, set_)
+        axes += [parse_axis(g, "--grid") for g in grid or []]
         axes += [parse_axis(r, "--random") for r in random or []]
         if not axes:
             raise ConfigError("--grid", None, "at least one --grid or --random axis")
-        total = len(plan_runs(sc, axes, seeds, samples, sampling))
+        options = {"seeds": seeds, "samples": samples, "sampling": sampling,
+                   "shard_size": shard_size, "predict": predict}  # fmt: skip
+        defaults = {"seeds": 1, "samples": 0, "sampling": "random", "shard_size": 256,
+                    "predict": "verdict"}  # fmt: skip
+        chosen = {k: v if v is not None else given.get(k, defaults[k]) for k, v in options.items()}
+        total = len(plan_runs(sc, axes, chosen["seeds"], chosen["samples"], chosen["sampling"]))
         directory = Path("runs") / f"{sc.name}-sweep" if out is None else out
         counter = _Counter("sweep", f"sweeping {sc.name}: {total} runs", "runs")
         with counter:
-            result = run_sweep(sc, axes, directory, seeds=seeds, samples=samples,
-                               sampling=sampling, shard_size=shard_size, predict=predict,
-                               progress=counter, scheduler=scheduler,
-                               workers=workers)  # fmt: skip
+            result = run_sweep(sc, axes, directory, **chosen, progress=counter,
+                               scheduler=scheduler, workers=workers)  # fmt: skip
         table = read_table(result.directory)
     except FormationLabError as exc:
         _fail(exc)

@@ -50,8 +50,10 @@ __all__ = [
     "Axis",
     "Run",
     "SweepResult",
+    "is_sweep_file",
     "parse_axis",
     "plan_runs",
+    "read_sweep_file",
     "read_table",
     "sweep",
 ]
@@ -147,10 +149,115 @@ def parse_axis(item: str, option: str) -> Axis:
             values.append(load_text(part, source=where))
         except YAMLSyntaxError:
             raise ConfigError(where, part, "a YAML value") from None
+    return Axis(key, "values", _one_type(values))
+
+
+def _one_type(values: Sequence[Any]) -> tuple[Any, ...]:
+    """The values, with ints made floats when floats are among them (one column type: 0 and
+    0.2 are both floats)."""
     numbers = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
     if numbers and any(isinstance(v, float) for v in values):
-        values = [float(v) for v in values]  # one column type: 0 and 0.2 are both floats
-    return Axis(key, "values", tuple(values))
+        return tuple(float(v) for v in values)
+    return tuple(values)
+
+
+#: The keys of a sweep file (``formationlab sweep sweep.yaml``); ``runs`` is what a resolved
+#: file records and is not read back.
+FILE_KEYS = ("base", "set", "axes", "seeds", "samples", "sampling", "predict", "shard_size", "runs")
+_AXIS_KINDS = ("values", "grid", "uniform", "log_uniform")
+
+
+@dataclass(frozen=True)
+class SweepFile:
+    """A sweep file, read: its base scenario (``set`` applied), axes and settings."""
+
+    base: Scenario
+    axes: tuple[Axis, ...]
+    settings: dict[str, Any]  # seeds, samples, sampling, predict, shard_size — as given
+
+
+def is_sweep_file(data: Any) -> bool:
+    """Plain data that is a sweep file (a mapping with ``base`` and ``axes``), not a scenario."""
+    return isinstance(data, dict) and "axes" in data and "base" in data
+
+
+def read_sweep_file(data: dict[str, Any], source: str = "sweep file") -> SweepFile:
+    """The sweep a file describes::
+
+        base: line-forward            # a built-in name, a scenario file, or a scenario mapping
+        set: {integration.duration: 60}
+        axes:
+          - {key: law.kf, grid: [0.1, 3, 10]}          # from, to, count
+          - {key: comms.order, values: [synchronous, sequential]}
+          - {key: law.kg, log_uniform: [0.3, 3]}       # or uniform: [lo, hi]
+        samples: 16
+        sampling: latin
+        seeds: 3
+
+    (``DIR/sweep.yaml`` of a sweep is such a file: rerun it to resume or repeat the sweep.)
+    Errors name the field (``axes[2].grid``) as the scenario's do.
+    """
+    from formationlab.errors import UnknownNameError
+    from formationlab.simulation import to_scenario
+
+    unknown = [k for k in data if k not in FILE_KEYS]
+    if unknown:
+        raise UnknownNameError(f"{source}: {unknown[0]}", unknown[0], list(FILE_KEYS[:-1]))
+    base_spec = data["base"]
+    if not isinstance(base_spec, str | dict):
+        raise ConfigError("base", base_spec, "a scenario name, a scenario file or a mapping")
+    base = to_scenario(base_spec)
+    sets = data.get("set") or {}
+    if not isinstance(sets, dict):
+        raise ConfigError("set", sets, "a mapping of field paths to values")
+    if sets:
+        base = base.with_overrides(sets)
+    axes_data = data["axes"]
+    if not isinstance(axes_data, list) or not axes_data:
+        raise ConfigError("axes", axes_data, "a list of axes, each {key: …, grid|values|uniform|"
+                          "log_uniform: …}")  # fmt: skip
+    axes = tuple(_file_axis(a, f"axes[{k + 1}]") for k, a in enumerate(axes_data))
+    settings = {k: data[k] for k in ("seeds", "samples", "sampling", "predict", "shard_size")
+                if k in data}  # fmt: skip
+    for key in ("seeds", "samples", "shard_size"):
+        value = settings.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
+            raise ConfigError(key, value, "a whole number")
+    return SweepFile(base, axes, settings)
+
+
+def _file_axis(item: Any, where: str) -> Axis:
+    if not isinstance(item, dict) or not isinstance(item.get("key"), str):
+        raise ConfigError(where, item, "{key: field.path, grid|values|uniform|log_uniform: …}")
+    kinds = [k for k in item if k != "key"]
+    if len(kinds) != 1 or kinds[0] not in _AXIS_KINDS:
+        raise ConfigError(where, item, "a key and one of grid, values, uniform, log_uniform")
+    kind, spec = kinds[0], item[kinds[0]]
+    key = key_path(item["key"], field=f"{where}.key")
+    field_name = f"{where}.{kind}"
+    if kind == "values":
+        if not isinstance(spec, list) or not spec:
+            raise ConfigError(field_name, spec, "a non-empty list of values")
+        return Axis(key, "values", _one_type(spec))
+    numbers = isinstance(spec, list) and all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in spec
+    )
+    if kind == "grid":
+        if not numbers or len(spec) != 3:
+            raise ConfigError(field_name, spec, "[from, to, count]")
+        return _parsed(f"{key}={spec[0]}:{spec[1]}:{spec[2]}", "--grid", field_name)
+    if not numbers or len(spec) != 2:
+        raise ConfigError(field_name, spec, "[lo, hi]")
+    prefix = "log:" if kind == "log_uniform" else ""
+    return _parsed(f"{key}={prefix}{spec[0]}:{spec[1]}", "--random", field_name)
+
+
+def _parsed(text: str, option: str, field_name: str) -> Axis:
+    """:func:`parse_axis`, its errors naming the file's field."""
+    try:
+        return parse_axis(text, option)
+    except ConfigError as exc:
+        raise ConfigError(field_name, exc.value, exc.expected) from None
 
 
 @dataclass(frozen=True)
@@ -400,7 +507,8 @@ def _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size, pr
     resolved = {
         "base": base.resolved(),
         "axes": [a.as_dict() for a in axes],
-        "seeds": seeds, "samples": samples, "sampling": sampling, "runs": len(runs),
+        "seeds": seeds, "samples": samples, "sampling": sampling, "predict": predict,
+        "shard_size": shard_size, "runs": len(runs),
     }  # fmt: skip
     text = yaml.safe_dump(resolved, sort_keys=False, allow_unicode=True)
     (directory / "sweep.yaml").write_text(text, encoding="utf-8")

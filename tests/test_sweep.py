@@ -319,3 +319,62 @@ def test_a_one_axis_sweep_draws_curves_with_the_seeds_band(tmp_path):
     html = (result.directory / "summary.html").read_text(encoding="utf-8")
     assert 'id="fig-summary_curves"' in html
     assert (result.directory / "summary_curves.png").stat().st_size > 10_000
+
+
+# --------------------------------------------------------------------------- sweep files
+
+
+SWEEP_FILE = """\
+base: line-forward
+set: {integration.duration: 3.0}
+axes:
+  - {key: law.kf, grid: [0.1, 2, 3]}
+  - {key: comms.order, values: [synchronous, sequential]}
+  - {key: law.kg, log_uniform: [0.5, 2]}
+samples: 2
+sampling: latin
+seeds: 2
+"""
+
+
+def test_a_sweep_file_is_the_same_sweep_as_the_options_and_its_resolved_file_resumes(tmp_path):
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text(SWEEP_FILE, encoding="utf-8")
+    runner = CliRunner()
+    by_file = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "a")])
+    assert by_file.exit_code == 0, by_file.output
+    assert "24 runs" in by_file.output  # 3 × 2 × 2 samples × 2 seeds
+    by_options = runner.invoke(app, [
+        "sweep", "line-forward", "--set", "integration.duration=3", "--grid", "law.kf=0.1:2:3",
+        "--grid", "comms.order=synchronous,sequential", "--random", "law.kg=log:0.5:2",
+        "--samples", "2", "--sampling", "latin", "--seeds", "2", "--out", str(tmp_path / "b"),
+    ])  # fmt: skip
+    assert by_options.exit_code == 0, by_options.output
+    assert _same(_rows(read_table(tmp_path / "a")), _rows(read_table(tmp_path / "b")))
+    # DIR/sweep.yaml is a sweep file: run again from it, every shard is reused
+    again = runner.invoke(app, ["sweep", str(tmp_path / "a" / "sweep.yaml"),
+                                "--out", str(tmp_path / "a")])  # fmt: skip
+    assert again.exit_code == 0, again.output
+    assert "(0 shards run," in again.output
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        (("grid: [0.1, 2, 3]", "grid: [0.1, 2]"), "axes[1].grid"),
+        (("log_uniform: [0.5, 2]", "log_uniform: [0, 2]"), "axes[3].log_uniform"),
+        (("values: [synchronous, sequential]", "vals: [1]"), "axes[2]"),
+        (("seeds: 2", "seeds: two"), "seeds"),
+        (("sampling: latin", "sampling: latin\nsample: 3"), "sample"),
+        (("key: law.kf", "key: law.kff"), "law.kff"),
+    ],
+)
+def test_a_bad_sweep_file_is_one_line_exit_2(tmp_path, change, field):
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text(SWEEP_FILE.replace(*change), encoding="utf-8")
+    out = tmp_path / "s"
+    res = CliRunner().invoke(app, ["sweep", str(spec), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    lines = [line for line in res.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and field in lines[0], res.output
+    assert not out.exists()
