@@ -8,6 +8,11 @@ run is ``n_steps · N · batch`` robot-steps. With ``wall`` the kernel's wall ti
     steps_per_s       = n_steps / wall
     robot_steps_per_s = n_steps · N · batch / wall
     ns_per_robot_step = 1e9 · wall / (n_steps · N · batch)
+    sim_robot_seconds_per_s = n_steps · dt · N · batch / wall
+
+The last is what a user waits for (a step of 1 ms and one of 0.1 s are not the same work); it
+is quoted with ``max_position_error_m``, the accuracy of the run's integration against the
+same scenario at a ten times shorter dt (:func:`position_error`).
 
 Inputs are built by the simulator's own code (scenario data → ``simulation.prepare`` →
 ``simulation.engine_inputs``; a big batch repeats a few prepared teams); only
@@ -253,6 +258,31 @@ def _time_engine(inp: Any, budget_s: float, max_repeats: int) -> _Timing:
     return best
 
 
+#: The accuracy run: at most this many robots, for at most this long [s].
+ACCURACY_ROBOTS, ACCURACY_S = 100, 10.0
+
+
+def position_error(case: Case, law: str) -> float:
+    """The largest hand-point position error [m] of the case's integration: its scenario
+    (one team, at most :data:`ACCURACY_ROBOTS` robots for at most :data:`ACCURACY_S`) against
+    the same run with a ten times shorter ``dt`` (same control period and latencies), over
+    every logged row — the accuracy a throughput figure is quoted at."""
+    from formationlab.layout import LOG_COLUMNS
+    from formationlab.simulation import simulate_batch, to_scenario
+
+    short = dataclasses.replace(
+        case, n_robots=min(case.n_robots, ACCURACY_ROBOTS), batch=1, log_every=1,
+        duration=min(case.duration, ACCURACY_S),
+    )  # fmt: skip
+    sc = to_scenario(_scenario_data(short, law, 0))
+    fine = sc.with_overrides({"integration.dt": sc.integration.dt / 10})
+    coarse, ref = simulate_batch([sc, fine])
+    cols = [LOG_COLUMNS.index("hx"), LOG_COLUMNS.index("hy")]
+    rows = min(len(coarse.log), len(ref.log))
+    diff = coarse.log[:rows, :, cols] - ref.log[:rows, :, cols]
+    return float(np.max(np.hypot(diff[..., 0], diff[..., 1])))
+
+
 def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict[str, Any]:
     import numba
 
@@ -269,6 +299,9 @@ def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict
         "steps_per_s": n_steps / wall,
         "robot_steps_per_s": robot_steps / wall,
         "ns_per_robot_step": 1e9 * wall / robot_steps,
+        # what a user waits for: simulated robot-seconds per wall second, at this accuracy
+        "sim_robot_seconds_per_s": robot_steps * inp.dt / wall,
+        "max_position_error_m": position_error(case, law),
         "n_steps": n_steps,
         "sim_time_s": n_steps * inp.dt,
         "wall_s": wall,
@@ -318,6 +351,8 @@ def _startup_row(repeats: int) -> dict[str, Any]:
         "steps_per_s": None,
         "robot_steps_per_s": None,
         "ns_per_robot_step": None,
+        "sim_robot_seconds_per_s": None,
+        "max_position_error_m": None,
         **best,
         "repeats": repeats,
         "options": "fresh process, kernel cache on disk; 0.1 s simulated",
@@ -357,6 +392,8 @@ def _recompile_row(repeats: int) -> dict[str, Any]:
         "steps_per_s": None,
         "robot_steps_per_s": None,
         "ns_per_robot_step": None,
+        "sim_robot_seconds_per_s": None,
+        "max_position_error_m": None,
         "gain_change_ms": median_ms(
             lambda k: base.with_overrides({"law.kg": 1.0 + 0.01 * k}).compile()
         ),
@@ -496,6 +533,8 @@ _COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
     ("wall\ns", lambda r: _num(r.get("wall_s"), ".3f")),
     ("steps\n/s", lambda r: _si(r["steps_per_s"])),
     ("robot-\nsteps/s", lambda r: _si(r["robot_steps_per_s"])),
+    ("robot-s\n/s", lambda r: _si(r.get("sim_robot_seconds_per_s"))),
+    ("position\nerror m", lambda r: _num(r.get("max_position_error_m"), ".1e")),
     ("ns per\nrobot-\nstep", lambda r: _num(r.get("ns_per_robot_step"), ".1f")),
 )
 

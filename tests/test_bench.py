@@ -176,3 +176,34 @@ def test_case_selection_is_checked():
     with pytest.raises(ValueError, match="scale"):
         bench.case_specs(scale=0.0)
     assert [c.case for c in bench.case_specs(cases=["single"])] == ["single"]
+
+
+def test_rows_report_simulated_robot_seconds_per_second_at_a_stated_accuracy(run):
+    """``sim_robot_seconds_per_s`` = robot-steps/s × dt; ``max_position_error_m`` the run's
+    integration against dt/10 (RK4 at 1 ms: at rounding level)."""
+    rows, _ = run
+    for row in rows:
+        if row["case"] in ("startup", "recompile"):
+            assert row["sim_robot_seconds_per_s"] is None and row["max_position_error_m"] is None
+            continue
+        assert row["sim_robot_seconds_per_s"] == pytest.approx(
+            row["robot_steps_per_s"] * row["dt_s"], rel=1e-9
+        )
+        assert 0.0 <= row["max_position_error_m"] < 1e-9, row
+
+
+def test_the_position_error_is_measured_not_assumed(monkeypatch):
+    """A coarser dt is less accurate: the same case at dt = 10 ms (one step per tick) errs
+    far more than at 1 ms."""
+    case = bench.case_specs(quick=True, scale=0.05, cases=["single"])[0]
+    fine = bench.position_error(case, "coupled")
+    original = bench._scenario_data
+
+    def coarse(case, law, seed):
+        data = original(case, law, seed)
+        data["integration"] = {**data["integration"], "dt": 0.01}
+        return data
+
+    monkeypatch.setattr(bench, "_scenario_data", coarse)
+    rough = bench.position_error(case, "coupled")
+    assert rough > 100 * max(fine, 1e-16) and rough > 1e-12  # 8.7e-12 vs 2.2e-14 here
