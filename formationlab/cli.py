@@ -121,6 +121,7 @@ class _Counter:
         self._start = self._last = 0.0
         self._printed = False
         self._done = self._total = 0
+        self._base: tuple[float, int] | None = None
 
     def __enter__(self) -> _Counter:
         self._start = self._last = time.monotonic()
@@ -137,23 +138,38 @@ class _Counter:
 
             self._bar = Progress(
                 SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-                MofNCompleteColumn(), TextColumn(self.unit), TimeElapsedColumn(),
-                TextColumn("ETA"), TimeRemainingColumn(), console=_err, transient=True,
+                MofNCompleteColumn(), TextColumn(self.unit), TextColumn("{task.fields[rate]}"),
+                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=_err,
+                transient=True,
             )  # fmt: skip
             self._bar.start()
-            self._task = self._bar.add_task(self.description, total=None)
+            self._task = self._bar.add_task(self.description, total=None, rate="")
         return self
+
+    def _rate(self, done: int) -> str:
+        """Units per second since the first update (a resumed job's earlier work not
+        counted), as text; empty until there is one."""
+        now = time.monotonic()
+        if self._base is None:
+            self._base = (now, done)
+            return ""
+        start, first = self._base
+        if done <= first or now <= start:
+            return ""
+        return f"{(done - first) / (now - start):.3g} {self.unit}/s"
 
     def __call__(self, done: int, total: int) -> None:
         self._done, self._total = done, total
+        rate = self._rate(done)
         if self._bar is not None:
-            self._bar.update(self._task, completed=done, total=total, refresh=True)
+            self._bar.update(self._task, completed=done, total=total, rate=rate, refresh=True)
             return
         now = time.monotonic()
         if not self.enabled or done <= 0 or done >= total or now - self._last < PLAIN_EVERY:
             return
         eta = (now - self._start) / done * (total - done)
-        self._line(f"{self.label}: {done}/{total} {self.unit}, ETA {_duration(eta)}")
+        speed = f", {rate}" if rate else ""
+        self._line(f"{self.label}: {done}/{total} {self.unit}{speed}, ETA {_duration(eta)}")
         self._last = now
 
     def _line(self, text: str) -> None:

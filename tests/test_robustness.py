@@ -623,7 +623,9 @@ def test_compare_prints_plain_progress_lines_when_stderr_is_not_a_terminal(tmp_p
     assert res.exit_code == 0, res.stdout + res.stderr
     lines = res.stderr.strip().splitlines()
     assert lines, "no progress at all"
-    assert all(re.fullmatch(r"compare: \d+/10 runs, ETA \d+ s", x) for x in lines[:-1]), lines
+    rate = r"(, [\d.e+-]+ runs/s)?"  # from the second update on
+    assert all(re.fullmatch(rf"compare: \d+/10 runs{rate}, ETA \d+ s", x) for x in lines[:-1])
+    assert any("runs/s" in x for x in lines[:-1]), lines
     assert re.fullmatch(r"compare: 10/10 runs in \d+ s", lines[-1])
     assert "\x1b" not in res.stderr  # no terminal control codes
 
@@ -633,7 +635,8 @@ def test_tune_prints_plain_progress_lines_when_stderr_is_not_a_terminal(plain_st
                  "--margin", "1")  # fmt: skip
     assert res.exit_code in (0, 1), res.stdout + res.stderr
     lines = res.stderr.strip().splitlines()
-    assert any(re.fullmatch(r"tune: \d+/21 steps, ETA \d+ s", x) for x in lines), lines
+    assert any(re.fullmatch(r"tune: \d+/21 steps(, [\d.e+-]+ steps/s)?, ETA \d+ s", x)
+               for x in lines), lines  # fmt: skip
     assert re.fullmatch(r"tune: 21/21 steps in \d+ s", lines[-1])
 
 
@@ -655,6 +658,7 @@ def test_on_a_terminal_compare_shows_runs_done_of_total_and_the_time_left(tmp_pa
     text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", screen.getvalue())  # without colours
     assert re.search(r"\b[1-5]/6 runs", text), text[-500:]
     assert "ETA" in text and "running line-forward: 6 settings" in text
+    assert re.search(r"[\d.]+ runs/s", text), text[-500:]
 
 
 def test_run_batch_reports_progress_and_gives_the_same_results():
