@@ -344,9 +344,12 @@ def _shards(base: Scenario, runs: Sequence[Run], size: int, predict: str) -> lis
     """Runs grouped by what lets them share a kernel call, in chunks of ``size``, each named
     by the hash of the base scenario, its runs and the row layout."""
     groups: dict[tuple, list[Run]] = {}
+    keys: dict[str, tuple] = {}  # per setting: the seed does not change the kernel call
     for run in runs:
-        key = _scenario(base, run).compile().batch_key()
-        groups.setdefault(key, []).append(run)
+        setting = json.dumps(run.values, sort_keys=True, default=str)
+        if setting not in keys:
+            keys[setting] = base.with_overrides(run.values).compile().batch_key()
+        groups.setdefault(keys[setting], []).append(run)
     base_text = json.dumps(base.resolved(), sort_keys=True, default=str)
     out = []
     for members in groups.values():
@@ -512,11 +515,11 @@ def _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size, pr
     }  # fmt: skip
     text = yaml.safe_dump(resolved, sort_keys=False, allow_unicode=True)
     (directory / "sweep.yaml").write_text(text, encoding="utf-8")
-    done = sum(len(s.runs) for s in shards if (parts / f"part-{s.key}.parquet").exists())
-    if progress is not None:
-        progress(done, len(runs))
     todo = [s for s in shards if not (parts / f"part-{s.key}.parquet").exists()]
     reused = len(shards) - len(todo)
+    done = len(runs) - sum(len(s.runs) for s in todo)
+    if progress is not None:
+        progress(done, len(runs))
     ran, failed = 0, {}
     for shard, rows, error in _execute(base, todo, predict, client):
         if error is None:

@@ -142,11 +142,15 @@ def _read(model: JumpModel) -> np.ndarray:
 def kronecker_operator(model: JumpModel, loss: float) -> np.ndarray:
     """𝓛 as a ``dim² × dim²`` matrix (row-major vec): for checking, and tiny models."""
     q = 1.0 - loss
-    mean = model.mean(q)
+    jumps = [t @ qq for t, qq in zip(model.T, model.Q, strict=True)]
+    return _dense_operator(model.mean(q), jumps, q * (1.0 - q))
+
+
+def _dense_operator(mean: np.ndarray, jumps: list[np.ndarray], spread: float) -> np.ndarray:
+    """``F̄⊗F̄ + q(1−q) Σ_e (T_eQ_e)⊗(T_eQ_e)``."""
     out = np.kron(mean, mean)
-    for t, qq in zip(model.T, model.Q, strict=True):
-        tq = t @ qq
-        out += q * (1.0 - q) * np.kron(tq, tq)
+    for tq in jumps:
+        out += spread * np.kron(tq, tq)
     return out
 
 
@@ -230,11 +234,9 @@ class _Loop:
         if np.linalg.cond(V) > 1e10:  # no eigenvector basis: the dense operator, if small
             if len(lam) > 40:
                 raise ValueError(f"no eigenvector basis of the {len(lam)}-state mean model")
-            dense = np.kron(red.mean, red.mean)
-            for e in range(model.Q.shape[0]):
-                b = slice(e * two_d, (e + 1) * two_d)
-                tq = red.T[:, b] @ red.Q[b]
-                dense += self.spread * np.kron(tq, tq)
+            blocks = [slice(e * two_d, (e + 1) * two_d) for e in range(model.Q.shape[0])]
+            jumps = [red.T[:, b] @ red.Q[b] for b in blocks]
+            dense = _dense_operator(red.mean, jumps, self.spread)
             self.dense = max(float(np.max(np.abs(np.linalg.eigvals(dense)))), red.left_out)
             return
         U = np.linalg.solve(V, red.T)  # dim × R
