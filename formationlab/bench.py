@@ -11,8 +11,9 @@ run is ``n_steps · N · batch`` robot-steps. With ``wall`` the kernel's wall ti
     sim_robot_seconds_per_s = n_steps · dt · N · batch / wall
 
 The last is what a user waits for (a step of 1 ms and one of 0.1 s are not the same work); it
-is quoted with ``max_position_error_m``, the accuracy of the run's integration against the
-same scenario at a ten times shorter dt (:func:`position_error`).
+is quoted with ``max_position_error_m``, the accuracy of the run's integration against a
+converged reference, the same scenario by RK4 at a ten times shorter dt
+(:func:`position_error`).
 
 Inputs are built by the simulator's own code (scenario data → ``simulation.prepare`` →
 ``simulation.engine_inputs``; a big batch repeats a few prepared teams); only
@@ -36,6 +37,11 @@ The cases, each with every law (see ``docs/benchmarks.md``):
 ``large-1k``, ``large-100k``
     one team of 1 000 (2 s simulated) and one of 100 000 (0.2 s), logging every 10 ticks; their
     ``ns_per_robot_step`` show how the cost per robot-step scales with the team size.
+``limit-single``, ``limit-batch``
+    the hand-written limit kernel (:mod:`formationlab.limit_kernel`: structure of arrays, batch
+    innermost, no trigonometric call, none of the engine's features) on the ``single`` and
+    ``batch`` cases with the coupled law; the coupled engine rows of those cases get
+    ``of_limit``, their robot-s/s as a fraction of the limit's, measured in the same run.
 ``recompile``
     what a live change costs: the built-in door crossing changed (a gain, the duration) or
     compiled afresh, to new kernel inputs (``gain_change_ms``, ``duration_change_ms``,
@@ -84,7 +90,7 @@ def registered_laws() -> tuple[str, ...]:
 
 
 #: Names of the case families, in run order (``cases=`` of :func:`run_benchmarks`).
-CASES = ("single", "single+latency+loss", "batch", "large", "recompile", "startup")
+CASES = ("single", "single+latency+loss", "batch", "large", "limit", "recompile", "startup")
 
 BASE_SCENARIO = "line-forward"
 LATENCY_LOSS = {"latency_own": 0.02, "latency_neighbour": 0.05, "loss": 0.2}
@@ -264,9 +270,10 @@ ACCURACY_ROBOTS, ACCURACY_S = 100, 10.0
 
 def position_error(case: Case, law: str) -> float:
     """The largest hand-point position error [m] of the case's integration: its scenario
-    (one team, at most :data:`ACCURACY_ROBOTS` robots for at most :data:`ACCURACY_S`) against
-    the same run with a ten times shorter ``dt`` (same control period and latencies), over
-    every logged row — the accuracy a throughput figure is quoted at."""
+    (one team, at most :data:`ACCURACY_ROBOTS` robots for at most :data:`ACCURACY_S`) against a
+    converged reference — the same run integrated by RK4 at a ten times shorter ``dt`` (same
+    control period and latencies; RK4 at 0.1 ms is converged to rounding) — over every
+    logged row: the accuracy a throughput figure is quoted at."""
     from formationlab.layout import LOG_COLUMNS
     from formationlab.simulation import simulate_batch, to_scenario
 
@@ -275,8 +282,10 @@ def position_error(case: Case, law: str) -> float:
         duration=min(case.duration, ACCURACY_S),
     )  # fmt: skip
     sc = to_scenario(_scenario_data(short, law, 0))
-    fine = sc.with_overrides({"integration.dt": sc.integration.dt / 10})
-    coarse, ref = simulate_batch([sc, fine])
+    reference = {"integration.dt": sc.integration.dt / 10}
+    if "integrator" in type(sc.model).model_fields:
+        reference["model.integrator"] = "rk4"
+    coarse, ref = simulate_batch([sc, sc.with_overrides(reference)])
     cols = [LOG_COLUMNS.index("hx"), LOG_COLUMNS.index("hy")]
     rows = min(len(coarse.log), len(ref.log))
     diff = coarse.log[:rows, :, cols] - ref.log[:rows, :, cols]
@@ -316,6 +325,58 @@ def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict
         "options": ", ".join(f"{k}={v:g}" for k, v in case.comms.items()),
         "diverged": timing.diverged,
     }
+
+
+def _limit_row(case: Case, budget_s: float, max_repeats: int) -> dict[str, Any]:
+    """The hand-written limit kernel (:mod:`formationlab.limit_kernel`) on ``case``'s batch
+    with the coupled law: the same arithmetic without the engine's features."""
+    from formationlab.limit_kernel import LimitRun
+
+    inp = engine_inputs(case, "coupled")
+    kernel = LimitRun(inp)
+    small = LimitRun(dataclasses.replace(inp, n_ticks=min(inp.n_ticks, WARMUP_TICKS)))
+    small.run()  # compiles (or loads) the kernel
+    best = math.inf
+    spent = 0.0
+    repeats = 0
+    while repeats < max_repeats and (repeats == 0 or spent < budget_s):
+        t0 = time.perf_counter()
+        kernel.run()
+        wall = time.perf_counter() - t0
+        best = min(best, wall)
+        spent += wall
+        repeats += 1
+    n_steps = inp.n_ticks * inp.steps_per_tick
+    robot_steps = n_steps * case.n_robots * case.batch
+    return {
+        "case": f"limit-{case.case}",
+        "law": "coupled",
+        "n_robots": case.n_robots,
+        "batch": case.batch,
+        "steps_per_s": n_steps / best,
+        "robot_steps_per_s": robot_steps / best,
+        "ns_per_robot_step": 1e9 * best / robot_steps,
+        "sim_robot_seconds_per_s": robot_steps * inp.dt / best,
+        "max_position_error_m": None,
+        "n_steps": n_steps,
+        "sim_time_s": n_steps * inp.dt,
+        "wall_s": best,
+        "repeats": repeats,
+        "dt_s": inp.dt,
+        "control_period_s": inp.dt * inp.steps_per_tick,
+        "log_every": None,
+        "options": "",
+    }
+
+
+def _with_limit_ratios(rows: list[dict[str, Any]]) -> None:
+    """``of_limit`` on the coupled engine rows: their robot-s/s over the limit kernel's on the
+    same case, measured in the same run (a ratio survives a noisy, shared machine)."""
+    limits = {r["case"][len("limit-") :]: r for r in rows if r["case"].startswith("limit-")}
+    for row in rows:
+        limit = limits.get(row["case"])
+        if limit is not None and row["law"] == "coupled":
+            row["of_limit"] = row["sim_robot_seconds_per_s"] / limit["sim_robot_seconds_per_s"]
 
 
 def _startup_row(repeats: int) -> dict[str, Any]:
@@ -429,7 +490,8 @@ def _progress_line(row: dict[str, Any]) -> str:
         )
     return (
         f"{row['case']:<19} {row['law']:<9} N={row['n_robots']:<6} B={row['batch']:<4} "
-        f"{row['steps_per_s']:8.3g} steps/s {row['robot_steps_per_s']:8.3g} robot-steps/s "
+        f"{row['sim_robot_seconds_per_s']:8.3g} robot-s/s "
+        f"{row['robot_steps_per_s']:8.3g} robot-steps/s "
         f"{row['ns_per_robot_step']:5.1f} ns ({row['wall_s']:.3f} s)"
     )
 
@@ -473,6 +535,10 @@ def run_benchmarks(
     for case in case_specs(quick, scale, cases):
         for law in registered_laws() if laws is None else laws:
             emit(_engine_row(case, law, budget_s, MAX_REPEATS))
+    if "limit" in cases:
+        for case in case_specs(quick, scale, ("single", "batch")):
+            emit(_limit_row(case, budget_s, MAX_REPEATS))
+    _with_limit_ratios(rows)
     if "recompile" in cases:
         emit(_recompile_row(10 if quick else 30))
     if "startup" in cases:
@@ -536,6 +602,7 @@ _COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
     ("robot-s\n/s", lambda r: _si(r.get("sim_robot_seconds_per_s"))),
     ("position\nerror m", lambda r: _num(r.get("max_position_error_m"), ".1e")),
     ("ns per\nrobot-\nstep", lambda r: _num(r.get("ns_per_robot_step"), ".1f")),
+    ("of\nlimit", lambda r: _num(r.get("of_limit"), ".2f")),
 )
 
 

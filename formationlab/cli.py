@@ -283,20 +283,31 @@ def sweep(
     workers: Annotated[
         int | None, typer.Option("--workers", help="run on a local Dask cluster of N workers")
     ] = None,
+    keep: Annotated[
+        str | None,
+        typer.Option(
+            "--keep",
+            help="none (the table only), summary (also DIR/summary.html) or every=K (also each "
+            "run's trajectory, one logged row in K, in DIR/trajectories/) [none]",
+        ),
+    ] = None,
     set_: Annotated[list[str] | None, typer.Option("--set", help="base override")] = None,
 ) -> None:
     """Run a grid (and random samples) of settings × seeds in shards into a Parquet dataset
-    DIR/runs/part-*.parquet, with DIR/summary.html; rerunning skips the shards already
-    written. SCENARIO may be a sweep file (base, axes, seeds, …; DIR/sweep.yaml is one): the
-    options then add axes or replace its settings.
+    DIR/runs/part-*.parquet (with --keep summary also DIR/summary.html, with --keep every=K
+    also the trajectories); rerunning skips the shards already written. SCENARIO may be a
+    sweep file (base, axes, seeds, …; DIR/sweep.yaml is one): the options then add axes or
+    replace its settings.
 
     Exits 1 when a shard failed twice (recorded in DIR/failed/; the others are written)."""
     from formationlab.sweep import (
         is_sweep_file,
         parse_axis,
+        parse_keep,
         plan_runs,
         read_sweep_file,
         read_table,
+        trajectory_folder,
     )
     from formationlab.sweep import sweep as run_sweep
     from formationlab.yamlio import load_file
@@ -318,10 +329,11 @@ def sweep(
         if not axes:
             raise ConfigError("--grid", None, "at least one --grid or --random axis")
         options = {"seeds": seeds, "samples": samples, "sampling": sampling,
-                   "shard_size": shard_size, "predict": predict}  # fmt: skip
+                   "shard_size": shard_size, "predict": predict, "keep": keep}  # fmt: skip
         defaults = {"seeds": 1, "samples": 0, "sampling": "random", "shard_size": 256,
-                    "predict": "verdict"}  # fmt: skip
+                    "predict": "verdict", "keep": "none"}  # fmt: skip
         chosen = {k: v if v is not None else given.get(k, defaults[k]) for k, v in options.items()}
+        chosen["keep"] = parse_keep(chosen["keep"], "--keep")  # before anything runs
         total = len(plan_runs(sc, axes, chosen["seeds"], chosen["samples"], chosen["sampling"]))
         directory = Path("runs") / f"{sc.name}-sweep" if out is None else out
         counter = _Counter("sweep", f"sweeping {sc.name}: {total} runs", "runs")
@@ -342,7 +354,11 @@ def sweep(
         highlight=False,
     )
     _out.print(f"table: {result.directory / 'runs'}", highlight=False)
-    _out.print(f"summary: {result.directory / 'summary.html'}", highlight=False)
+    if result.keep.summary:
+        _out.print(f"summary: {result.directory / 'summary.html'}", highlight=False)
+    if result.keep.every is not None:
+        folder = trajectory_folder(result.directory, result.keep.every)
+        _out.print(f"trajectories: {folder}", highlight=False)
     for key, error in result.failed.items():
         _err.print(f"shard {key} failed: {error}", markup=False, highlight=False)
     raise typer.Exit(1 if result.failed else 0)
@@ -351,7 +367,9 @@ def sweep(
 @app.command()
 def compare(
     scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
-    vary: Annotated[list[str], typer.Option("--vary", help="key=v1,v2,… (repeat for a grid)")],
+    vary: Annotated[
+        list[str], typer.Option("--vary", help="key=v1,v2,… or key=a:b:n (repeat for a grid)")
+    ],
     out: Annotated[str | None, typer.Option("--out", help="output directory")] = None,
     set_: Annotated[list[str] | None, typer.Option("--set", help="base override")] = None,
 ) -> None:
@@ -359,7 +377,7 @@ def compare(
 
     Exits 1 when any run diverged or collided (the files are still written)."""
     from formationlab.compare import compare as run_compare
-    from formationlab.compare import expand_grid, parse_vary
+    from formationlab.compare import grid_size, parse_vary
 
     directory: Any = out
     try:
@@ -368,7 +386,7 @@ def compare(
         sc.with_overrides(fixed)  # a bad --set is refused before the grid is read
         grid = parse_vary(vary)
         directory = Path("runs") / f"{sc.name}-compare" if out is None else out
-        runs = len(expand_grid(grid))
+        runs = grid_size(grid)
         counter = _Counter("compare", f"running {sc.name}: {runs} settings", "runs")
         with RunDir(directory, field="--out") as folder:
             with counter:

@@ -1,9 +1,17 @@
 """Compare settings: run a grid of overrides of one scenario as a batch (the paper's Figs. 7–12).
 
+A thin user of :mod:`formationlab.sweep`: the ``--vary`` axes are read by its
+:func:`~formationlab.sweep.parse_axis`, the runs planned and checked by its
+:func:`~formationlab.sweep.plan_runs` and simulated by its shard runner
+(:func:`~formationlab.sweep.simulate_runs`); what is compare's own is the result — rows,
+``compare.csv``, the overlaid plots and the report.
+
 Examples
 --------
+>>> from formationlab.sweep import plan_runs
+>>> from formationlab.catalogue import get_scenario
 >>> grid = parse_vary(["law.kf=0.1,0.5", "comms.order=synchronous,sequential"])
->>> [dict(g) for g in expand_grid(grid)][:2]
+>>> [r.values for r in plan_runs(get_scenario("line-forward"), grid)][:2]
 [{'law.kf': 0.1, 'comms.order': 'synchronous'}, {'law.kf': 0.1, 'comms.order': 'sequential'}]
 """
 
@@ -11,56 +19,39 @@ from __future__ import annotations
 
 import csv
 import io
-import itertools
+import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from formationlab.errors import ConfigError
 from formationlab.result import BatchResult
 from formationlab.scenario import Scenario
-from formationlab.yamlio import YAMLSyntaxError, key_path, load_text
+from formationlab.sweep import (
+    Axis,
+    Progress,
+    check_distinct,
+    parse_axis,
+    plan_runs,
+    setting_label,
+    simulate_runs,
+)
 
-__all__ = ["Comparison", "Progress", "compare", "expand_grid", "parse_vary", "run_batch"]
-
-#: ``progress(done, total)``: runs finished so far out of all of them.
-Progress = Callable[[int, int], None]
-
-
-def parse_vary(items: Sequence[str]) -> list[tuple[str, list[Any]]]:
-    """``["law.kf=0.1,0.5"]`` → ``[("law.kf", [0.1, 0.5])]`` (each value read as YAML)."""
-    grid = []
-    for item in items:
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or not key or not text.strip():
-            raise ConfigError("--vary", item, "key.path=v1,v2,…")
-        key = key_path(key, field="--vary")
-        values = []
-        for part in text.split(","):
-            try:
-                values.append(load_text(part, source=f"--vary {key}"))
-            except YAMLSyntaxError:
-                raise ConfigError(f"--vary {key}", part, "a YAML value") from None
-        grid.append((key, values))
-    keys = [k for k, _ in grid]
-    if len(set(keys)) != len(keys):
-        raise ConfigError("--vary", keys, "each key varied once")
-    return grid
+__all__ = ["Comparison", "Progress", "compare", "grid_size", "parse_vary"]
 
 
-def expand_grid(grid: Sequence[tuple[str, list[Any]]]) -> list[dict[str, Any]]:
-    """Every combination of the varied values, the last key varying fastest."""
-    keys = [k for k, _ in grid]
-    return [
-        dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(v for _, v in grid))
-    ]
+def parse_vary(items: Sequence[str]) -> list[Axis]:
+    """``["law.kf=0.1,0.5"]`` → one axis of ``law.kf`` with the values 0.1 and 0.5 (each
+    value read as YAML; ``key=a:b:n`` gives n values from a to b, as ``sweep --grid``)."""
+    axes = [parse_axis(item, "--vary") for item in items]
+    check_distinct(axes, "--vary")
+    return axes
 
 
-def _label(overrides: dict[str, Any]) -> str:
-    return ", ".join(f"{k}={v}" for k, v in overrides.items()) or "base"
+def grid_size(grid: Sequence[Axis]) -> int:
+    """How many runs the grid makes: the product of its axes' lengths."""
+    return math.prod(len(a.values) for a in grid)
 
 
 @dataclass
@@ -73,7 +64,7 @@ class Comparison:
 
     @property
     def labels(self) -> list[str]:
-        return [_label(o) for o in self.overrides]
+        return [setting_label(o) for o in self.overrides]
 
     def rows(self) -> list[dict[str, Any]]:
         """One row per run: the varied values, then the team metrics."""
@@ -120,17 +111,18 @@ class Comparison:
 
 def compare(
     base: Scenario,
-    grid: Sequence[tuple[str, list[Any]]],
+    grid: Sequence[Axis],
     progress: Progress | None = None,
     fixed: dict[str, Any] | None = None,
 ) -> Comparison:
-    """Run ``base`` once per combination of ``grid`` (one batch where the runs allow it).
+    """Run ``base`` once per combination of ``grid`` (:func:`parse_vary`; the last axis
+    varying fastest), in as few kernel calls as the runs allow.
 
     ``fixed`` overrides (the CLI's ``--set``) go into every run together with its grid values,
     in one change: a row that switches ``law.name`` starts from that law's defaults and still
     takes the fixed gains — or, for a gain that law does not have, the comparison is refused
     (a ConfigError naming the row's law and the gain) before anything runs.
-    ``progress(done, total)`` is called as runs finish (see :func:`run_batch`).
+    ``progress(done, total)`` is called from the start (0 done) and after every kernel call.
 
     Examples
     --------
@@ -142,25 +134,7 @@ def compare(
     [3.0, 3.0]
     """
     fixed = dict(fixed or {})
-    overrides = expand_grid(grid)
-    scenarios = []
-    for o in overrides:
-        try:
-            scenarios.append(base.with_overrides({**fixed, **o}))
-        except ConfigError as exc:
-            where = f"in the run {_label(o)}"
-            hint = f"{exc.hint}; {where}" if exc.hint else where
-            raise ConfigError(exc.field, exc.value, exc.expected, hint) from None
+    runs = plan_runs(base, grid, fixed=fixed)  # every row checked before anything runs
+    results = simulate_runs(base, runs, fixed=fixed, progress=progress)
     shown = base.with_overrides(fixed) if fixed else base
-    return Comparison(shown, overrides, run_batch(scenarios, progress))
-
-
-def run_batch(scenarios: Sequence[Any], progress: Progress | None = None) -> BatchResult:
-    """:func:`~formationlab.simulation.simulate_batch`, reporting ``progress(done, total)``
-    from the start (0 done) and after every kernel call."""
-    from formationlab.simulation import simulate_batch
-
-    scenarios = list(scenarios)
-    if progress is not None:
-        progress(0, len(scenarios))
-    return simulate_batch(scenarios, progress=progress)
+    return Comparison(shown, [r.values for r in runs], results)

@@ -25,12 +25,14 @@ The engine knows arrays only; :mod:`formationlab.compiled` builds them from a sc
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
 from numba import types
+from numba.core.types import WrapperAddressProtocol
 
 from formationlab.laws.base import LAW_SIGNATURE
 from formationlab.layout import (
@@ -147,7 +149,7 @@ KERNEL_SIGNATURE = types.void(
 )
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _quintic(u):
     """C² smoothstep σ = 10u³ − 15u⁴ + 6u⁵ and its first two derivatives."""
     if u <= 0.0:
@@ -162,7 +164,7 @@ def _quintic(u):
     )
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _offset_at(t, j, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, out):
     """Slot offset of robot j at time t and its two time derivatives → out[0:6]."""
     s = n_fired - 1
@@ -184,7 +186,7 @@ def _offset_at(t, j, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, out):
         out[4 + a] = ddsig / (duration * duration) * delta
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _desired(row, c, s, off, out):
     """Desired hand point, velocity, acceleration from the frame row and a slot offset.
 
@@ -207,7 +209,7 @@ def _desired(row, c, s, off, out):
     out[5] = row[FR_AY] + wd * rx - w * w * ry + 2.0 * w * qx + ay
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def desired_rows(frame, offsets):
     """Desired hand point, velocity, acceleration ``(R, N, 6)`` for static offsets ``(N, 2)``
     at frame rows ``(R, N_FRAME)``: the kernel's own formula, for code outside the kernel."""
@@ -224,7 +226,7 @@ def desired_rows(frame, offsets):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _point_segments_distance(px, py, geom, n_geom):
     best = math.inf
     for g in range(n_geom):
@@ -242,7 +244,7 @@ def _point_segments_distance(px, py, geom, n_geom):
     return best
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _trigger_met(s, t, pos, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
     kind = sw_int_b[s, SI_KIND]
     if kind == SW_TIME:
@@ -264,7 +266,7 @@ def _trigger_met(s, t, pos, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
     return True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _integrate(i0, i1, st, rp, u, advance, dt, steps, step, hist, depth, trace, buffered, noise,
                noisy, seed):  # fmt: skip
     """Advance robots i0…i1−1 over one control period with their inputs held (zero-order
@@ -280,7 +282,7 @@ def _integrate(i0, i1, st, rp, u, advance, dt, steps, step, hist, depth, trace, 
             _store_measurement(hist, 0, i, st[i], noise, noisy, seed, step + steps)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _store_measurement(hist, slot, i, state, noise, noisy, seed, at):
     """What robot i's sensors report at physics step ``at``: the true state plus Gaussian
     noise, a pure function of (seed, at, i, column) (:mod:`formationlab.rng`)."""
@@ -292,7 +294,7 @@ def _store_measurement(hist, slot, i, state, noise, noisy, seed, at):
                 hist[slot, i, c] += noise[c] * normal(seed, NOISE, at, i * MAX_STATE + c)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _sample(
     j, at, now, noisy, feedforward, hist, depth, rp, hand, st, hand_now, ref_now, frames,
     frame_id, n_frame_steps, dt, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off, ref,
@@ -337,7 +339,7 @@ def _sample(
 _BLOCK = 256
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed):
     """Robot j's message over ``edge`` at tick k arrives, unless lost (then the last one is
     kept); whether it is lost is a pure function of (seed, k, edge)."""
@@ -348,7 +350,7 @@ def _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed):
         recv_v[edge, 1] = nb_err[j, 3]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _own_errors(i, own_err, eh, ev):
     eh[i, 0] = own_err[i, 0]
     eh[i, 1] = own_err[i, 1]
@@ -356,7 +358,7 @@ def _own_errors(i, own_err, eh, ev):
     ev[i, 1] = own_err[i, 3]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _actuate(i0, i1, nu, ref_now, own_meas, rp, u, feedforward, actuate):
     """Feed-forward, then the robot model's linearization at the measured states and limits."""
     if feedforward:
@@ -366,7 +368,7 @@ def _actuate(i0, i1, nu, ref_now, own_meas, rp, u, feedforward, actuate):
     actuate(rp, own_meas, nu, u, i0, i1)
 
 
-@nb.njit(KERNEL_SIGNATURE, cache=True, parallel=True)
+@nb.njit(KERNEL_SIGNATURE, cache=True, parallel=True, error_model="numpy")
 def _run_teams(
     state, robot_par, hand, actuate, advance, view, law, law_params, law_state, nbr_ptr,
     nbr_idx, frames, shapes, sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
@@ -557,6 +559,33 @@ def _run_teams(
             status[b, ST_TICKS] = k
 
 
+class _FunctionValue(WrapperAddressProtocol):
+    """A compiled function handed to the kernel as a first-class function value, its address
+    resolved once. Numba resolves a dispatcher argument's address on every call (two Python
+    lookups per function, ~0.1 ms each: with five functions most of a short chunk's cost)."""
+
+    def __init__(self, dispatcher, signature) -> None:
+        compiled = dispatcher.get_compile_result(signature)
+        self._address = compiled.library.get_pointer_to_function(
+            compiled.fndesc.llvm_cfunc_wrapper_name
+        )
+        self._signature = signature
+        self._dispatcher = dispatcher  # keeps the machine code alive
+        self._numba_type_ = types.FunctionType(signature)  # typeof's fast path, built once
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+    def signature(self):
+        return self._signature
+
+
+@functools.cache
+def function_value(dispatcher, signature) -> _FunctionValue:
+    """``dispatcher`` compiled for ``signature``, as the kernel receives it."""
+    return _FunctionValue(dispatcher, signature)
+
+
 @dataclass
 class EngineInputs:
     """Everything the kernel needs, as arrays (see :data:`KERNEL_SIGNATURE` for shapes).
@@ -723,11 +752,11 @@ def run_engine(
         _run_teams(
             carry.state,
             _c(inp.robot_par, np.float64),
-            model.hand_kernel,
-            model.actuate_kernel,
-            model.advance_kernel,
-            model.view_kernel,
-            inp.law,
+            function_value(model.hand_kernel, HAND_SIGNATURE),
+            function_value(model.actuate_kernel, ACTUATE_SIGNATURE),
+            function_value(model.advance_kernel, ADVANCE_SIGNATURE),
+            function_value(model.view_kernel, VIEW_SIGNATURE),
+            function_value(inp.law, LAW_SIGNATURE),
             _c(inp.law_params, np.float64),
             carry.law_state,
             _c(inp.nbr_ptr, np.int64),

@@ -61,7 +61,7 @@ MIN_EFFECT = math.log(1.25)
 CONFIDENCE = 0.95
 #: Seeds per cell by default (the initial perturbation of each run).
 SEEDS = 3
-#: Runs simulated together (one batched call, their logs in memory at once: ~0.5 GB).
+#: Runs per shard (simulated together, their logs in memory at once: ~0.5 GB).
 _BATCH = 128
 #: Measures that ignore the start-up transient (the seeded initial perturbation): from this time.
 LATE_FROM_S = 10.0
@@ -82,6 +82,11 @@ class Run:
         names = ("form", "seed", "law", "formation", "behaviour", "condition", "variant")
         late = {k: v for k, v in self.late.items() if not isinstance(v, list)}
         return {**dict(zip(names, self.key, strict=True)), **self.team, **late}
+
+
+def measures(res) -> tuple[dict[str, Any], dict[str, Any]]:
+    """What a run keeps of its result: its team metrics and its :func:`late_measures`."""
+    return res.metrics()["team"], late_measures(res)
 
 
 def late_measures(res) -> dict[str, Any]:
@@ -448,8 +453,12 @@ def reproduce(
     progress: Callable[[str], None] | None = None,
 ) -> Reproduction:
     """Run the matrix in both forms over ``seeds`` seeds and check every claim of
-    :data:`CLAIMS` (a subset of :data:`CONDITIONS` reads each claim under those given)."""
-    from formationlab.simulation import simulate_batch
+    :data:`CLAIMS` (a subset of :data:`CONDITIONS` reads each claim under those given).
+
+    The cases run through the sweep's shard runner
+    (:func:`~formationlab.sweep.simulate_in_shards`): those that share a kernel call together,
+    :data:`_BATCH` at most, each run's measures taken as its shard finishes."""
+    from formationlab.sweep import simulate_in_shards
 
     conditions = CONDITIONS if conditions is None else conditions
     if "ideal" not in conditions:
@@ -465,14 +474,11 @@ def reproduce(
         progress("matching the laws' decay rates" if "matched_decay" in conditions
                  else "building the runs")  # fmt: skip
     keys, scenarios = zip(*_cases(conditions, forms, seeds, duration_scale), strict=True)
+    counted = None if progress is None else _simulations(progress)
+    measured = simulate_in_shards(scenarios, measures, size=_BATCH, progress=counted)
     runs: dict[tuple, Run] = {}
-    # in batches that fit in memory (each run's log is kept until its measures are taken)
-    for start in range(0, len(scenarios), _BATCH):
-        if progress:
-            progress(f"simulations {start}/{len(scenarios)}")
-        part = slice(start, start + _BATCH)
-        for key, res in zip(keys[part], simulate_batch(list(scenarios[part])), strict=True):
-            runs[key] = Run(key, team=res.metrics()["team"], late=late_measures(res))
+    for key, (team, late) in zip(keys, measured, strict=True):
+        runs[key] = Run(key, team=team, late=late)
     effects: dict[tuple[str, str], dict[str, Effect]] = {}
     verdicts: dict[tuple[str, str], tuple[str, str]] = {}
     for claim in CLAIMS:
@@ -490,6 +496,11 @@ def reproduce(
             effects[(claim.id, form)] = per
             verdicts[(claim.id, form)] = verdict(claim, per)
     return Reproduction(list(runs.values()), effects, verdicts, forms, seeds, conditions)
+
+
+def _simulations(progress: Callable[[str], None]) -> Callable[[int, int], None]:
+    """``progress(done, total)`` of the shard runner as reproduce's stage text."""
+    return lambda done, total: progress(f"simulations {done}/{total}")
 
 
 def check_seeds(seeds: Any, field: str = "seeds") -> int:

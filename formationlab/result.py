@@ -523,6 +523,37 @@ class SimulationResult:
             _write_world(self.world, root / WORLD_FILE)
         _write_metrics(metrics, root / METRICS_FILE)
 
+    def trajectory_table(self, every: int = 1) -> pa.Table:
+        """The rows of ``trajectory.parquet`` — every ``every``-th logged row (rows 0, K, 2K,
+        …) — as a pyarrow Table with the file's columns and types, without its metadata.
+
+        Parameters
+        ----------
+        every : int
+            Keep one logged row in ``every`` (≥ 1).
+
+        Returns
+        -------
+        pyarrow.Table
+            One row per robot per kept sample, ordered by ``t`` then ``robot``.
+
+        Examples
+        --------
+        >>> from formationlab.simulation import simulate
+        >>> res = simulate("line-forward", integration__duration=1.0)
+        >>> table = res.trajectory_table(every=10)
+        >>> table.column_names[:4], table.num_rows == len(res.t[::10]) * res.n_robots
+        (['t', 'robot', 'x', 'y'], True)
+        """
+        import pyarrow as pa  # lazy: pyarrow adds 0.1 s to start-up
+
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ConfigError("every", every, "a whole number ≥ 1")
+        columns = _trajectory_arrays(self, slice(None, None, every))
+        return pa.Table.from_arrays(
+            [pa.array(c) for c in columns], schema=pa.schema(_trajectory_fields(self))
+        )
+
     @classmethod
     def load(cls, directory: str | os.PathLike[str]) -> SimulationResult:
         """Read a result saved by :meth:`save` (equal to the saved one, see the class).
@@ -572,11 +603,32 @@ def _trajectory_schema(result: SimulationResult) -> pa.Schema:
         "event_times": [None if s is None else _encode_float(s) for s in result.event_times],
     }
     text = json.dumps(meta, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return pa.schema(_trajectory_fields(result), metadata={METADATA_KEY: text})
+
+
+def _trajectory_fields(result: SimulationResult) -> list[pa.Field]:
+    """The columns of ``trajectory.parquet`` for this result: :data:`TRAJECTORY_COLUMNS`, then
+    :data:`CLEARANCE_COLUMN` when the run has a world."""
+    import pyarrow as pa  # lazy: pyarrow adds 0.1 s to start-up
+
     fields = [pa.field("t", pa.float64(), nullable=False), pa.field("robot", pa.int32(), False)]
     fields += [pa.field(name, pa.float64(), nullable=False) for name in LOG_COLUMNS]
     if result.clearance is not None:
         fields.append(pa.field(CLEARANCE_COLUMN, pa.float64(), nullable=False))
-    return pa.schema(fields, metadata={METADATA_KEY: text})
+    return fields
+
+
+def _trajectory_arrays(result: SimulationResult, rows: slice) -> list[np.ndarray]:
+    """The long-format columns of the logged rows ``rows`` (one entry per row and robot, ordered
+    by ``t`` then ``robot``), in the order of :func:`_trajectory_fields`."""
+    t, block = result.t[rows], result.log[rows]
+    count, n = block.shape[0], result.n_robots
+    robot = np.arange(1, n + 1, dtype=np.int32)
+    columns = [np.repeat(t, n), np.tile(robot, count)]
+    columns += [np.ascontiguousarray(block[:, :, k]).reshape(-1) for k in range(block.shape[2])]
+    if result.clearance is not None:
+        columns.append(np.ascontiguousarray(result.clearance[rows]).reshape(-1))
+    return columns
 
 
 def _write_trajectory(result: SimulationResult, path: Path) -> None:
@@ -586,7 +638,6 @@ def _write_trajectory(result: SimulationResult, path: Path) -> None:
     schema = _trajectory_schema(result)
     rows, n = result.n_rows, result.n_robots
     step = max(1, _ROW_GROUP // n)
-    robot = np.arange(1, n + 1, dtype=np.int32)
     with pq.ParquetWriter(
         path,
         schema,
@@ -597,17 +648,9 @@ def _write_trajectory(result: SimulationResult, path: Path) -> None:
         write_statistics=True,
     ) as writer:
         for start in range(0, rows, step):
-            block = result.log[start : start + step]
-            count = block.shape[0]
-            columns = [np.repeat(result.t[start : start + count], n), np.tile(robot, count)]
-            columns += [
-                np.ascontiguousarray(block[:, :, k]).reshape(-1) for k in range(block.shape[2])
-            ]
-            if result.clearance is not None:
-                gap = result.clearance[start : start + count]
-                columns.append(np.ascontiguousarray(gap).reshape(-1))
+            columns = _trajectory_arrays(result, slice(start, start + step))
             table = pa.Table.from_arrays([pa.array(c) for c in columns], schema=schema)
-            writer.write_table(table, row_group_size=count * n)
+            writer.write_table(table, row_group_size=len(columns[0]))
 
 
 def _write_metrics(metrics: dict[str, Any], path: Path) -> None:

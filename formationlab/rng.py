@@ -42,27 +42,27 @@ _S11 = np.uint64(11)
 _TWO_M53 = 2.0**-53
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _mix(z):
     z = (z ^ (z >> _S30)) * _M1
     z = (z ^ (z >> _S27)) * _M2
     return z ^ (z >> _S31)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _bits(seed, stream, a, b):
     z = _mix(seed + _GAMMA * np.uint64(stream))
     z = _mix(z + _GAMMA * np.uint64(a))
     return _mix(z + _GAMMA * np.uint64(b))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def uniform(seed, stream, a, b):
     """A uniform number in [0, 1) for the counter ``(seed, stream, a, b)`` (a, b ≥ 0)."""
     return float(_bits(seed, stream, a, b) >> _S11) * _TWO_M53
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def normal(seed, stream, a, b):
     """A standard normal number for the counter ``(seed, stream, a, b)`` (Box–Muller)."""
     z = _bits(seed, stream, a, b)

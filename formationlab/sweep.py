@@ -12,9 +12,18 @@ grid) and run as one batch; each shard is written as ``DIR/runs/part-<hash>.parq
 row per run: its index, every varied value, the seed, every DESIGN §6 team metric, and the
 predictor's verdict — on request its critical values too — for its setting), named by the
 hash of what it runs — so rerunning the same sweep skips the shards already written, and a
-killed sweep loses at most the shard in flight. ``DIR/sweep.yaml`` is the resolved sweep,
-``DIR/summary.html`` its pictures (:mod:`formationlab.viz.sweep_summary`). The table does
-not depend on the shard size: each run is the same whoever it is batched with.
+killed sweep loses at most the shard in flight. ``DIR/sweep.yaml`` is the resolved sweep;
+``--keep`` says what else is written: nothing (``none``, the default), ``DIR/summary.html``
+(``summary``: its pictures, :mod:`formationlab.viz.sweep_summary`), or also every run's
+trajectory, one logged row in K (``every=K``), as ``DIR/trajectories/every=K/part-<hash>.parquet``
+(the same shards, the columns of ``trajectory.parquet`` after ``run``). The table does not
+depend on the shard size: each run is the same whoever it is batched with.
+
+The shard runner is the one path by which a grid of runs meets the simulator:
+:func:`simulate_in_shards` groups scenarios that share a kernel call into shards and runs each
+as one batched call; :func:`run_shard` (a sweep's shard: rows and kept trajectories),
+:func:`formationlab.compare.compare` (through :func:`simulate_runs`) and
+:func:`formationlab.reproduce.reproduce` use it.
 
 Examples
 --------
@@ -24,6 +33,8 @@ Examples
 ('synchronous', 'sequential')
 >>> parse_axis("law.kg=log:0.1:10", "--random").kind
 'log_uniform'
+>>> parse_keep("every=10").every, parse_keep("summary").summary
+(10, True)
 """
 
 from __future__ import annotations
@@ -33,7 +44,7 @@ import itertools
 import json
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,16 +56,29 @@ from formationlab.scenario import Scenario
 from formationlab.yamlio import YAMLSyntaxError, key_path, load_text
 
 __all__ = [
+    "KEEPS",
     "PREDICTIONS",
     "SAMPLINGS",
     "Axis",
+    "Keep",
     "Run",
+    "ShardOutput",
     "SweepResult",
+    "check_distinct",
+    "check_setting",
     "is_sweep_file",
     "parse_axis",
+    "parse_keep",
     "plan_runs",
     "read_sweep_file",
     "read_table",
+    "read_trajectories",
+    "run_scenario",
+    "run_shard",
+    "setting_label",
+    "shard_indices",
+    "simulate_in_shards",
+    "simulate_runs",
     "sweep",
 ]
 
@@ -66,8 +90,14 @@ SAMPLINGS = ("random", "latin", "sobol")
 PREDICTIONS = ("none", "verdict", "bounds")
 #: Runs per shard, at most (a shard is one kernel call and one Parquet file).
 SHARD_SIZE = 256
-#: Bump when a row's meaning changes: finished shards of an older layout are not reused.
-LAYOUT = 2
+#: Bump when a row's meaning or the physics changes: finished shards of an older layout are
+#: not reused (3: the unicycle's ticks solved exactly).
+LAYOUT = 3
+#: What a sweep keeps beside its runs table (``--keep``): nothing else; ``DIR/summary.html``;
+#: also every run's trajectory, one logged row in K.
+KEEPS = ("none", "summary", "every=K")
+#: The folder of the kept trajectories, one hive partition ``every=K`` per rate kept.
+TRAJECTORIES = "trajectories"
 
 #: ``progress(done, total)``: runs finished so far out of all of them.
 Progress = Callable[[int, int], None]
@@ -112,12 +142,13 @@ def _number(text: str, field_name: str, item: str) -> float:
 
 
 def parse_axis(item: str, option: str) -> Axis:
-    """``key=a:b:n`` (n values from a to b), ``key=v1,v2,…`` (YAML values) for ``--grid``;
-    ``key=lo:hi`` (uniform) or ``key=log:lo:hi`` (log-uniform) for ``--random``."""
+    """``key=a:b:n`` (n values from a to b), ``key=v1,v2,…`` (YAML values) for ``--grid``
+    (and ``compare``'s ``--vary``); ``key=lo:hi`` (uniform) or ``key=log:lo:hi``
+    (log-uniform) for ``--random``. Errors name ``option``."""
     key, sep, text = item.partition("=")
     key, text = key.strip(), text.strip()
     if not sep or not key or not text:
-        form = "key=a:b:n or key=v1,v2,…" if option == "--grid" else "key=lo:hi or key=log:lo:hi"
+        form = "key=lo:hi or key=log:lo:hi" if option == "--random" else "key=a:b:n or key=v1,v2,…"
         raise ConfigError(option, item, form)
     key = key_path(key, field=option)
     where = f"{option} {key}"
@@ -163,7 +194,10 @@ def _one_type(values: Sequence[Any]) -> tuple[Any, ...]:
 
 #: The keys of a sweep file (``formationlab sweep sweep.yaml``); ``runs`` is what a resolved
 #: file records and is not read back.
-FILE_KEYS = ("base", "set", "axes", "seeds", "samples", "sampling", "predict", "shard_size", "runs")
+FILE_KEYS = ("base", "set", "axes", "seeds", "samples", "sampling", "predict", "shard_size",
+             "keep", "runs")  # fmt: skip
+#: The settings of a sweep file (beside its base and axes).
+_SETTINGS = ("seeds", "samples", "sampling", "predict", "shard_size", "keep")
 _AXIS_KINDS = ("values", "grid", "uniform", "log_uniform")
 
 
@@ -173,7 +207,7 @@ class SweepFile:
 
     base: Scenario
     axes: tuple[Axis, ...]
-    settings: dict[str, Any]  # seeds, samples, sampling, predict, shard_size — as given
+    settings: dict[str, Any]  # seeds, samples, sampling, predict, shard_size, keep — as given
 
 
 def is_sweep_file(data: Any) -> bool:
@@ -193,6 +227,7 @@ def read_sweep_file(data: dict[str, Any], source: str = "sweep file") -> SweepFi
         samples: 16
         sampling: latin
         seeds: 3
+        keep: every=10                 # none (default), summary, or every=K
 
     (``DIR/sweep.yaml`` of a sweep is such a file: rerun it to resume or repeat the sweep.)
     Errors name the field (``axes[2].grid``) as the scenario's do.
@@ -217,12 +252,13 @@ def read_sweep_file(data: dict[str, Any], source: str = "sweep file") -> SweepFi
         raise ConfigError("axes", axes_data, "a list of axes, each {key: …, grid|values|uniform|"
                           "log_uniform: …}")  # fmt: skip
     axes = tuple(_file_axis(a, f"axes[{k + 1}]") for k, a in enumerate(axes_data))
-    settings = {k: data[k] for k in ("seeds", "samples", "sampling", "predict", "shard_size")
-                if k in data}  # fmt: skip
+    settings = {k: data[k] for k in _SETTINGS if k in data}
     for key in ("seeds", "samples", "shard_size"):
         value = settings.get(key)
         if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
             raise ConfigError(key, value, "a whole number")
+    if "keep" in settings:
+        settings["keep"] = parse_keep(settings["keep"], "keep").text
     return SweepFile(base, axes, settings)
 
 
@@ -261,6 +297,64 @@ def _parsed(text: str, option: str, field_name: str) -> Axis:
 
 
 @dataclass(frozen=True)
+class Keep:
+    """What a sweep writes beside its runs table (:data:`KEEPS`): ``summary.html`` when
+    ``summary`` is set, and with ``every`` (K) also each run's trajectory, its logged rows 0,
+    K, 2K, … (``every=K`` keeps the summary too)."""
+
+    summary: bool = False
+    every: int | None = None
+
+    @property
+    def text(self) -> str:
+        """The ``--keep`` value that says this: ``none``, ``summary`` or ``every=K``."""
+        if self.every is not None:
+            return f"every={self.every}"
+        return "summary" if self.summary else "none"
+
+
+def parse_keep(value: Any, field: str = "--keep") -> Keep:
+    """``none``, ``summary`` or ``every=K`` (K a whole number ≥ 1) as a :class:`Keep`.
+
+    Parameters
+    ----------
+    value : str or Keep
+        The ``--keep`` option, or ``keep:`` of a sweep file (a Keep is returned as it is).
+    field : str
+        What an error names: ``--keep`` or ``keep``.
+
+    Returns
+    -------
+    Keep
+
+    Raises
+    ------
+    ConfigError
+        Any other value: ``--keep: got 'every=0', expected none, summary or every=K (…)``.
+
+    Examples
+    --------
+    >>> parse_keep("none"), parse_keep("every=5").text
+    (Keep(summary=False, every=None), 'every=5')
+    """
+    expected = "none, summary or every=K (K a whole number ≥ 1)"
+    if isinstance(value, Keep):
+        return value
+    if not isinstance(value, str):
+        raise ConfigError(field, value, expected)
+    text = value.strip()
+    if text in ("none", "summary"):
+        return Keep(summary=text == "summary")
+    name, sep, count = text.partition("=")
+    if name.strip() != "every" or not sep or not count.strip().isdigit():
+        raise ConfigError(field, value, expected)
+    every = int(count)
+    if every < 1:
+        raise ConfigError(field, value, expected)
+    return Keep(summary=True, every=every)
+
+
+@dataclass(frozen=True)
 class Run:
     """One run of a sweep: its index in the table, its varied values and its seed."""
 
@@ -269,23 +363,49 @@ class Run:
     seed: int
 
 
+def setting_label(values: Mapping[str, Any]) -> str:
+    """A setting as text, ``law.kf=0.5, comms.order=sequential`` (``base`` when empty)."""
+    return ", ".join(f"{k}={v}" for k, v in values.items()) or "base"
+
+
+def check_distinct(axes: Sequence[Axis], field: str = "axes") -> None:
+    """Refuse two axes of one key (a ConfigError naming ``field``)."""
+    keys = [a.key for a in axes]
+    if len(set(keys)) != len(keys):
+        raise ConfigError(field, keys, "each key varied once")
+
+
+def check_setting(
+    base: Scenario, values: Mapping[str, Any], fixed: Mapping[str, Any] | None = None
+) -> Scenario:
+    """The scenario of one setting: ``base`` with the ``fixed`` overrides and the setting's
+    values in one change (a setting that switches ``law.name`` still takes the fixed gains);
+    a bad key or value is the scenario's ConfigError, naming the setting."""
+    try:
+        return base.with_overrides({**(fixed or {}), **values})
+    except ConfigError as exc:
+        where = f"in the run {setting_label(values)}"
+        hint = f"{exc.hint}; {where}" if exc.hint else where
+        raise ConfigError(exc.field, exc.value, exc.expected, hint) from None
+
+
 def plan_runs(
     base: Scenario,
     axes: Sequence[Axis],
     seeds: int = 1,
     samples: int = 0,
     sampling: str = "random",
+    fixed: Mapping[str, Any] | None = None,
 ) -> list[Run]:
     """Every grid combination × every random sample × every seed (the seed fastest), checked
     against the scenario before anything runs (a bad key or value: one ConfigError).
 
     The random axes take ``samples`` points, drawn from the base scenario's seed (plain
-    uniform, a Latin hypercube or a scrambled Sobol sequence); seeds are ``base.seed``,
-    ``base.seed + 1``, …
+    uniform, a Latin hypercube or a scrambled Sobol sequence); seeds are the setting's seed
+    (``base.seed`` unless ``fixed`` sets one), +1, … ``fixed`` overrides go into every run
+    with its values (see :func:`check_setting`).
     """
-    keys = [a.key for a in axes]
-    if len(set(keys)) != len(keys):
-        raise ConfigError("axes", keys, "each key varied once")
+    check_distinct(axes)
     if seeds < 1:
         raise ConfigError("--seeds", seeds, "at least 1")
     if sampling not in SAMPLINGS:
@@ -302,19 +422,23 @@ def plan_runs(
                                           strict=True)}
         for p in points
     ]  # fmt: skip
+    first_seed: dict[str, int] = {}  # per setting: every one checked before any runs
     runs = []
     for combo in itertools.product(*(a.values for a in grid)):
-        fixed = dict(zip((a.key for a in grid), combo, strict=True))
+        grid_values = dict(zip((a.key for a in grid), combo, strict=True))
         for drawn in random_values:
+            values = {**grid_values, **drawn}
+            text = _setting_text(values)
+            if text not in first_seed:
+                first_seed[text] = int(check_setting(base, values, fixed).seed)
             for s in range(seeds):
-                runs.append(Run(len(runs), {**fixed, **drawn}, int(base.seed) + s))
-    checked: set[str] = set()
-    for run in runs:  # every distinct setting once: the run is refused before any runs
-        text = json.dumps(run.values, sort_keys=True, default=str)
-        if text not in checked:
-            checked.add(text)
-            base.with_overrides(run.values)
+                runs.append(Run(len(runs), values, first_seed[text] + s))
     return runs
+
+
+def _setting_text(values: Mapping[str, Any]) -> str:
+    """A setting as a key: its values, sorted (the seed aside)."""
+    return json.dumps(values, sort_keys=True, default=str)
 
 
 def _unit_points(dims: int, samples: int, sampling: str, seed: int) -> np.ndarray:
@@ -330,36 +454,139 @@ def _unit_points(dims: int, samples: int, sampling: str, seed: int) -> np.ndarra
     return engine.random(samples)
 
 
-def _scenario(base: Scenario, run: Run) -> Scenario:
-    return base.with_overrides({**run.values, "seed": run.seed})
+def run_scenario(base: Scenario, run: Run, fixed: Mapping[str, Any] | None = None) -> Scenario:
+    """The scenario a run simulates: ``base`` with the ``fixed`` overrides, the run's values
+    and its seed, in one change."""
+    return base.with_overrides({**(fixed or {}), **run.values, "seed": run.seed})
+
+
+def shard_indices(keys: Sequence[Hashable], size: int) -> list[list[int]]:
+    """Positions grouped by equal key (groups in order of first appearance, positions in
+    order), each group cut into chunks of at most ``size``.
+
+    Examples
+    --------
+    >>> shard_indices(["a", "b", "a", "a", "b"], 2)
+    [[0, 2], [3], [1, 4]]
+    """
+    if size < 1:
+        raise ConfigError("shard size", size, "at least 1")
+    groups: dict[Hashable, list[int]] = {}
+    for k, key in enumerate(keys):
+        groups.setdefault(key, []).append(k)
+    return [members[i : i + size] for members in groups.values()
+            for i in range(0, len(members), size)]  # fmt: skip
+
+
+def simulate_in_shards(
+    scenarios: Sequence[Scenario],
+    measure: Callable[[Any], Any] | None = None,
+    size: int = SHARD_SIZE,
+    progress: Progress | None = None,
+) -> list[Any]:
+    """Simulate the scenarios in shards — those that share a kernel call, at most ``size`` a
+    shard, each one batched :func:`~formationlab.simulation.simulate_batch` call — and return
+    ``measure(result)`` for each, in input order: the one path by which sweeps, ``compare``
+    and ``reproduce`` simulate.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        The runs, in any mix of laws, team sizes and time grids.
+    measure : callable, optional
+        ``measure(result)`` → what is kept of a run, taken as its shard finishes (so only one
+        shard's logs are in memory at a time); without it the result itself.
+    size : int
+        Runs per shard, at most (≥ 1).
+    progress : callable, optional
+        ``progress(done, total)``, from the start (0 done) and after every kernel call.
+
+    Returns
+    -------
+    list
+        One entry per scenario, in input order. Each run is the same whoever it is batched
+        with.
+    """
+    from formationlab.simulation import simulate_batch
+
+    scenarios = list(scenarios)
+    total = len(scenarios)
+    out: list[Any] = [None] * total
+    if progress is not None:
+        progress(0, total)
+    done = 0
+    for members in shard_indices([s.compile().batch_key() for s in scenarios], size):
+        report = None if progress is None else _offset(progress, done, total)
+        results = simulate_batch([scenarios[k] for k in members], progress=report)
+        for k, result in zip(members, results, strict=True):
+            out[k] = result if measure is None else measure(result)
+        done += len(members)
+    return out
+
+
+def _offset(progress: Progress, done: int, total: int) -> Progress:
+    """``progress`` for one shard's ``simulate_batch``: its counts after the ``done`` before."""
+    return lambda shard_done, _: progress(done + shard_done, total)
+
+
+def simulate_runs(
+    base: Scenario,
+    runs: Sequence[Run],
+    fixed: Mapping[str, Any] | None = None,
+    size: int = SHARD_SIZE,
+    progress: Progress | None = None,
+) -> Any:
+    """The runs' results, simulated by :func:`simulate_in_shards`.
+
+    Parameters
+    ----------
+    base : Scenario
+        What every run overrides.
+    runs : sequence of Run
+        From :func:`plan_runs`.
+    fixed : mapping, optional
+        Overrides every run takes with its values, in one change (:func:`run_scenario`).
+    size, progress
+        As for :func:`simulate_in_shards`.
+
+    Returns
+    -------
+    BatchResult
+        A result per run, in the runs' order.
+    """
+    from formationlab.result import BatchResult
+
+    scenarios = [run_scenario(base, r, fixed) for r in runs]
+    return BatchResult(simulate_in_shards(scenarios, size=size, progress=progress))
 
 
 @dataclass
 class _Shard:
     runs: list[Run]
     key: str = ""
+    rows: bool = True  # its runs part is to be written
+    trajectories: bool = False  # its trajectories part is to be written
 
 
 def _shards(base: Scenario, runs: Sequence[Run], size: int, predict: str) -> list[_Shard]:
     """Runs grouped by what lets them share a kernel call, in chunks of ``size``, each named
-    by the hash of the base scenario, its runs and the row layout."""
-    groups: dict[tuple, list[Run]] = {}
+    by the hash of the base scenario, its runs and the row layout (not by what is kept beside
+    the rows: the rows are the same whatever is kept)."""
     keys: dict[str, tuple] = {}  # per setting: the seed does not change the kernel call
     for run in runs:
-        setting = json.dumps(run.values, sort_keys=True, default=str)
+        setting = _setting_text(run.values)
         if setting not in keys:
             keys[setting] = base.with_overrides(run.values).compile().batch_key()
-        groups.setdefault(keys[setting], []).append(run)
+    batch = [keys[_setting_text(r.values)] for r in runs]
     base_text = json.dumps(base.resolved(), sort_keys=True, default=str)
     out = []
-    for members in groups.values():
-        for start in range(0, len(members), size):
-            chunk = members[start : start + size]
-            content = json.dumps(
-                [LAYOUT, predict, base_text, [(r.index, r.values, r.seed) for r in chunk]],
-                sort_keys=True, default=str,
-            )  # fmt: skip
-            out.append(_Shard(chunk, hashlib.sha256(content.encode()).hexdigest()[:20]))
+    for members in shard_indices(batch, size):
+        chunk = [runs[k] for k in members]
+        content = json.dumps(
+            [LAYOUT, predict, base_text, [(r.index, r.values, r.seed) for r in chunk]],
+            sort_keys=True, default=str,
+        )  # fmt: skip
+        out.append(_Shard(chunk, hashlib.sha256(content.encode()).hexdigest()[:20]))
     return out
 
 
@@ -382,44 +609,90 @@ def _prediction_columns(scenario: Scenario, what: str) -> dict[str, Any]:
     return columns
 
 
-def run_shard(
-    base: Scenario, runs: Sequence[Run], predict: str = "verdict"
-) -> list[dict[str, Any]]:
-    """Simulate one shard (one batched call) and return its rows (``predict``: see
-    :data:`PREDICTIONS`)."""
-    from formationlab.metrics import formation_error
-    from formationlab.simulation import simulate_batch
+@dataclass(frozen=True)
+class ShardOutput:
+    """What one shard gives back: a row per run and, when trajectories are kept, their table
+    (a pyarrow Table: ``run``, then the columns of ``trajectory.parquet``)."""
 
-    scenarios = [_scenario(base, r) for r in runs]
-    results = simulate_batch(scenarios)
+    rows: list[dict[str, Any]]
+    trajectories: Any = None
+
+
+def run_row(run: Run, result: Any) -> dict[str, Any]:
+    """A run's row of the table: its index, its values, its seed, its team metrics,
+    ``collided``, ``initial_error_m`` and ``grew`` (the predictor's columns aside)."""
+    from formationlab.metrics import formation_error
+
+    team = result.metrics()["team"]
+    row: dict[str, Any] = {"run": run.index, **run.values, "seed": run.seed}
+    row.update(team)
+    row["collided"] = bool(team["collisions"] or team.get("world_collisions"))
+    # the criterion of formationlab.analysis.validate: diverged, or ended above the start
+    error = formation_error(result.log)
+    row["initial_error_m"] = float(error[0])
+    row["grew"] = bool(result.diverged or not np.isfinite(error[-1]) or error[-1] > error[0])
+    return row
+
+
+def run_trajectories(runs: Sequence[Run], results: Sequence[Any], every: int) -> Any:
+    """The runs' trajectories, one logged row in ``every``, as one pyarrow Table: ``run``, then
+    the columns of ``trajectory.parquet`` (:meth:`~formationlab.result.SimulationResult.\
+trajectory_table`), every column nullable (a run without a world has no clearance)."""
+    import pyarrow as pa
+
+    tables = []
+    for run, result in zip(runs, results, strict=True):
+        table = result.trajectory_table(every)
+        index = pa.array(np.full(table.num_rows, run.index, dtype=np.int64))
+        table = table.add_column(0, "run", index)
+        tables.append(table.cast(pa.schema([f.with_nullable(True) for f in table.schema])))
+    return pa.concat_tables(tables, promote_options="permissive")
+
+
+def run_shard(
+    base: Scenario, runs: Sequence[Run], predict: str = "verdict", every: int | None = None
+) -> ShardOutput:
+    """Simulate one shard (one batched call): its rows and, on request, its trajectories.
+
+    Parameters
+    ----------
+    base : Scenario
+        The sweep's base scenario.
+    runs : sequence of Run
+        The shard's runs (they share a kernel call).
+    predict : str
+        The predictor's columns per setting (:data:`PREDICTIONS`).
+    every : int, optional
+        Also the runs' trajectories, one logged row in ``every`` (:func:`run_trajectories`).
+
+    Returns
+    -------
+    ShardOutput
+        A row per run (:func:`run_row` and the predictor's columns), in the runs' order, and
+        the trajectories table or None.
+    """
+    results = simulate_runs(base, runs, size=max(1, len(runs)))
     predicted: dict[str, dict[str, Any]] = {}
     rows = []
-    for run, scenario, result in zip(runs, scenarios, results, strict=True):
-        team = result.metrics()["team"]
-        row: dict[str, Any] = {"run": run.index, **run.values, "seed": run.seed}
-        row.update(team)
-        row["collided"] = bool(team["collisions"] or team.get("world_collisions"))
-        # the criterion of formationlab.analysis.validate: diverged, or ended above the start
-        error = formation_error(result.log)
-        row["initial_error_m"] = float(error[0])
-        row["grew"] = bool(result.diverged or not np.isfinite(error[-1]) or error[-1] > error[0])
+    for run, result in zip(runs, results, strict=True):
+        row = run_row(run, result)
         if predict != "none":
-            setting = json.dumps(run.values, sort_keys=True, default=str)
+            setting = _setting_text(run.values)
             if setting not in predicted:
-                predicted[setting] = _prediction_columns(scenario, predict)
+                predicted[setting] = _prediction_columns(run_scenario(base, run), predict)
             row.update(predicted[setting])
         rows.append(row)
-    return rows
+    kept = None if every is None else run_trajectories(runs, results, every)
+    return ShardOutput(rows, kept)
 
 
-def _write_parquet(rows: list[dict[str, Any]], path: Path) -> None:
-    """The rows as one Parquet file, written whole or not at all (temporary, then renamed)."""
-    import pyarrow as pa
+def _write_table(table: Any, path: Path, **options: Any) -> None:
+    """A pyarrow Table as one Parquet file, written whole or not at all (temporary, then
+    renamed)."""
     import pyarrow.parquet as pq
 
-    table = pa.Table.from_pylist(rows)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    pq.write_table(table, tmp)
+    pq.write_table(table, tmp, **options)
     os.replace(tmp, path)
 
 
@@ -432,22 +705,91 @@ class SweepResult:
     shards_run: int
     shards_reused: int
     failed: dict[str, str] = field(default_factory=dict)  # shard → error
+    keep: Keep = field(default_factory=Keep)
 
     def table(self) -> Any:
         return read_table(self.directory)
 
+    def trajectories(self) -> Any:
+        """The kept trajectories (:func:`read_trajectories` at this sweep's ``every``)."""
+        return read_trajectories(self.directory, self.keep.every)
+
 
 def read_table(directory: str | os.PathLike[str]) -> Any:
     """The sweep's rows (a pyarrow Table), sorted by run index."""
-    import pyarrow as pa
     import pyarrow.parquet as pq
 
     parts = sorted((Path(directory) / "runs").glob("part-*.parquet"))
     if not parts:
         raise ConfigError("sweep folder", str(directory), "a folder with runs/part-*.parquet")
     # a column that is null throughout one shard (no run settled) takes the others' type
-    tables = [pq.read_table(p) for p in parts]
-    return pa.concat_tables(tables, promote_options="permissive").sort_by("run")
+    return _concat([pq.read_table(p) for p in parts]).sort_by("run")
+
+
+def _concat(tables: list[Any]) -> Any:
+    import pyarrow as pa
+
+    return pa.concat_tables(tables, promote_options="permissive")
+
+
+def trajectory_folder(directory: str | os.PathLike[str], every: int) -> Path:
+    """Where a sweep keeps its trajectories at one logged row in ``every``:
+    ``DIR/trajectories/every=K`` (a hive partition: a dataset reader adds an ``every``
+    column)."""
+    return Path(directory) / TRAJECTORIES / f"every={every}"
+
+
+def kept_rates(directory: str | os.PathLike[str]) -> list[int]:
+    """The K of every ``DIR/trajectories/every=K`` that holds a part, smallest first."""
+    root = Path(directory) / TRAJECTORIES
+    rates = []
+    for folder in root.glob("every=*"):
+        text = folder.name.removeprefix("every=")
+        if text.isdigit() and folder.is_dir() and any(folder.glob("part-*.parquet")):
+            rates.append(int(text))
+    return sorted(rates)
+
+
+def read_trajectories(directory: str | os.PathLike[str], every: int | None = None) -> Any:
+    """The kept trajectories of a sweep (``--keep every=K``).
+
+    Parameters
+    ----------
+    directory : path-like
+        The sweep's folder.
+    every : int, optional
+        The rate to read when the folder keeps several (a sweep rerun with another K);
+        without it, the one there.
+
+    Returns
+    -------
+    pyarrow.Table
+        Sorted by ``run``, ``t``, ``robot``: ``run`` (the runs table's), then the columns of
+        ``trajectory.parquet``.
+
+    Raises
+    ------
+    ConfigError
+        No trajectories kept, several rates and no ``every``, or a rate not kept.
+    """
+    import pyarrow.parquet as pq
+
+    rates = kept_rates(directory)
+    if not rates:
+        raise ConfigError(
+            "sweep folder",
+            str(directory),
+            "a folder with trajectories/every=K/part-*.parquet (--keep every=K)",
+        )
+    if every is None and len(rates) > 1:
+        raise ConfigError("every", None, "one of " + ", ".join(map(str, rates)),
+                          "the folder keeps trajectories at several rates")  # fmt: skip
+    every = rates[0] if every is None else every
+    if every not in rates:
+        raise ConfigError("every", every, "one of " + ", ".join(map(str, rates)))
+    parts = sorted(trajectory_folder(directory, every).glob("part-*.parquet"))
+    table = _concat([pq.read_table(p) for p in parts])
+    return table.sort_by([("run", "ascending"), ("t", "ascending"), ("robot", "ascending")])
 
 
 def sweep(
@@ -462,10 +804,18 @@ def sweep(
     progress: Progress | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
+    keep: str | Keep = "none",
 ) -> SweepResult:
     """Run the sweep into ``out`` (see the module docstring); shards already written there are
     not run again. A shard that raises is retried once, then recorded in
     ``DIR/failed/<shard>.txt`` while the sweep goes on.
+
+    ``keep`` (:data:`KEEPS`): ``none`` writes the runs table (and ``sweep.yaml``) only,
+    ``summary`` also ``summary.html``, ``every=K`` also each run's trajectory (one logged row
+    in K) under ``DIR/trajectories/every=K/``, a part per shard named as its runs part. A
+    shard is done when the files its ``keep`` asks for are there: rerun with ``every=K`` after
+    ``none``, the shards are simulated again for their trajectories alone (their runs parts
+    are left as they are).
 
     ``scheduler`` (``tcp://host:8786``) runs the shards as tasks on that dask.distributed
     cluster, ``workers`` on a LocalCluster of that many single-threaded worker processes
@@ -480,17 +830,23 @@ def sweep(
         from formationlab.errors import UnknownNameError
 
         raise UnknownNameError("--predict", predict, list(PREDICTIONS))
+    kept = parse_keep(keep, "--keep")
     if scheduler is not None and workers is not None:
         raise ConfigError("--workers", workers, "either --scheduler or --workers, not both")
     if workers is not None and workers < 1:
         raise ConfigError("--workers", workers, "at least 1")
     runs = plan_runs(base, axes, seeds, samples, sampling)
     directory = check_path(out, "--out")
+    resolved = {
+        "base": base.resolved(),
+        "axes": [a.as_dict() for a in axes],
+        "seeds": seeds, "samples": samples, "sampling": sampling, "predict": predict,
+        "shard_size": shard_size, "keep": kept.text, "runs": len(runs),
+    }  # fmt: skip
     # the cluster first: a scheduler that cannot be reached is refused before a file is written
     client, cluster = _client(scheduler, workers) if scheduler or workers else (None, None)
     try:
-        return _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size,
-                      predict, progress, client)  # fmt: skip
+        return _sweep(base, runs, directory, resolved, kept, progress, client)
     finally:
         if client is not None:
             client.close()
@@ -498,33 +854,70 @@ def sweep(
             cluster.close()
 
 
-def _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size, predict,
-           progress, client) -> SweepResult:  # fmt: skip
+def _folders(directory: Path, keep: Keep) -> tuple[Path, Path | None]:
+    """The runs folder and the trajectories folder (None: none kept), made, without what a
+    killed sweep was writing."""
+    parts = directory / "runs"
+    kept = None if keep.every is None else trajectory_folder(directory, keep.every)
+    for folder in (parts, kept):
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+            for stale in folder.glob(".part-*.tmp"):
+                stale.unlink(missing_ok=True)
+    return parts, kept
+
+
+def _todo(shards: Sequence[_Shard], parts: Path, kept: Path | None) -> list[_Shard]:
+    """The shards that lack a file, each marked with what it lacks."""
+    todo = []
+    for shard in shards:
+        shard.rows = not (parts / f"part-{shard.key}.parquet").exists()
+        shard.trajectories = kept is not None and not (kept / f"part-{shard.key}.parquet").exists()
+        if shard.rows or shard.trajectories:
+            todo.append(shard)
+    return todo
+
+
+def _write_shard(shard: _Shard, output: ShardOutput, parts: Path, kept: Path | None) -> None:
+    """The files a shard lacks, each written whole (its trajectories first: a sweep killed
+    between the two writes runs it again for its rows alone)."""
+    import pyarrow as pa
+
+    name = f"part-{shard.key}.parquet"
+    if shard.trajectories and kept is not None:
+        _write_table(output.trajectories, kept / name, compression="zstd")
+    if shard.rows:
+        _write_table(pa.Table.from_pylist(output.rows), parts / name)
+
+
+def _sweep(
+    base: Scenario,
+    runs: list[Run],
+    directory: Path,
+    resolved: dict[str, Any],
+    keep: Keep,
+    progress: Progress | None,
+    client: Any,
+) -> SweepResult:
+    """The sweep of :func:`sweep`, its input checked: ``DIR/sweep.yaml`` (``resolved``), then
+    the shards that lack a file, then the summary."""
     import yaml
 
-    shards = _shards(base, runs, shard_size, predict)
-    parts = directory / "runs"
-    parts.mkdir(parents=True, exist_ok=True)
-    for stale in parts.glob(".part-*.tmp"):  # what a killed sweep was writing
-        stale.unlink(missing_ok=True)
-    resolved = {
-        "base": base.resolved(),
-        "axes": [a.as_dict() for a in axes],
-        "seeds": seeds, "samples": samples, "sampling": sampling, "predict": predict,
-        "shard_size": shard_size, "runs": len(runs),
-    }  # fmt: skip
+    predict = resolved["predict"]
+    shards = _shards(base, runs, resolved["shard_size"], predict)
+    parts, kept = _folders(directory, keep)
     text = yaml.safe_dump(resolved, sort_keys=False, allow_unicode=True)
     (directory / "sweep.yaml").write_text(text, encoding="utf-8")
-    todo = [s for s in shards if not (parts / f"part-{s.key}.parquet").exists()]
+    todo = _todo(shards, parts, kept)
     reused = len(shards) - len(todo)
     done = len(runs) - sum(len(s.runs) for s in todo)
     if progress is not None:
         progress(done, len(runs))
     ran, failed = 0, {}
-    for shard, rows, error in _execute(base, todo, predict, client):
+    for shard, output, error in _execute(base, todo, predict, keep.every, client):
         if error is None:
             try:
-                _write_parquet(rows, parts / f"part-{shard.key}.parquet")
+                _write_shard(shard, output, parts, kept)
             except OSError as exc:
                 error = f"{type(exc).__name__}: {exc}"
         if error is None:
@@ -537,15 +930,21 @@ def _sweep(base, axes, runs, directory, seeds, samples, sampling, shard_size, pr
         done += len(shard.runs)
         if progress is not None:
             progress(done, len(runs))
-    if ran or not (directory / "summary.html").exists():
+    if keep.summary and (ran or not (directory / "summary.html").exists()):
         from formationlab.viz.sweep_summary import write_summary
 
         write_summary(directory)
-    return SweepResult(directory, len(runs), ran, reused, failed)
+    return SweepResult(directory, len(runs), ran, reused, failed, keep)
 
 
-def _execute(base, shards, predict, client):
-    """(shard, rows, error) for each shard as it finishes: here, one after the other, or as
+def _task(shard: _Shard, predict: str, every: int | None) -> tuple[str, int | None]:
+    """What ``run_shard`` is asked for this shard: the predictor's columns only when its rows
+    are written, the trajectories only when they are."""
+    return (predict if shard.rows else "none"), (every if shard.trajectories else None)
+
+
+def _execute(base, shards, predict, every, client):
+    """(shard, output, error) for each shard as it finishes: here, one after the other, or as
     dask.distributed tasks; each tried twice before its error is given (and the sweep goes
     on)."""
     if not shards:
@@ -555,11 +954,11 @@ def _execute(base, shards, predict, client):
             error = None
             for _ in range(2):  # once more after a failure
                 try:
-                    rows = run_shard(base, shard.runs, predict)
+                    output = run_shard(base, shard.runs, *_task(shard, predict, every))
                 except Exception as exc:
                     error = f"{type(exc).__name__}: {exc}"
                     continue
-                yield shard, rows, None
+                yield shard, output, None
                 break
             else:
                 yield shard, None, error
@@ -568,18 +967,18 @@ def _execute(base, shards, predict, client):
 
     shared = client.scatter(base, broadcast=True)
     futures = {
-        client.submit(run_shard, shared, shard.runs, predict, key=f"shard-{shard.key}",
-                      retries=1, pure=False): shard
+        client.submit(run_shard, shared, shard.runs, *_task(shard, predict, every),
+                      key=f"shard-{shard.key}", retries=1, pure=False): shard
         for shard in shards
     }  # fmt: skip
     for future in as_completed(futures):
         shard = futures[future]
         try:
-            rows = future.result()
+            output = future.result()
         except Exception as exc:
             yield shard, None, f"{type(exc).__name__}: {exc}"
             continue
-        yield shard, rows, None
+        yield shard, output, None
 
 
 def _client(scheduler: str | None, workers: int | None):

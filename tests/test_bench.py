@@ -8,6 +8,7 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rich.console import Console
 
@@ -37,6 +38,7 @@ def test_rows_have_the_json_keys_and_are_json(run):
 def test_one_row_per_case_and_law(run):
     rows, _ = run
     engine = [r for r in rows if r["case"] not in ("startup", "recompile")]
+    engine = [r for r in engine if not r["case"].startswith("limit-")]
     pairs = [(r["case"], r["law"]) for r in engine]
     assert len(pairs) == len(set(pairs))
     cases = [c.case for c in bench.case_specs(quick=True, scale=0.01)]
@@ -45,6 +47,10 @@ def test_one_row_per_case_and_law(run):
     assert sum(c.startswith("large-") for c in cases) == 2
     assert [r["case"] for r in rows].count("startup") == 1
     assert [r["case"] for r in rows].count("recompile") == 1
+    assert sorted(r["case"] for r in rows if r["case"].startswith("limit-")) == [
+        "limit-batch",
+        "limit-single",
+    ]
 
 
 def test_engine_figures_are_consistent(run):
@@ -60,8 +66,9 @@ def test_engine_figures_are_consistent(run):
         assert row["steps_per_s"] == pytest.approx(row["n_steps"] / row["wall_s"], rel=1e-9)
         assert row["ns_per_robot_step"] == pytest.approx(1e9 / row["robot_steps_per_s"], rel=1e-9)
         assert row["sim_time_s"] == pytest.approx(row["n_steps"] * row["dt_s"])
-        assert row["diverged"] == 0
         assert row["repeats"] >= 1
+        if not row["case"].startswith("limit-"):
+            assert row["diverged"] == 0
 
 
 def test_each_row_ran_its_case(run):
@@ -69,7 +76,7 @@ def test_each_row_ran_its_case(run):
     rows, _ = run
     specs = {c.case: c for c in bench.case_specs(quick=True, scale=0.01)}
     for row in rows:
-        if row["case"] in ("startup", "recompile"):
+        if row["case"] in ("startup", "recompile") or row["case"].startswith("limit-"):
             continue
         case = specs[row["case"]]
         assert (row["n_robots"], row["batch"], row["log_every"]) == (
@@ -186,6 +193,9 @@ def test_rows_report_simulated_robot_seconds_per_second_at_a_stated_accuracy(run
         if row["case"] in ("startup", "recompile"):
             assert row["sim_robot_seconds_per_s"] is None and row["max_position_error_m"] is None
             continue
+        if row["case"].startswith("limit-"):
+            assert row["max_position_error_m"] is None  # the engine row of its case has it
+            continue
         assert row["sim_robot_seconds_per_s"] == pytest.approx(
             row["robot_steps_per_s"] * row["dt_s"], rel=1e-9
         )
@@ -193,8 +203,8 @@ def test_rows_report_simulated_robot_seconds_per_second_at_a_stated_accuracy(run
 
 
 def test_the_position_error_is_measured_not_assumed(monkeypatch):
-    """A coarser dt is less accurate: the same case at dt = 10 ms (one step per tick) errs
-    far more than at 1 ms."""
+    """A less accurate integration is measured as such: the same case by RK4 at dt = 10 ms
+    (one step per tick) errs far more than the exact tick."""
     case = bench.case_specs(quick=True, scale=0.05, cases=["single"])[0]
     fine = bench.position_error(case, "coupled")
     original = bench._scenario_data
@@ -202,8 +212,47 @@ def test_the_position_error_is_measured_not_assumed(monkeypatch):
     def coarse(case, law, seed):
         data = original(case, law, seed)
         data["integration"] = {**data["integration"], "dt": 0.01}
+        data["model"] = {"name": "unicycle", "integrator": "rk4"}
         return data
 
     monkeypatch.setattr(bench, "_scenario_data", coarse)
     rough = bench.position_error(case, "coupled")
-    assert rough > 100 * max(fine, 1e-16) and rough > 1e-12  # 8.7e-12 vs 2.2e-14 here
+    assert rough > 100 * max(fine, 1e-16) and rough > 1e-12
+
+
+def test_the_limit_kernel_computes_what_the_engine_computes():
+    """Same arithmetic: the limit kernel's final states equal the engine's on the benchmark's
+    scenario (a batch of differently started teams) to rounding."""
+    from formationlab.engine import run_engine
+    from formationlab.limit_kernel import LimitRun
+
+    case = bench.Case("batch", 5, 70, 3.0, 100)  # two chunks, the second padded
+    inp = bench.engine_inputs(case, "coupled")
+    engine = run_engine(inp).state
+    limit = LimitRun(inp).run()
+    assert limit.shape == engine.shape
+    assert np.abs(limit - engine).max() < 1e-9
+    assert np.abs(engine[0] - engine[1]).max() > 1e-3  # the teams differ
+
+
+def test_the_limit_kernel_refuses_what_it_does_not_model():
+    from formationlab.limit_kernel import LimitRun
+
+    case = bench.Case("single+latency+loss", 5, 1, 0.1, 1, dict(bench.LATENCY_LOSS))
+    with pytest.raises(ValueError, match=r"no latency.*no loss or noise"):
+        LimitRun(bench.engine_inputs(case, "coupled"))
+    with pytest.raises(ValueError, match="the coupled law"):
+        LimitRun(bench.engine_inputs(bench.Case("single", 5, 1, 0.1, 1), "passivity"))
+
+
+def test_limit_rows_and_ratios(run):
+    rows, _ = run
+    by_case = {(r["case"], r["law"]): r for r in rows}
+    for case in ("single", "batch"):
+        limit = by_case[(f"limit-{case}", "coupled")]
+        assert limit["sim_robot_seconds_per_s"] > 0
+        engine = by_case[(case, "coupled")]
+        assert engine["of_limit"] == pytest.approx(
+            engine["sim_robot_seconds_per_s"] / limit["sim_robot_seconds_per_s"]
+        )
+    assert all("of_limit" not in r for r in rows if r["law"] != "coupled")

@@ -588,3 +588,21 @@ def test_constant_velocity_scenario_emits_no_runtime_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         simulate(sc)
+
+
+def test_a_team_runs_as_alone_whatever_it_is_batched_with():
+    """A batch keeps every physics step when one of its teams has latency; a team without
+    latency in it must still move exactly as alone (bit for bit), under either integrator."""
+    from formationlab.catalogue import get_scenario
+    from formationlab.simulation import simulate, simulate_batch
+
+    base = get_scenario("line-forward").with_overrides({"integration.duration": 4.0})
+    for integrator in ("exact", "rk4"):
+        plain = base.with_overrides({"model.integrator": integrator, "seed": base.seed + 1})
+        delayed = base.with_overrides(
+            {"model.integrator": integrator, "comms.latency_own": 0.2, "comms.loss": 0.1}
+        )
+        alone = simulate(plain).log
+        batched = simulate_batch([plain, delayed])
+        np.testing.assert_array_equal(batched[0].log, alone)
+        np.testing.assert_array_equal(batched[1].log, simulate(delayed).log)

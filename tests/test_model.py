@@ -8,6 +8,8 @@ differences), and only then is ``ḧ = ν`` checked through ``hand_acceleration`
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -229,3 +231,99 @@ def test_rk4_step_is_fourth_order():
         ratios = np.array(errors[:-1]) / np.array(errors[1:])
         assert np.all((ratios > 13.0) & (ratios < 19.0)), ratios
         assert errors[-1] > 1e-11  # still far above the reference's own error
+
+
+# --- the exact held tick (DESIGN §8) ---------------------------------------------------------
+
+
+def _unicycle_par(m, J, exact: bool) -> np.ndarray:
+    par = np.zeros((len(m), 9))
+    par[:, model.P_M] = m
+    par[:, model.P_J] = J
+    par[:, model.P_L] = 0.5
+    par[:, model.P_EXACT] = 1.0 if exact else 0.0
+    return par
+
+
+def _advance(par, s, acc, alpha, dt, steps):
+    """The model's compiled advance from copies of ``s`` → (final states, every step's)."""
+    n = len(s)
+    u = np.zeros((n, 5))
+    u[:, 0] = acc * par[:, model.P_M]
+    u[:, 1] = alpha * par[:, model.P_J]
+    out = np.ascontiguousarray(s.copy())
+    trace = np.zeros((n, steps, 5))
+    model.unicycle_advance(par, out, u, dt, steps, 0, n, trace)
+    return out, trace
+
+
+@pytest.mark.parametrize("period", [0.01, 0.05, 0.2])
+def test_exact_tick_equals_rk4_at_a_hundredth_of_dt(period):
+    """Every physics step of a held tick (dt = period/10, so latencies at dt resolution read
+    the same solution) against RK4 at dt/100: x, y within 1e-12 m and θ within 1e-12 rad,
+    including fast turns that cut the tick into several quadrature pieces. (v and ω are the
+    closed form; the reference's thousand additions round them by ~1e-12 themselves.)"""
+    rng = np.random.default_rng(21)
+    n = 300
+    s = random_states(rng, n)
+    s[:, :2] = rng.uniform(-1.0, 1.0, (n, 2))  # positions O(1): the rounding of x is 1e-16
+    s[: n // 3, 4] = rng.uniform(-30.0, 30.0, n // 3)  # turns of up to 6 rad per tick
+    m, J, _ = random_params(rng, n)
+    acc = rng.uniform(-5.0, 5.0, n)
+    alpha = rng.uniform(-40.0, 40.0, n)
+    dt, steps = period / 10, 10
+    final, trace = _advance(_unicycle_par(m, J, True), s, acc, alpha, dt, steps)
+    _, fine_trace = _advance(_unicycle_par(m, J, False), s, acc, alpha, dt / 100, 100 * steps)
+    np.testing.assert_array_equal(final, trace[:, -1])
+    worst = np.abs(trace - fine_trace[:, 99::100])[..., :3].max()
+    assert worst < 1e-12, worst
+
+
+def test_exact_tick_without_trace_is_the_same_solution():
+    """One step of the whole tick (no latency: the engine keeps no trace) and ten traced steps
+    give the same state to rounding; v, ω, θ are the closed form."""
+    rng = np.random.default_rng(22)
+    n = 200
+    s = random_states(rng, n)
+    m, J, _ = random_params(rng, n)
+    acc = rng.uniform(-5.0, 5.0, n)
+    alpha = rng.uniform(-40.0, 40.0, n)
+    par = _unicycle_par(m, J, True)
+    u = np.zeros((n, 5))
+    u[:, 0], u[:, 1] = acc * m, alpha * J
+    whole = np.ascontiguousarray(s.copy())
+    model.unicycle_advance(par, whole, u, 0.001, 10, 0, n, np.zeros((n, 0, 5)))
+    traced, _ = _advance(par, s, acc, alpha, 0.001, 10)
+    assert np.abs(whole - traced).max() < 1e-12
+    h = 0.01
+    np.testing.assert_allclose(whole[:, 3], s[:, 3] + acc * h, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(whole[:, 4], s[:, 4] + alpha * h, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(
+        whole[:, 2], s[:, 2] + s[:, 4] * h + 0.5 * alpha * h * h, rtol=0, atol=1e-13
+    )
+
+
+def test_held_xy_is_exact_to_rounding_against_a_long_double_reference():
+    """The quadrature's error per metre travelled is at rounding level (the number of nodes
+    and the piece limits were chosen from this measurement: docs/models.md)."""
+    from numpy.polynomial.legendre import leggauss
+
+    x, w = (a.astype(np.longdouble) for a in leggauss(24))
+    rng = np.random.default_rng(23)
+    worst = 0.0
+    for _ in range(200):
+        th0, v0 = rng.uniform(-10, 10), rng.normal() * 2
+        w0, acc, alpha = rng.normal() * 5, rng.normal() * 5, rng.normal() * 30
+        T = rng.choice([0.001, 0.01, 0.1])
+        edges = np.linspace(0, T, 65).astype(np.longdouble)
+        ref = np.zeros(2, dtype=np.longdouble)
+        for a, b in itertools.pairwise(edges):
+            u = a + (b - a) * (x + 1) / 2
+            th = th0 + w0 * u + np.longdouble(0.5) * alpha * u * u
+            speed = v0 + acc * u
+            parts = [np.sum(w * speed * np.cos(th)), np.sum(w * speed * np.sin(th))]
+            ref += (b - a) / 2 * np.array(parts)
+        dx, dy = model.held_xy(np.cos(th0), np.sin(th0), th0, v0, w0, acc, alpha, 0.0, T)
+        travelled = abs(v0) * T + abs(acc) * T * T / 2
+        worst = max(worst, float(np.abs(np.array([dx, dy]) - ref).max()) / travelled)
+    assert worst < 5e-15, worst

@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: Parameter sets the generic checks run each model with, beyond its defaults.
 VARIANTS: dict[str, list[dict]] = {
     "diff_drive": [{"wheel_radius": 0.07, "track": 0.35, "rolling_friction": 0.05}],
+    "unicycle": [{"integrator": "rk4"}],
 }
 
 
@@ -131,9 +132,13 @@ def relative_error(got: np.ndarray, want: np.ndarray) -> float:
 # module-level functions, so the worked example of docs/models.md is run through them too
 
 
-#: How each model's ``advance`` integrates a held input: "rk4" (classical RK4, the default) or
-#: "exact" (the closed-form flow).
-INTEGRATOR = {"double_integrator": "exact", "drag_point": "exact"}
+#: How each model's ``advance`` integrates a held input by default: "rk4" (classical RK4) or
+#: "exact" (the flow of the held tick); a model's ``integrator`` parameter overrides it.
+INTEGRATOR = {"double_integrator": "exact", "drag_point": "exact", "unicycle": "exact"}
+
+
+def integrator_of(model, params: dict) -> str:
+    return params.get("integrator", INTEGRATOR.get(model.name, "rk4"))
 
 
 def check_advance_fidelity(model, params: dict, seed: int = 1) -> float:
@@ -144,7 +149,7 @@ def check_advance_fidelity(model, params: dict, seed: int = 1) -> float:
     state = random_states(model, par, rng)
     u = actuate(model, par, state, rng.uniform(-3.0, 3.0, (64, 2)))
     worst = 0.0
-    if INTEGRATOR.get(model.name, "rk4") == "rk4":
+    if integrator_of(model, params) == "rk4":
         for dt, steps in ((1e-3, 10), (4e-3, 25)):
             got, trace = advance(model, par, state, u, dt, steps, trace=True)
             want = textbook_rk4(model, par, state, inputs_of(u), dt, steps)

@@ -661,19 +661,17 @@ def test_on_a_terminal_compare_shows_runs_done_of_total_and_the_time_left(tmp_pa
     assert re.search(r"[\d.]+ runs/s", text), text[-500:]
 
 
-def test_run_batch_reports_progress_and_gives_the_same_results():
-    import formationlab.compare as C
+def test_compares_shard_runner_reports_progress_and_gives_the_same_results():
     import formationlab.simulation
+    from formationlab.sweep import parse_axis, plan_runs, simulate_runs
 
-    scenarios = [
-        formationlab.simulation.to_scenario("line-forward").with_overrides(
-            {"integration.duration": 1.0, "law.kg": 0.5 + 0.25 * k}
-        )
-        for k in range(9)
-    ]
+    base = formationlab.simulation.to_scenario("line-forward").with_overrides(
+        {"integration.duration": 1.0}
+    )
+    runs = plan_runs(base, [parse_axis("law.kg=0.5:2.5:9", "--grid")])
     calls: list[tuple[int, int]] = []
-    reported = C.run_batch(scenarios, progress=lambda d, t: calls.append((d, t)))
-    whole = formationlab.simulation.simulate_batch(scenarios)
+    reported = simulate_runs(base, runs, progress=lambda d, t: calls.append((d, t)))
+    whole = formationlab.simulation.simulate_batch([base.with_overrides(r.values) for r in runs])
     assert list(reported) == list(whole)
     assert calls[0] == (0, 9) and calls[-1] == (9, 9) and len(calls) > 2
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
@@ -709,4 +707,6 @@ def test_a_field_copied_from_an_error_message_works_in_set(tmp_path):
 def test_vary_takes_the_bracket_form_too(tmp_path):
     from formationlab.compare import parse_vary
 
-    assert parse_vary(["robots[1].m=1,2"]) == [("robots.1.m", [1, 2])]
+    assert [(a.key, list(a.values)) for a in parse_vary(["robots[1].m=1,2"])] == [
+        ("robots.1.m", [1, 2])
+    ]

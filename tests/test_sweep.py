@@ -1,5 +1,6 @@
 """Sweeps (formationlab.sweep, ``formationlab sweep``): the runs planned, the Parquet table
-written by shards, its independence of the sharding, resuming, failures, bad input."""
+and the kept trajectories written by shards, their independence of the sharding, resuming,
+failures, bad input; compare and reproduce on the same shard runner."""
 
 from __future__ import annotations
 
@@ -12,15 +13,32 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 import formationlab.sweep as sweep_module
 from formationlab.analysis import predict
 from formationlab.catalogue import get_scenario
 from formationlab.cli import app
-from formationlab.simulation import simulate
-from formationlab.sweep import parse_axis, plan_runs, read_table, sweep
+from formationlab.errors import ConfigError
+from formationlab.result import TRAJECTORY_COLUMNS
+from formationlab.simulation import simulate, simulate_batch
+from formationlab.sweep import (
+    Keep,
+    kept_rates,
+    parse_axis,
+    parse_keep,
+    plan_runs,
+    read_table,
+    read_trajectories,
+    run_scenario,
+    simulate_in_shards,
+    sweep,
+)
 
 BASE = get_scenario("line-forward").with_overrides({"integration.duration": 4.0})
 GRID = [parse_axis("law.kf=0.1:2:3", "--grid"), parse_axis("comms.latency_own=0,0.2", "--grid")]
@@ -98,32 +116,37 @@ def test_the_table_is_the_runs_metrics_and_the_predictors_verdict(tmp_path):
     assert (Path(result.directory) / "sweep.yaml").exists()
 
 
-def test_the_table_does_not_depend_on_the_shard_size_and_a_rerun_reuses_every_shard(tmp_path):
-    whole = sweep(BASE, GRID, tmp_path / "whole", seeds=2)
-    small = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5)
+@pytest.mark.parametrize("keep", ["none", "every=3"])
+def test_the_table_does_not_depend_on_the_shard_size_and_a_rerun_reuses_every_shard(tmp_path, keep):
+    whole = sweep(BASE, GRID, tmp_path / "whole", seeds=2, keep=keep)
+    small = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5, keep=keep)
     assert (whole.shards_run, small.shards_run) == (1, 3)
     assert _same(_rows(whole.table()), _rows(small.table()))
-    again = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5)
+    if keep != "none":  # and the trajectories, bit for bit
+        assert whole.trajectories().equals(small.trajectories())
+    again = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5, keep=keep)
     assert (again.shards_run, again.shards_reused) == (0, 3)
     # a lost shard is the only one run again
     parts = sorted((tmp_path / "small" / "runs").glob("part-*.parquet"))
     parts[1].unlink()
     mtimes = {p: p.stat().st_mtime_ns for p in (parts[0], parts[2])}
-    resumed = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5)
+    resumed = sweep(BASE, GRID, tmp_path / "small", seeds=2, shard_size=5, keep=keep)
     assert (resumed.shards_run, resumed.shards_reused) == (1, 2)
     assert all(p.stat().st_mtime_ns == t for p, t in mtimes.items())
     assert _same(_rows(whole.table()), _rows(read_table(tmp_path / "small")))
+    if keep != "none":
+        assert whole.trajectories().equals(read_trajectories(tmp_path / "small"))
 
 
 def test_a_failing_shard_is_retried_once_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     real = sweep_module.run_shard
     calls = []
 
-    def flaky(base, runs, predict="verdict"):
+    def flaky(base, runs, *args):
         calls.append(runs[0].index)
         if runs[0].index == 5:
             raise RuntimeError("a worker lost its disk")
-        return real(base, runs, predict)
+        return real(base, runs, *args)
 
     monkeypatch.setattr(sweep_module, "run_shard", flaky)
     result = sweep(BASE, GRID, tmp_path / "s", seeds=2, shard_size=5, predict="none")
@@ -148,9 +171,13 @@ def test_a_failing_shard_is_retried_once_recorded_and_the_sweep_goes_on(tmp_path
         (["--grid", "law.kf=1,2", "--sampling", "sobl"], "--sampling"),
         (["--grid", "law.kf=1,2", "--seeds", "0"], "--seeds"),
         (["--grid", "law.kf=1,2", "--predict", "bound"], "--predict"),
+        (["--grid", "law.kf=1,2", "--keep", "every=0"],
+         "--keep: got 'every=0', expected none, summary or every=K (K a whole number ≥ 1)"),
+        (["--grid", "law.kf=1,2", "--keep", "all"], "--keep: got 'all', expected none,"),
+        (["--grid", "law.kf=1,2", "--keep", "every=1.5"], "--keep: got 'every=1.5'"),
         ([], "--grid"),
     ],
-)
+)  # fmt: skip
 def test_bad_sweep_specs_are_one_line_exit_2_and_write_nothing(tmp_path, args, field):
     out = tmp_path / "s"
     res = CliRunner().invoke(app, ["sweep", "line-forward", *args, "--out", str(out)])
@@ -168,6 +195,17 @@ def test_the_cli_writes_the_table_and_reports(tmp_path):
     assert res.exit_code == 0, res.output
     assert "4 runs (1 shards run, 0 reused); 0 diverged" in res.output
     assert read_table(out).num_rows == 4
+    # --keep none (the default): the table alone
+    assert "summary:" not in res.output and not (out / "summary.html").exists()
+    assert not (out / "trajectories").exists()
+    res = CliRunner().invoke(app, ["sweep", "line-forward", "--grid", "law.kf=0.1,1",
+                                   "--seeds", "2", "--set", "integration.duration=3",
+                                   "--keep", "every=2", "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "4 runs (1 shards run, 0 reused)" in res.output  # run again for its trajectories
+    assert "summary: " in res.output and (out / "summary.html").exists()
+    assert "trajectories: " in res.output and (out / "trajectories" / "every=2").is_dir()
+    assert sorted(set(read_trajectories(out).column("run").to_pylist())) == [0, 1, 2, 3]
 
 
 @pytest.mark.slow
@@ -201,11 +239,13 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path):
 # --------------------------------------------------------------------------- on Dask
 
 
-def test_the_table_is_the_same_on_a_local_dask_cluster(tmp_path):
-    here = sweep(BASE, GRID, tmp_path / "here", seeds=2, shard_size=5)
-    there = sweep(BASE, GRID, tmp_path / "there", seeds=2, shard_size=5, workers=2)
+def test_the_table_and_trajectories_are_the_same_on_a_local_dask_cluster(tmp_path):
+    here = sweep(BASE, GRID, tmp_path / "here", seeds=2, shard_size=5, keep="every=3")
+    there = sweep(BASE, GRID, tmp_path / "there", seeds=2, shard_size=5, workers=2,
+                  keep="every=3")  # fmt: skip
     assert there.shards_run == 3 and there.failed == {}
     assert _same(_rows(here.table()), _rows(there.table()))
+    assert here.trajectories().equals(there.trajectories())
 
 
 @pytest.fixture
@@ -250,15 +290,16 @@ def dask_cluster(tmp_path):
 @pytest.mark.slow
 def test_the_table_is_the_same_on_a_real_scheduler_and_workers(tmp_path, dask_cluster):
     assert dask_cluster.startswith("tcp://127.0.0.1:")
-    here = sweep(BASE, GRID, tmp_path / "here", seeds=2, shard_size=4)
+    here = sweep(BASE, GRID, tmp_path / "here", seeds=2, shard_size=4, keep="every=3")
     res = CliRunner().invoke(app, ["sweep", "line-forward", "--grid", "law.kf=0.1:2:3",
                                    "--grid", "comms.latency_own=0,0.2", "--seeds", "2",
                                    "--shard-size", "4", "--set", "integration.duration=4",
-                                   "--scheduler", dask_cluster,
+                                   "--scheduler", dask_cluster, "--keep", "every=3",
                                    "--out", str(tmp_path / "there")])  # fmt: skip
     assert res.exit_code == 0, res.output
     assert "12 runs (3 shards run, 0 reused)" in res.output
     assert _same(_rows(here.table()), _rows(read_table(tmp_path / "there")))
+    assert here.trajectories().equals(read_trajectories(tmp_path / "there"))
 
 
 @pytest.mark.parametrize(
@@ -295,7 +336,7 @@ def test_the_maps_predicted_boundary_is_the_closed_form_and_the_simulation_agree
                            "integration": {"duration": 60.0}})  # fmt: skip
     axes = [parse_axis("law.kg=0.5:3:6", "--grid"),
             parse_axis("integration.control_period=0.05:0.6:12", "--grid")]  # fmt: skip
-    result = sweep(base, axes, tmp_path / "map")
+    result = sweep(base, axes, tmp_path / "map", keep="summary")
     rows = _rows(result.table())
     g = grid_summary(rows, "law.kg", "integration.control_period")
     checked = 0
@@ -315,7 +356,8 @@ def test_the_maps_predicted_boundary_is_the_closed_form_and_the_simulation_agree
 
 
 def test_a_one_axis_sweep_draws_curves_with_the_seeds_band(tmp_path):
-    result = sweep(BASE, [parse_axis("law.kf=0.1:2:3", "--grid")], tmp_path / "c", seeds=2)
+    result = sweep(BASE, [parse_axis("law.kf=0.1:2:3", "--grid")], tmp_path / "c", seeds=2,
+                   keep="summary")  # fmt: skip
     html = (result.directory / "summary.html").read_text(encoding="utf-8")
     assert 'id="fig-summary_curves"' in html
     assert (result.directory / "summary_curves.png").stat().st_size > 10_000
@@ -334,6 +376,7 @@ axes:
 samples: 2
 sampling: latin
 seeds: 2
+keep: every=4
 """
 
 
@@ -347,11 +390,15 @@ def test_a_sweep_file_is_the_same_sweep_as_the_options_and_its_resolved_file_res
     by_options = runner.invoke(app, [
         "sweep", "line-forward", "--set", "integration.duration=3", "--grid", "law.kf=0.1:2:3",
         "--grid", "comms.order=synchronous,sequential", "--random", "law.kg=log:0.5:2",
-        "--samples", "2", "--sampling", "latin", "--seeds", "2", "--out", str(tmp_path / "b"),
+        "--samples", "2", "--sampling", "latin", "--seeds", "2", "--keep", "every=4",
+        "--out", str(tmp_path / "b"),
     ])  # fmt: skip
     assert by_options.exit_code == 0, by_options.output
     assert _same(_rows(read_table(tmp_path / "a")), _rows(read_table(tmp_path / "b")))
-    # DIR/sweep.yaml is a sweep file: run again from it, every shard is reused
+    assert read_trajectories(tmp_path / "a").equals(read_trajectories(tmp_path / "b"))
+    # DIR/sweep.yaml is a sweep file, keep included: run again from it, every shard is reused
+    resolved = yaml.safe_load((tmp_path / "a" / "sweep.yaml").read_text(encoding="utf-8"))
+    assert resolved["keep"] == "every=4"
     again = runner.invoke(app, ["sweep", str(tmp_path / "a" / "sweep.yaml"),
                                 "--out", str(tmp_path / "a")])  # fmt: skip
     assert again.exit_code == 0, again.output
@@ -367,6 +414,8 @@ def test_a_sweep_file_is_the_same_sweep_as_the_options_and_its_resolved_file_res
         (("seeds: 2", "seeds: two"), "seeds"),
         (("sampling: latin", "sampling: latin\nsample: 3"), "sample"),
         (("key: law.kf", "key: law.kff"), "law.kff"),
+        (("keep: every=4", "keep: every=x"), "keep: got 'every=x', expected none, summary or"),
+        (("keep: every=4", "keep: 3"), "keep: got 3, expected none, summary or every=K"),
     ],
 )
 def test_a_bad_sweep_file_is_one_line_exit_2(tmp_path, change, field):
@@ -378,3 +427,137 @@ def test_a_bad_sweep_file_is_one_line_exit_2(tmp_path, change, field):
     lines = [line for line in res.output.splitlines() if line.strip()]
     assert len(lines) == 1 and field in lines[0], res.output
     assert not out.exists()
+
+
+# --------------------------------------------------------------------------- --keep
+
+
+def test_keep_values():
+    assert parse_keep("none") == Keep() and parse_keep(" summary ") == Keep(summary=True)
+    assert parse_keep("every=7") == Keep(summary=True, every=7)  # the summary kept too
+    assert [parse_keep(v).text for v in ("none", "summary", "every=1")] == [
+        "none", "summary", "every=1"]  # fmt: skip
+    for bad in ("every=0", "every=-2", "every=", "every", "every=2.5", "all", "", 3, None):
+        with pytest.raises(ConfigError, match=r"^keep: got .*, expected none, summary or every"):
+            parse_keep(bad, "keep")
+
+
+def _door() -> tuple:
+    base = get_scenario("door-crossing").with_overrides({"integration.duration": 2.0})
+    return base, [parse_axis("law.kg=1,2", "--grid")]
+
+
+@pytest.mark.parametrize("case", ["line", "door"])
+def test_kept_trajectories_are_each_runs_trajectory_parquet_one_logged_row_in_k(tmp_path, case):
+    """Each run's kept rows are its own trajectory.parquet (the file `run` writes) at logged
+    rows 0, K, 2K, …, under its index in the runs table; a run in a world keeps its
+    clearance column."""
+    base, axes = (BASE, GRID[:1]) if case == "line" else _door()
+    result = sweep(base, axes, tmp_path / "s", seeds=2, shard_size=5, predict="none",
+                   keep="every=3")  # fmt: skip
+    kept = result.trajectories()
+    world = ["clearance"] if case == "door" else []
+    assert kept.column_names == ["run", *TRAJECTORY_COLUMNS, *world]
+    runs = plan_runs(base, axes, seeds=2)
+    assert sorted(set(kept.column("run").to_pylist())) == [r["run"] for r in _rows(result.table())]
+    # one part per shard, named as the shard's runs part
+    folder = tmp_path / "s" / "trajectories" / "every=3"
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        p.name for p in (tmp_path / "s" / "runs").iterdir())  # fmt: skip
+    for probe in (runs[1], runs[-1]):
+        single = simulate(run_scenario(base, probe))
+        single.save(tmp_path / f"one-{probe.index}")
+        whole = pq.read_table(tmp_path / f"one-{probe.index}" / "trajectory.parquet")
+        times = pa.array(np.unique(whole.column("t").to_numpy())[::3])
+        expected = whole.filter(pc.is_in(whole.column("t"), value_set=times))
+        mine = kept.filter(pc.equal(kept.column("run"), probe.index)).drop_columns(["run"])
+        assert mine.num_rows == len(times) * single.n_robots
+        assert mine.to_pydict() == expected.to_pydict()
+
+
+def test_keep_is_not_in_the_shards_hash_a_rerun_writes_only_what_it_lacks(tmp_path):
+    """The rows do not depend on what is kept, so the runs parts keep their names: a rerun
+    with another keep simulates the shards again for their trajectories alone (runs parts
+    untouched), each rate in its own partition; none writes no summary.html."""
+    out = tmp_path / "s"
+    first = sweep(BASE, GRID, out, seeds=2, shard_size=5)
+    assert first.shards_run == 3
+    assert not (out / "summary.html").exists() and not (out / "trajectories").exists()
+    parts = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("part-*.parquet")}
+    table = _rows(read_table(out))
+
+    def untouched() -> bool:
+        now = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("part-*.parquet")}
+        return now == parts and _same(_rows(read_table(out)), table)
+
+    kept = sweep(BASE, GRID, out, seeds=2, shard_size=5, keep="every=2")
+    assert (kept.shards_run, kept.shards_reused) == (3, 0) and untouched()
+    assert (out / "summary.html").exists()
+    pieces = sorted((out / "trajectories" / "every=2").glob("part-*.parquet"))
+    assert [p.name for p in pieces] == sorted(p.name for p in parts)
+    again = sweep(BASE, GRID, out, seeds=2, shard_size=5, keep="every=2")
+    assert (again.shards_run, again.shards_reused) == (0, 3)
+    pieces[0].unlink()  # a lost trajectories part: its shard alone is run again
+    healed = sweep(BASE, GRID, out, seeds=2, shard_size=5, keep="every=2")
+    assert (healed.shards_run, healed.shards_reused) == (1, 2) and untouched()
+    other = sweep(BASE, GRID, out, seeds=2, shard_size=5, keep="every=4")
+    assert (other.shards_run, other.shards_reused) == (3, 0) and untouched()
+    assert kept_rates(out) == [2, 4]
+    with pytest.raises(ConfigError, match=r"^every: got None, expected one of 2, 4"):
+        read_trajectories(out)
+    every2, every4 = read_trajectories(out, 2), read_trajectories(out, 4)
+    assert every2.equals(kept.trajectories())
+    t2 = np.unique(every2.column("t").to_numpy())
+    assert np.array_equal(np.unique(every4.column("t").to_numpy()), t2[::2])
+    back = sweep(BASE, GRID, out, seeds=2, shard_size=5, keep="none")
+    assert (back.shards_run, back.shards_reused) == (0, 3) and kept_rates(out) == [2, 4]
+
+
+# --------------------------------------------------------------------------- one shard runner
+
+
+def test_the_shard_runner_keeps_the_order_reports_progress_and_changes_no_number():
+    scenarios = [BASE.with_overrides({"integration.duration": d, "law.kg": 0.5 + 0.25 * k})
+                 for k, d in enumerate([1.0, 2.0] * 5)]  # fmt: skip
+    calls: list[tuple[int, int]] = []
+    sharded = simulate_in_shards(scenarios, size=3, progress=lambda d, t: calls.append((d, t)))
+    assert list(sharded) == list(simulate_batch(scenarios))  # two time grids, four shards
+    assert calls[0] == (0, 10) and calls[-1] == (10, 10) and len(calls) > 4
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+    finals = simulate_in_shards(scenarios, lambda r: r.t[-1], size=4)
+    assert finals == [1.0, 2.0] * 5
+
+
+def test_compare_runs_its_grid_as_the_sweep_does(tmp_path):
+    """compare plans with the sweep's axes (`a:b:n` too) and simulates with its shard runner:
+    its rows are the sweep table's, and --set (fixed) reaches every run, its seed too."""
+    from formationlab.compare import compare, parse_vary
+
+    grid = parse_vary(["law.kf=0.1:2:3", "comms.latency_own=0,0.2"])
+    assert [a.values for a in grid] == [a.values for a in GRID]
+    cmp = compare(BASE, grid)
+    table = _rows(sweep(BASE, GRID, tmp_path / "s", predict="none").table())
+    keys = [a.key for a in GRID]
+    assert cmp.overrides == [{k: row[k] for k in keys} for row in table]
+    mine = cmp.rows()
+    assert _same(mine, [{k: row[k] for k in mine[0]} for row in table])
+    assert [r.seed for r in plan_runs(BASE, GRID[:1], seeds=2, fixed={"seed": 5})] == [5, 6] * 3
+    with pytest.raises(ConfigError, match=r"--vary: got \['law.kf', 'law.kf'\]"):
+        parse_vary(["law.kf=1,2", "law.kf=3"])
+
+
+def test_reproduce_runs_each_case_as_it_runs_alone():
+    """reproduce's cases go through the shard runner, grouped by kernel call: each run's
+    metrics and late measures are those of its case simulated on its own, in case order."""
+    from formationlab.reproduce import CONDITIONS, _cases, late_measures, reproduce
+
+    conditions = {"ideal": CONDITIONS["ideal"]}
+    rep = reproduce(conditions=conditions, seeds=2, forms=("ours",), duration_scale=0.2)
+    cases = dict(_cases(conditions, ("ours",), 2, 0.2))
+    assert [r.key for r in rep.runs] == list(cases)
+    late = [r for r in rep.runs if r.late["late_max_error_m"] is not None]
+    assert late, "no run long enough for the late measures"
+    for run in (rep.runs[0], late[0], late[-1], rep.runs[-1]):
+        alone = simulate(cases[run.key])
+        assert _same([run.team], [alone.metrics()["team"]])
+        assert run.late == late_measures(alone)

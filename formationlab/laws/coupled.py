@@ -30,7 +30,7 @@ GAINS = (
 )
 
 
-@nb.njit(LAW_SIGNATURE, cache=True)
+@nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
 def coupled_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
     p = params
     for i in range(i0, i1):

@@ -65,7 +65,7 @@ def solve_p(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return P
 
 
-@nb.njit(LAW_SIGNATURE, cache=True)
+@nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
 def passivity_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
     # params: KG+P (0:4), D (4:8), KF (8:12), PA (12:16), Φ (16:20), Γ (20:24), row-major 2×2
     p = params

@@ -24,7 +24,7 @@ GAINS = (
 )
 
 
-@nb.njit(LAW_SIGNATURE, cache=True)
+@nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
 def saturated_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
     kg = params[0]
     d = params[1]

@@ -292,7 +292,7 @@ def saturation(par: np.ndarray, body: np.ndarray, force, torque, nu=None) -> np.
 # --- the compiled functions of the model contract --------------------------------------------
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _wheel_range(torque_max, speed_max, w):
     """Compiled :func:`wheel_torque_range` for one wheel."""
     spin = abs(w)
@@ -309,7 +309,7 @@ def _wheel_range(torque_max, speed_max, w):
     return -torque_max, torque_max
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _diff_drive_actuate_one(par, s, nu_x, nu_y, u):
     v = s[3]
     w = s[4]
@@ -355,13 +355,13 @@ def _diff_drive_actuate_one(par, s, nu_x, nu_y, u):
     u[U_SATURATED] = 1.0 if clipped else 0.0
 
 
-@nb.njit(ACTUATE_SIGNATURE, cache=True)
+@nb.njit(ACTUATE_SIGNATURE, cache=True, error_model="numpy")
 def diff_drive_actuate(par, s, nu, u, i0, i1):
     for i in range(i0, i1):
         _diff_drive_actuate_one(par[i], s[i], nu[i, 0], nu[i, 1], u[i])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _diff_drive_advance_one(par, s, u, dt, steps, trace):
     """Classical RK4 over the full state with the wheel torques held."""
     r = par[P_R]
@@ -429,7 +429,7 @@ def _diff_drive_advance_one(par, s, u, dt, steps, trace):
     s[4] = w
 
 
-@nb.njit(ADVANCE_SIGNATURE, cache=True)
+@nb.njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy")
 def diff_drive_advance(par, s, u, dt, steps, i0, i1, trace):
     for i in range(i0, i1):
         _diff_drive_advance_one(par[i], s[i], u[i], dt, steps, trace[i])

@@ -142,19 +142,19 @@ def saturation(par: np.ndarray, body: np.ndarray, force, torque, nu=None) -> np.
 # --- the compiled functions of the model contract --------------------------------------------
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _double_integrator_hand_one(par, s, out):
     for c in range(4):
         out[c] = s[c]
 
 
-@nb.njit(HAND_SIGNATURE, cache=True)
+@nb.njit(HAND_SIGNATURE, cache=True, error_model="numpy")
 def double_integrator_hand(par, s, i0, i1, out):
     for i in range(i0, i1):
         _double_integrator_hand_one(par[i], s[i], out[i])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _double_integrator_actuate_one(par, s, nu_x, nu_y, u):
     m = par[P_M]
     fx = m * nu_x
@@ -174,13 +174,13 @@ def _double_integrator_actuate_one(par, s, nu_x, nu_y, u):
     u[U_SATURATED] = 1.0 if saturated else 0.0
 
 
-@nb.njit(ACTUATE_SIGNATURE, cache=True)
+@nb.njit(ACTUATE_SIGNATURE, cache=True, error_model="numpy")
 def double_integrator_actuate(par, s, nu, u, i0, i1):
     for i in range(i0, i1):
         _double_integrator_actuate_one(par[i], s[i], nu[i, 0], nu[i, 1], u[i])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _double_integrator_advance_one(par, s, u, dt, steps, trace):
     """Exact for a held force: ``x += dt (vx + dt ax / 2)``, ``vx += dt ax`` per step."""
     ax = u[U_IN0] / par[P_M]
@@ -206,13 +206,13 @@ def _double_integrator_advance_one(par, s, u, dt, steps, trace):
     s[3] = vy
 
 
-@nb.njit(ADVANCE_SIGNATURE, cache=True)
+@nb.njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy")
 def double_integrator_advance(par, s, u, dt, steps, i0, i1, trace):
     for i in range(i0, i1):
         _double_integrator_advance_one(par[i], s[i], u[i], dt, steps, trace[i])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _double_integrator_view_one(par, s, out):
     out[0] = s[0]
     out[1] = s[1]
@@ -221,7 +221,7 @@ def _double_integrator_view_one(par, s, out):
     out[4] = 0.0
 
 
-@nb.njit(VIEW_SIGNATURE, cache=True)
+@nb.njit(VIEW_SIGNATURE, cache=True, error_model="numpy")
 def double_integrator_view(par, s, i0, i1, out):
     for i in range(i0, i1):
         _double_integrator_view_one(par[i], s[i], out[i])

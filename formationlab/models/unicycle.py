@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numba as nb
 import numpy as np
@@ -127,20 +127,27 @@ def robot_from_hand(hand: np.ndarray, theta, L) -> np.ndarray:
 # --- compiled per-robot versions used inside the engine kernel -------------------------------
 
 
-@nb.njit(cache=True, inline="always")
+# Taylor coefficients of cos and sin (Estrin's scheme: short dependency chains in the hot loop,
+# multiplications where divisions by 2, 24, 720 … would each cost ~15 cycles).
+_C2, _C4, _C6, _C8 = 1.0 / 2.0, 1.0 / 24.0, 1.0 / 720.0, 1.0 / 40320.0
+_S3, _S5, _S7, _S9 = 1.0 / 6.0, 1.0 / 120.0, 1.0 / 5040.0, 1.0 / 362880.0
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _small_angle_cos_sin(delta: float) -> tuple[float, float]:
     """cos and sin of an angle |δ| ≤ 0.05 by Taylor series (error < 1e-19 there).
 
-    The RK4 stages need cos/sin at θ + δ with δ = O(ω dt); rotating the step's one
-    (cos θ, sin θ) by δ saves six transcendental calls per robot-step.
+    The RK4 stages and the quadrature nodes need cos/sin at θ + δ with δ = O(ω dt); rotating
+    the tick's one (cos θ, sin θ) by δ saves the transcendental calls.
     """
     d2 = delta * delta
-    c = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
-    s = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+    d4 = d2 * d2
+    c = (1.0 - d2 * _C2) + d4 * (_C4 - d2 * _C6) + d4 * d4 * _C8
+    s = delta * ((1.0 - d2 * _S3) + d4 * (_S5 - d2 * _S7) + d4 * d4 * _S9)
     return c, s
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _cos_sin_shifted(c0: float, s0: float, theta0: float, delta: float) -> tuple[float, float]:
     if abs(delta) <= 0.05:
         cd, sd = _small_angle_cos_sin(delta)
@@ -148,7 +155,7 @@ def _cos_sin_shifted(c0: float, s0: float, theta0: float, delta: float) -> tuple
     return math.cos(theta0 + delta), math.sin(theta0 + delta)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def rk4_step(x, y, theta, v, omega, acc, alpha, h):
     """One classical RK4 step of Eq. 1 with constant ``F/m = acc`` and ``τ/J = alpha``.
 
@@ -172,6 +179,93 @@ def rk4_step(x, y, theta, v, omega, acc, alpha, h):
     return x_new, y_new, theta_new, v4, w4
 
 
+def _gauss_legendre_01(n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    x, w = np.polynomial.legendre.leggauss(n)
+    return tuple(float(v) for v in (x + 1.0) / 2.0), tuple(float(v) for v in w / 2.0)
+
+
+#: Gauss–Legendre nodes on [0, 1] and weights of the rule :func:`held_xy` uses per piece. Four
+#: nodes on pieces within :data:`MAX_PIECE_TURN` and :data:`MAX_PIECE_BEND` integrate to the
+#: rounding of the distance travelled (≤ 2.4e-16 per metre against a 24-node long-double
+#: reference; three nodes leave 1.6e-12 there, docs/models.md "Integration").
+GL_NODES, GL_WEIGHTS = _gauss_legendre_01(4)
+#: Largest ``|ω| h`` [rad] of one quadrature piece (the nodes' angles then stay where the
+#: Taylor cos/sin are exact to rounding).
+MAX_PIECE_TURN = 0.045
+#: Largest ``|α| h²/2`` [rad] of one piece: the quadratic part of θ is what limits the rule.
+MAX_PIECE_BEND = 3e-3
+#: Pieces per interval at most: only a diverging robot (spinning by radians per step) needs more.
+MAX_PIECES = 256
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _held_piece(ca, sa, w, v, acc, alpha, h):
+    """``∫₀ʰ v(u) (cos, sin) θ(u) du`` over one short piece: ``ca, sa`` the cos/sin at its
+    start, ``w, v`` the turn rate and speed there; 4-node Gauss–Legendre."""
+    px = 0.0
+    py = 0.0
+    for q in range(4):
+        r = GL_NODES[q] * h
+        cd, sd = _small_angle_cos_sin(r * (w + 0.5 * alpha * r))
+        vw = GL_WEIGHTS[q] * (v + acc * r)
+        px += vw * (ca * cd - sa * sd)
+        py += vw * (sa * cd + ca * sd)
+    return h * px, h * py
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def held_xy(c0, s0, th0, v0, w0, acc, alpha, sa, sb):
+    """Displacement ``(Δx, Δy)`` from ``sa`` to ``sb`` [s after the tick] with F, τ held.
+
+    ``v(u) = v₀ + a u`` and ``θ(u) = θ₀ + ω₀ u + α u²/2`` are exact, so
+    ``Δx = ∫ v(u) cos θ(u) du`` is a smooth one-dimensional integral: the interval is cut into
+    pieces short enough for the 4-node Gauss–Legendre rule to be exact to rounding (one piece
+    per control tick but for fast turns); ``cos θ, sin θ`` at the nodes are ``c0 = cos θ₀,
+    s0 = sin θ₀`` rotated by the small angle turned, with no trigonometric call.
+    """
+    h = sb - sa
+    w_a = w0 + alpha * sa
+    v_a = v0 + acc * sa
+    if sa == 0.0:
+        ca, sna = c0, s0
+    else:
+        ca, sna = _cos_sin_shifted(c0, s0, th0, sa * (w0 + 0.5 * alpha * sa))
+    turn = abs(w_a) * h
+    bend = 0.5 * abs(alpha) * h * h
+    if turn <= MAX_PIECE_TURN and bend <= MAX_PIECE_BEND:
+        return _held_piece(ca, sna, w_a, v_a, acc, alpha, h)
+    need = max(turn / MAX_PIECE_TURN, math.sqrt(bend / MAX_PIECE_BEND))
+    if need >= MAX_PIECES:  # spinning by radians per step (diverging): cos/sin at every node
+        return _held_by_nodes(c0, s0, th0, v0, w0, acc, alpha, sa, h / MAX_PIECES, MAX_PIECES)
+    pieces = int(need) + 1
+    hp = h / pieces
+    dx = 0.0
+    dy = 0.0
+    for j in range(pieces):
+        ua = sa + j * hp
+        if j > 0:
+            ca, sna = _cos_sin_shifted(c0, s0, th0, ua * (w0 + 0.5 * alpha * ua))
+        px, py = _held_piece(ca, sna, w0 + alpha * ua, v0 + acc * ua, acc, alpha, hp)
+        dx += px
+        dy += py
+    return dx, dy
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _held_by_nodes(c0, s0, th0, v0, w0, acc, alpha, sa, hp, pieces):
+    dx = 0.0
+    dy = 0.0
+    for j in range(pieces):
+        ua = sa + j * hp
+        for q in range(4):
+            u = ua + GL_NODES[q] * hp
+            th = th0 + u * (w0 + 0.5 * alpha * u)
+            vw = hp * GL_WEIGHTS[q] * (v0 + acc * u)
+            dx += vw * math.cos(th)
+            dy += vw * math.sin(th)
+    return dx, dy
+
+
 # --- what the engine runs: the compiled functions of the model contract ----------------------
 
 # columns of the packed per-robot parameters
@@ -184,9 +278,11 @@ P_TMAX = 4
 P_MA = 5
 P_JA = 6
 P_LA = 7
+# 1.0: each tick solved exactly (model.integrator = "exact"), 0.0: RK4 at dt
+P_EXACT = 8
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _unicycle_hand_one(par, s, out):
     L = par[P_L]
     c = math.cos(s[2])
@@ -197,13 +293,13 @@ def _unicycle_hand_one(par, s, out):
     out[3] = s[3] * sn + L * s[4] * c
 
 
-@nb.njit(HAND_SIGNATURE, cache=True)
+@nb.njit(HAND_SIGNATURE, cache=True, error_model="numpy")
 def unicycle_hand(par, s, i0, i1, out):
     for i in range(i0, i1):
         _unicycle_hand_one(par[i], s[i], out[i])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _unicycle_actuate_one(par, s, nu_x, nu_y, u):
     v = s[3]
     w = s[4]
@@ -221,14 +317,14 @@ def _unicycle_actuate_one(par, s, nu_x, nu_y, u):
     u[U_SATURATED] = 1.0 if (u[U_IN0] != force or u[U_IN1] != torque) else 0.0
 
 
-@nb.njit(ACTUATE_SIGNATURE, cache=True)
+@nb.njit(ACTUATE_SIGNATURE, cache=True, error_model="numpy")
 def unicycle_actuate(par, s, nu, u, i0, i1):
     for i in range(i0, i1):
         _unicycle_actuate_one(par[i], s[i], nu[i, 0], nu[i, 1], u[i])
 
 
-@nb.njit(cache=True, inline="always")
-def _unicycle_advance_one(par, s, u, dt, steps, trace):
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _unicycle_rk4_one(par, s, u, dt, steps, trace):
     acc = u[U_IN0] / par[P_M]
     alpha = u[U_IN1] / par[P_J]
     x = s[0]
@@ -252,19 +348,69 @@ def _unicycle_advance_one(par, s, u, dt, steps, trace):
     s[4] = w
 
 
-@nb.njit(ADVANCE_SIGNATURE, cache=True)
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _unicycle_exact_one(par, s, u, dt, steps, trace):
+    """The held tick solved exactly (DESIGN §8): v, ω, θ in closed form, x, y by
+    :func:`held_xy`; at every physics step too when the engine keeps them (latency).
+
+    The end of the tick is always the one integral over the whole tick, so a robot's path
+    does not depend on whether a trace was asked for (a team without latency batched with
+    one that has some runs exactly as alone)."""
+    acc = u[U_IN0] / par[P_M]
+    alpha = u[U_IN1] / par[P_J]
+    x0 = s[0]
+    y0 = s[1]
+    th0 = s[2]
+    v0 = s[3]
+    w0 = s[4]
+    c0 = math.cos(th0)
+    s0 = math.sin(th0)
+    h = steps * dt
+    dx, dy = held_xy(c0, s0, th0, v0, w0, acc, alpha, 0.0, h)
+    s[0] = x0 + dx
+    s[1] = y0 + dy
+    s[2] = th0 + h * (w0 + 0.5 * alpha * h)
+    s[3] = v0 + acc * h
+    s[4] = w0 + alpha * h
+    if trace.shape[0] >= steps:
+        x = x0
+        y = y0
+        for q in range(steps - 1):
+            sa = q * dt
+            sb = (q + 1) * dt
+            px, py = held_xy(c0, s0, th0, v0, w0, acc, alpha, sa, sb)
+            x += px
+            y += py
+            trace[q, 0] = x
+            trace[q, 1] = y
+            trace[q, 2] = th0 + sb * (w0 + 0.5 * alpha * sb)
+            trace[q, 3] = v0 + acc * sb
+            trace[q, 4] = w0 + alpha * sb
+        for c in range(5):
+            trace[steps - 1, c] = s[c]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _unicycle_advance_one(par, s, u, dt, steps, trace):
+    if par[P_EXACT] != 0.0:
+        _unicycle_exact_one(par, s, u, dt, steps, trace)
+    else:
+        _unicycle_rk4_one(par, s, u, dt, steps, trace)
+
+
+@nb.njit(ADVANCE_SIGNATURE, cache=True, error_model="numpy")
 def unicycle_advance(par, s, u, dt, steps, i0, i1, trace):
     for i in range(i0, i1):
         _unicycle_advance_one(par[i], s[i], u[i], dt, steps, trace[i])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _unicycle_view_one(par, s, out):
     for c in range(5):
         out[c] = s[c]
 
 
-@nb.njit(VIEW_SIGNATURE, cache=True)
+@nb.njit(VIEW_SIGNATURE, cache=True, error_model="numpy")
 def unicycle_view(par, s, i0, i1, out):
     for i in range(i0, i1):
         _unicycle_view_one(par[i], s[i], out[i])
@@ -304,8 +450,15 @@ class AssumedParams(Strict):
 
 
 class UnicycleParams(AssumedParams):
-    """The unicycle's team-wide parameters: only what the inversion assumes (m, J, L come
-    from ``robots``, limits from ``limits``)."""
+    """The unicycle's team-wide parameters: how a tick is integrated and what the inversion
+    assumes (m, J, L come from ``robots``, limits from ``limits``)."""
+
+    integrator: Literal["exact", "rk4"] = Field(
+        "exact",
+        description="exact: each control tick solved in closed form (v, ω, θ) and by "
+        "Gauss–Legendre quadrature (x, y), at machine precision; rk4: classical RK4 at "
+        "sim.dt (the reference the exact solution is checked against)",
+    )
 
 
 def assumed(robots: Sequence[Any], params: AssumedParams) -> np.ndarray:
@@ -333,7 +486,8 @@ def body_limits(limits: Any) -> tuple[float, float]:
 def _pack(robots: Sequence[Any], params: UnicycleParams, limits: Any) -> np.ndarray:
     f_max, t_max = body_limits(limits)
     true = np.array([[r.m, r.J, r.L, f_max, t_max] for r in robots], dtype=float)
-    return np.hstack([true, assumed(robots, params)])
+    exact = np.full((len(robots), 1), 1.0 if params.integrator == "exact" else 0.0)
+    return np.hstack([true, assumed(robots, params), exact])
 
 
 def _hand(par: np.ndarray, state: np.ndarray) -> np.ndarray:

@@ -1,0 +1,260 @@
+"""The hand-written limit kernel ``formationlab bench`` measures the engine against.
+
+The same physics as the engine on its plainest scenario — unicycles (Eq. 1) with each control
+tick solved exactly (:func:`~formationlab.models.unicycle.held_xy`), Eq. 2's inversion with
+the reference's feed-forward, the coupled law (Eq. 3, full 2 × 2 gains), actuator limits, one
+fixed formation following a frame table — written for speed and for nothing else:
+
+* structure of arrays, one ``(N, B)`` array per quantity, the batch innermost, so every
+  operation is a loop over teams that LLVM vectorises;
+* ``cos θ, sin θ`` carried with the state and rotated by the tick's small turn (Taylor
+  series), so the hot loop calls no trigonometric function, and one quadrature piece per tick
+  without a branch (the tick's turn is checked afterwards: the run raises if one piece was not
+  exact);
+* no latency, loss, noise, update order, planned switches, logging or divergence check, no
+  robot-model or law plug-ins: the features the engine keeps cost what the ratio shows.
+
+It answers one question — how far the engine is from what this machine can do with the same
+arithmetic — so it is checked against the engine (same final state to 1e-9 m on the
+benchmark's scenario, ``tests/test_bench.py``) and used nowhere else.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from formationlab.engine import EngineInputs
+from formationlab.layout import (
+    FR_AX,
+    FR_AY,
+    FR_PSI,
+    FR_PSI_DDOT,
+    FR_PSI_DOT,
+    FR_PX,
+    FR_PY,
+    FR_VX,
+    FR_VY,
+    TF_LOSS,
+    TF_NOISE,
+    TI_FEEDFORWARD,
+    TI_FRAME,
+    TI_LAT_NBR,
+    TI_LAT_OWN,
+    TI_N_SWITCH,
+    TI_SEQUENTIAL,
+)
+from formationlab.models.unicycle import (
+    MAX_PIECE_BEND,
+    MAX_PIECE_TURN,
+    P_EXACT,
+    P_FMAX,
+    P_J,
+    P_JA,
+    P_L,
+    P_LA,
+    P_M,
+    P_MA,
+    P_TMAX,
+    _held_piece,
+    _small_angle_cos_sin,
+)
+
+__all__ = ["LimitRun", "limit_inputs", "run_limit"]
+
+#: Teams per parallel chunk (a multiple of the vector width; one chunk's arrays stay in L1/L2).
+CHUNK = 64
+
+
+def _chunked(a: np.ndarray, n_teams: int) -> np.ndarray:
+    """``(..., B)`` → ``(chunks, ..., width)`` C-contiguous (width = :data:`CHUNK`, or B when
+    smaller), the last chunk padded with copies of the last team (their results are dropped)."""
+    width = min(CHUNK, n_teams)
+    chunks = -(-n_teams // width)
+    pad = chunks * width - n_teams
+    if pad:
+        a = np.concatenate([a, np.repeat(a[..., -1:], pad, axis=-1)], axis=-1)
+    a = a.reshape(*a.shape[:-1], chunks, width)
+    return np.ascontiguousarray(np.moveaxis(a, -2, 0))
+
+
+class LimitRun:
+    """Structure-of-arrays copy of an engine batch the limit kernel can run.
+
+    Every quantity is an array ``(chunks, …, N, width)``: a chunk of up to :data:`CHUNK` teams
+    is one parallel task, its teams the innermost, unit-stride axis.
+
+    Parameters
+    ----------
+    inp : EngineInputs
+        A batch of ``coupled``-law unicycle teams with one fixed formation, one frame table,
+        feed-forward on and no latency, loss or noise (what :func:`limit_inputs` checks).
+    """
+
+    def __init__(self, inp: EngineInputs) -> None:
+        limit_inputs(inp)
+        self.n_teams = n_teams = int(inp.state.shape[0])
+        state = np.transpose(np.asarray(inp.state, dtype=float), (2, 1, 0))  # (5, N, B)
+        self.s = _chunked(state, n_teams)
+        self.cs = _chunked(np.stack([np.cos(state[2]), np.sin(state[2])]), n_teams)
+        cols = [P_M, P_J, P_L, P_FMAX, P_TMAX, P_MA, P_JA, P_LA]
+        par = np.transpose(np.asarray(inp.robot_par, dtype=float)[:, :, cols], (2, 1, 0))
+        self.par = _chunked(par, n_teams)
+        self.offsets = _chunked(np.transpose(inp.shapes[:, 0], (2, 1, 0)), n_teams)
+        self.gains = np.ascontiguousarray(np.asarray(inp.law_params[0], dtype=float)[:16])
+        self.nbr_ptr = np.ascontiguousarray(inp.nbr_ptr, dtype=np.int64)
+        self.nbr_idx = np.ascontiguousarray(inp.nbr_idx, dtype=np.int64)
+        self.frame = np.ascontiguousarray(inp.frames[int(inp.team_int[0, TI_FRAME])])
+        self.dt = float(inp.dt)
+        self.steps = int(inp.steps_per_tick)
+        self.n_ticks = int(inp.n_ticks)
+
+    def run(self) -> np.ndarray:
+        """Run every tick; returns the final states ``(B, N, 5)`` (the engine's layout).
+
+        Raises ``ArithmeticError`` if a tick turned or bent more than one quadrature piece
+        integrates exactly (the engine would cut it into pieces; the limit kernel does not).
+        """
+        s = self.s.copy()
+        cs = self.cs.copy()
+        stretch = np.zeros((s.shape[0], s.shape[-1]))
+        threads = nb.get_num_threads()
+        nb.set_num_threads(max(1, min(threads, s.shape[0])))  # idle threads would spin
+        try:
+            run_limit(
+                s, cs, self.par, self.offsets, self.gains, self.nbr_ptr, self.nbr_idx,
+                self.frame, self.dt, self.steps, self.n_ticks, stretch,
+            )  # fmt: skip
+        finally:
+            nb.set_num_threads(threads)
+        if not stretch.max(initial=0.0) <= 1.0:
+            raise ArithmeticError(
+                f"limit kernel: a tick turned {stretch.max():.3g}× more than one piece "
+                "integrates exactly"
+            )
+        final = np.moveaxis(s, 0, -2).reshape(*s.shape[1:3], -1)[..., : self.n_teams]
+        return np.ascontiguousarray(np.transpose(final, (2, 1, 0)))
+
+
+def limit_inputs(inp: EngineInputs) -> None:
+    """Raise ``ValueError`` if the limit kernel cannot run ``inp`` exactly as the engine does."""
+    from formationlab.laws import get_law
+    from formationlab.models import get_model
+
+    checks = {
+        "the unicycle model": inp.model is get_model("unicycle"),
+        "the coupled law": inp.law is get_law("coupled").kernel,
+        "exact ticks": bool(np.all(inp.robot_par[..., P_EXACT] == 1.0)),
+        "feed-forward on": bool(np.all(inp.team_int[:, TI_FEEDFORWARD] == 1)),
+        "no latency": not np.any(inp.team_int[:, [TI_LAT_OWN, TI_LAT_NBR]]),
+        "synchronous updates": not np.any(inp.team_int[:, TI_SEQUENTIAL]),
+        "no planned switch": not np.any(inp.team_int[:, TI_N_SWITCH]),
+        "no loss or noise": not (
+            np.any(inp.team_float[:, TF_LOSS]) or np.any(inp.team_float[:, TF_NOISE : TF_NOISE + 5])
+        ),
+        "one frame table": len(np.unique(inp.team_int[:, TI_FRAME])) == 1,
+        "one set of gains": bool(np.all(inp.law_params == inp.law_params[0])),
+    }
+    missing = [name for name, ok in checks.items() if not ok]
+    if missing:
+        raise ValueError(f"limit kernel: the batch needs {', '.join(missing)}")
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def run_limit(s, cs, par, offsets, p, nbr_ptr, nbr_idx, frame, dt, steps, n_ticks, stretch):
+    """``n_ticks`` control ticks of every team, in place (see the module docstring).
+
+    ``stretch[c, q]`` ← the largest turn or bend of a tick of team q of chunk c relative to
+    what one quadrature piece integrates exactly: ≤ 1 means the run was exact to rounding."""
+    n = s.shape[2]
+    h = steps * dt  # (s is (chunks, 5, N, width))
+    n_frame = frame.shape[0] - 1
+    for chunk in nb.prange(s.shape[0]):
+        _run_chunk(
+            s[chunk], cs[chunk], par[chunk], offsets[chunk], p, nbr_ptr, nbr_idx, frame, steps,
+            n_ticks, h, n_frame, n, stretch[chunk],
+        )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _run_chunk(s, cs, par, off, p, nbr_ptr, nbr_idx, frame, steps, n_ticks, h, n_frame, n,
+               worst):  # fmt: skip
+    width = s.shape[2]
+    err = np.empty((4, n, width))
+    d = np.empty((4, width))
+    for k in range(n_ticks):
+        row = frame[min(k * steps, n_frame)]
+        c_psi = math.cos(row[FR_PSI])
+        s_psi = math.sin(row[FR_PSI])
+        w = row[FR_PSI_DOT]
+        wd = row[FR_PSI_DDOT]
+        px, py, vx, vy = row[FR_PX], row[FR_PY], row[FR_VX], row[FR_VY]
+        ax, ay = row[FR_AX], row[FR_AY]
+        for i in range(n):
+            for q in range(width):
+                L = par[2, i, q]
+                c = cs[0, i, q]
+                sn = cs[1, i, q]
+                rx = c_psi * off[0, i, q] - s_psi * off[1, i, q]
+                ry = s_psi * off[0, i, q] + c_psi * off[1, i, q]
+                err[0, i, q] = s[0, i, q] + L * c - (px + rx)
+                err[1, i, q] = s[1, i, q] + L * sn - (py + ry)
+                err[2, i, q] = s[3, i, q] * c - L * s[4, i, q] * sn - (vx - w * ry)
+                err[3, i, q] = s[3, i, q] * sn + L * s[4, i, q] * c - (vy + w * rx)
+        for i in range(n):
+            deg = nbr_ptr[i + 1] - nbr_ptr[i]
+            for a in range(4):
+                for q in range(width):
+                    d[a, q] = deg * err[a, i, q]
+            for e in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                j = nbr_idx[e]
+                for a in range(4):
+                    for q in range(width):
+                        d[a, q] -= err[a, j, q]
+            for q in range(width):
+                ex = err[0, i, q]
+                ey = err[1, i, q]
+                evx = err[2, i, q]
+                evy = err[3, i, q]
+                nu_x = -(
+                    p[0] * ex + p[1] * ey + p[4] * evx + p[5] * evy
+                    + p[8] * d[0, q] + p[9] * d[1, q] + p[12] * d[2, q] + p[13] * d[3, q]
+                )  # fmt: skip
+                nu_y = -(
+                    p[2] * ex + p[3] * ey + p[6] * evx + p[7] * evy
+                    + p[10] * d[0, q] + p[11] * d[1, q] + p[14] * d[2, q] + p[15] * d[3, q]
+                )  # fmt: skip
+                rx = c_psi * off[0, i, q] - s_psi * off[1, i, q]
+                ry = s_psi * off[0, i, q] + c_psi * off[1, i, q]
+                nu_x += ax - wd * ry - w * w * rx
+                nu_y += ay + wd * rx - w * w * ry
+                # Eq. 2 with the limits, then the held tick solved exactly
+                c = cs[0, i, q]
+                sn = cs[1, i, q]
+                v0 = s[3, i, q]
+                w0 = s[4, i, q]
+                la = par[7, i, q]
+                force = par[5, i, q] * (nu_x * c + nu_y * sn + la * w0 * w0)
+                torque = (par[6, i, q] / la) * (-nu_x * sn + nu_y * c - v0 * w0)
+                force = min(par[3, i, q], max(-par[3, i, q], force))
+                torque = min(par[4, i, q], max(-par[4, i, q], torque))
+                acc = force / par[0, i, q]
+                alpha = torque / par[1, i, q]
+                # one quadrature piece, no branch (so the loop over teams vectorises); the
+                # tick's turn and bend are checked against the piece's limits afterwards
+                dxs, dys = _held_piece(c, sn, w0, v0, acc, alpha, h)
+                worst[q] = max(
+                    worst[q], abs(w0) * h / MAX_PIECE_TURN,
+                    0.5 * abs(alpha) * h * h / MAX_PIECE_BEND,
+                )  # fmt: skip
+                turn = h * (w0 + 0.5 * alpha * h)
+                s[0, i, q] += dxs
+                s[1, i, q] += dys
+                s[2, i, q] += turn
+                s[3, i, q] = v0 + acc * h
+                s[4, i, q] = w0 + alpha * h
+                cd, sd = _small_angle_cos_sin(turn)
+                cs[0, i, q] = c * cd - sn * sd
+                cs[1, i, q] = sn * cd + c * sd
