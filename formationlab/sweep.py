@@ -39,6 +39,7 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -52,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from formationlab.errors import ConfigError
-from formationlab.scenario import Scenario
+from formationlab.scenario import Scenario, ScenarioError
 from formationlab.yamlio import YAMLSyntaxError, key_path, load_text
 
 __all__ = [
@@ -90,6 +91,16 @@ SAMPLINGS = ("random", "latin", "sobol")
 PREDICTIONS = ("none", "verdict", "bounds")
 #: Runs per shard, at most (a shard is one kernel call and one Parquet file).
 SHARD_SIZE = 256
+#: What the workers of a LocalCluster start with. Dask sets ``MALLOC_TRIM_THRESHOLD_=65536``,
+#: which also freezes glibc's mmap threshold at 128 kB: every temporary array of a run's
+#: metrics is then mapped and unmapped afresh (26× the page faults, a shard 1.9× slower,
+#: scripts/sweep_scaling.py). glibc's own ceilings (32 MiB, trim at twice that) restore the
+#: in-process behaviour. One numba thread: the workers already use one process per core.
+WORKER_ENVIRONMENT = {
+    "MALLOC_MMAP_THRESHOLD_": str(32 << 20),
+    "MALLOC_TRIM_THRESHOLD_": str(64 << 20),
+    "NUMBA_NUM_THREADS": "1",
+}
 #: Bump when a row's meaning or the physics changes: finished shards of an older layout are
 #: not reused (3: the unicycle's ticks solved exactly).
 LAYOUT = 3
@@ -556,6 +567,11 @@ def simulate_runs(
     """
     from formationlab.result import BatchResult
 
+    # The base's compiled pieces (frame table, plan, world …) are lent to every run; a base
+    # that came from another process (a Dask worker's) arrives without them. A base that does
+    # not compile may still be made valid by the runs' own values.
+    with contextlib.suppress(ScenarioError):
+        base.compile()
     scenarios = [run_scenario(base, r, fixed) for r in runs]
     return BatchResult(simulate_in_shards(scenarios, size=size, progress=progress))
 
@@ -1000,8 +1016,12 @@ def _client(scheduler: str | None, workers: int | None):
                               str(exc)) from None  # fmt: skip
     if workers is None or workers < 1:
         raise ConfigError("--workers", workers, "at least 1")
-    cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )  # fmt: skip
+    import dask
+
+    spawn = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENVIRONMENT}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn}):
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )  # fmt: skip
     return Client(cluster), cluster

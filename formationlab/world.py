@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -251,27 +252,65 @@ def _inside(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
     return np.count_nonzero(crosses & (x < x_at), axis=1) % 2 == 1
 
 
-def clearance(geometry: WorldGeometry, points: np.ndarray, radius: Any, chunk: int = 8192):
+def clearance(geometry: WorldGeometry, points: np.ndarray, radius: Any) -> np.ndarray:
     """Signed clearance of robot discs to the world (distance minus radius), ``points.shape[:-1]``.
 
     Negative inside an obstacle or where a disc overlaps a wall. ``inf`` in an empty world.
-    NaN positions give NaN.
+    NaN positions give NaN. The same arithmetic as :func:`point_segment_distance` and the
+    even-odd rule, compiled: one pass over the points without temporaries (a sweep computes it
+    for every logged row of every run).
     """
     points = np.asarray(points, dtype=float)
     shape = points.shape[:-1]
-    flat = points.reshape(-1, 2)
+    flat = np.ascontiguousarray(points.reshape(-1, 2))
+    rings = geometry.polygons
+    ring_ptr = np.cumsum([0, *(len(r) for r in rings)]).astype(np.int64)
+    ring_xy = np.concatenate([*rings, np.empty((0, 2))]).astype(float)
+    segments = np.ascontiguousarray(geometry.segments, dtype=float).reshape(-1, 4)
     out = np.empty(len(flat))
-    finite = np.all(np.isfinite(flat), axis=1)
-    for start in range(0, len(flat), chunk):
-        block = flat[start : start + chunk]
-        dist = point_segment_distance(np.where(np.isfinite(block), block, 0.0), geometry.segments)
-        inside = np.zeros(len(block), dtype=bool)
-        for ring in geometry.polygons:
-            inside ^= _inside(block, ring)  # even-odd over the union's rings: holes are outside
-        dist = np.where(inside, -dist, dist)
-        out[start : start + chunk] = dist
-    out[~finite] = np.nan
+    _signed_distance(flat, segments, np.ascontiguousarray(ring_xy), ring_ptr, out)
     return out.reshape(shape) - np.broadcast_to(np.asarray(radius, dtype=float), shape)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _signed_distance(points, segments, ring_xy, ring_ptr, out):
+    for p in range(points.shape[0]):
+        x = points[p, 0]
+        y = points[p, 1]
+        if not (np.isfinite(x) and np.isfinite(y)):
+            out[p] = np.nan
+            continue
+        best = np.inf
+        for g in range(segments.shape[0]):
+            ax = segments[g, 0]
+            ay = segments[g, 1]
+            ex = segments[g, 2] - ax
+            ey = segments[g, 3] - ay
+            rx = x - ax
+            ry = y - ay
+            length2 = ex * ex + ey * ey
+            u = (rx * ex + ry * ey) / (length2 if length2 > 0 else 1.0)
+            u = min(max(u, 0.0), 1.0)
+            gx = rx - u * ex
+            gy = ry - u * ey
+            best = min(best, gx * gx + gy * gy)
+        inside = False
+        for r in range(ring_ptr.shape[0] - 1):
+            first = ring_ptr[r]
+            last = ring_ptr[r + 1]
+            crossings = 0
+            for v in range(first, last):
+                w = v + 1 if v + 1 < last else first
+                x0 = ring_xy[v, 0]
+                y0 = ring_xy[v, 1]
+                x1 = ring_xy[w, 0]
+                y1 = ring_xy[w, 1]
+                if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
+                    crossings += 1
+            if crossings % 2 == 1:
+                inside = not inside  # even-odd over the union's rings: holes are outside
+        d = np.sqrt(best)
+        out[p] = -d if inside else d
 
 
 def to_geojson(world: World, geometry: WorldGeometry, radius: np.ndarray) -> dict[str, Any]:

@@ -7,9 +7,9 @@ Dask from one worker to two, with the per-shard cost and the scheduler's overhea
    not timed) — the raw throughput a sweep could reach;
 2. ``in-process``: ``formationlab sweep SCENARIO --seeds RUNS`` in this process (planning,
    compiling the setting, the kernel, metrics, Parquet), as a fraction of the kernel;
-3. ``workers=1`` and ``workers=2``: the same sweep on a dask.distributed LocalCluster of one
-   and of two single-threaded workers (cluster start-up excluded, each worker warmed with a
-   first sweep), and the speed-up 1 → 2;
+3. ``workers=1`` and ``workers=2``: the same sweep on the dask.distributed LocalCluster that
+   ``sweep --workers N`` starts (one single-threaded worker process per core; cluster
+   start-up excluded, each worker warmed with a first sweep), and the speed-up 1 → 2;
 4. from the two-worker run: a shard's cost on a worker (wall × workers / shards, scheduling
    and transfer included) and what 10⁶ runs would take on 16 and 64 machines of two such
    workers each if that cost stays what it is here.
@@ -57,9 +57,8 @@ def main() -> None:
     parser.add_argument("--scenario", default="door-crossing")
     args = parser.parse_args()
 
-    from dask.distributed import LocalCluster
-
     from formationlab.catalogue import get_scenario
+    from formationlab.sweep import _client
 
     base = get_scenario(args.scenario)
     kernel_s, robot_seconds = _kernel_seconds(base, args.runs)
@@ -77,10 +76,14 @@ def main() -> None:
         "in_process_of_kernel": kernel_s / local_s,
     }
     for workers in (1, 2):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True) as cluster:
+        client, cluster = _client(None, workers)  # the cluster `sweep --workers N` starts
+        try:
             address = cluster.scheduler_address
             _sweep_seconds(base, 2 * workers * 10, 10, scheduler=address)  # warm every worker
             wall = _sweep_seconds(base, args.runs, args.shard, scheduler=address)
+        finally:
+            client.close()
+            cluster.close()
         out[f"workers_{workers}_s"] = wall
         if workers == 2:
             # a shard's cost on a worker, scheduling and transfer included

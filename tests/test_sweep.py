@@ -248,6 +248,37 @@ def test_the_table_and_trajectories_are_the_same_on_a_local_dask_cluster(tmp_pat
     assert here.trajectories().equals(there.trajectories())
 
 
+def test_local_cluster_workers_allocate_and_thread_as_in_process():
+    """Dask's default ``MALLOC_TRIM_THRESHOLD_`` freezes glibc's mmap threshold at 128 kB (a
+    shard then ran 1.9× slower on a worker, page-faulting its temporaries); the workers that
+    ``--workers`` starts get glibc's own ceilings and one numba thread each."""
+    client, cluster = sweep_module._client(None, 1)
+    try:
+        env = next(iter(client.run(lambda: dict(os.environ)).values()))
+        threads = next(iter(client.run(lambda: __import__("numba").get_num_threads()).values()))
+    finally:
+        client.close()
+        cluster.close()
+    for key, value in sweep_module.WORKER_ENVIRONMENT.items():
+        assert env.get(key) == value, key
+    assert threads == 1
+
+
+def test_a_base_from_another_process_lends_its_compiled_pieces():
+    """A worker receives the base without its compiled form; the runs must still share its
+    frame table and plan instead of rebuilding them one by one (2.4× slower otherwise)."""
+    import pickle
+
+    travelled = pickle.loads(pickle.dumps(get_scenario("door-crossing")))
+    assert travelled._compiled is None
+    runs = plan_runs(travelled, [], seeds=2)
+    results = sweep_module.simulate_runs(travelled, runs)
+    assert travelled._compiled is not None
+    frame = travelled.compile().frame
+    assert all(sweep_module.run_scenario(travelled, r).compile().frame is frame for r in runs)
+    assert len(results) == 2
+
+
 @pytest.fixture
 def dask_cluster(tmp_path):
     """A real ``dask scheduler`` and ``dask worker`` pair on loopback, as a user starts them."""
