@@ -713,6 +713,23 @@ def log_rows(first_tick: int, end_tick: int, log_every: int) -> tuple[int, int]:
     return r0, max(r0, r1)
 
 
+def _mark_unwritten(log, status, was_diverged, r0, inp) -> None:
+    """NaN into what the kernel left unwritten: the rows after a team stopped, and the inputs
+    (F, τ, ν) of the row of the tick it diverged at (logged before the check, its inputs never
+    computed)."""
+    period = inp.dt * inp.steps_per_tick
+    for b in range(log.shape[0]):
+        written = max(0, min(log.shape[1], int(status[b, ST_ROWS]) - r0))
+        if was_diverged[b]:
+            written = 0
+        log[b, written:] = np.nan
+        if status[b, ST_DIVERGED] > 0 and not was_diverged[b] and written:
+            tick = round(float(status[b, ST_DIVERGED_AT]) / period)
+            row = tick // inp.log_every - r0
+            if tick % inp.log_every == 0 and 0 <= row < written:
+                log[b, row, :, LOG_F : LOG_NU + 2] = np.nan
+
+
 def run_engine(
     inp: EngineInputs,
     log: np.ndarray | None = None,
@@ -741,8 +758,12 @@ def run_engine(
     k0 = carry.tick
     k1 = inp.n_ticks + 1 if ticks is None else min(inp.n_ticks + 1, k0 + int(ticks))
     r0, r1 = log_rows(k0, k1, inp.log_every)
-    if log is None:
-        log = np.full((n_teams, r1 - r0, n, N_LOG), np.nan)
+    fresh = log is None
+    if fresh:
+        # NaN only where the kernel writes nothing (below): filling a sweep's log first cost
+        # more than the kernel itself (a 125-run door-crossing shard logs 0.9 GB)
+        log = np.empty((n_teams, r1 - r0, n, N_LOG))
+    was_diverged = carry.status[:, ST_DIVERGED] > 0
     model = inp.model
     # A team runs on one thread: more threads than teams only spin (and cost ~8 ms per call
     # when another process holds the other core).
@@ -789,6 +810,8 @@ def run_engine(
     carry.step += (k1 - k0) * inp.steps_per_tick
     carry.tick = k1
     status = carry.status
+    if fresh:
+        _mark_unwritten(log, status, was_diverged, r0, inp)
     return EngineOutputs(
         state=carry.state.copy(),
         law_state=carry.law_state.copy(),

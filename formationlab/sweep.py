@@ -639,7 +639,7 @@ def run_row(run: Run, result: Any) -> dict[str, Any]:
     ``collided``, ``initial_error_m`` and ``grew`` (the predictor's columns aside)."""
     from formationlab.metrics import formation_error
 
-    team = result.metrics()["team"]
+    team = result.team_metrics()  # (not metrics(): the per-robot ones would go unused)
     row: dict[str, Any] = {"run": run.index, **run.values, "seed": run.seed}
     row.update(team)
     row["collided"] = bool(team["collisions"] or team.get("world_collisions"))

@@ -606,3 +606,36 @@ def test_a_team_runs_as_alone_whatever_it_is_batched_with():
         batched = simulate_batch([plain, delayed])
         np.testing.assert_array_equal(batched[0].log, alone)
         np.testing.assert_array_equal(batched[1].log, simulate(delayed).log)
+
+
+@pytest.mark.parametrize("log_every", [1, 3])
+def test_unwritten_log_cells_are_nan_as_with_a_prefilled_log(log_every):
+    """The engine allocates its log uninitialised and NaNs what it did not write: the rows
+    after a team diverged and the inputs of the row it diverged at. The result equals a run
+    into a log filled with NaN beforehand — in one go and in chunks (a resumed run)."""
+    from formationlab.engine import log_rows, run_engine
+    from formationlab.layout import N_LOG
+    from formationlab.simulation import engine_inputs, prepare, to_scenario
+
+    common = {"integration": {"control_period": 0.2, "duration": 20.0, "log_every": log_every}}
+    teams = [
+        prepare(to_scenario(make(seed=1, **common))),
+        prepare(to_scenario(make(seed=3, law=coupled(20.0, 0.01, 0.0, 0.0), **common))),
+    ]
+    inp = engine_inputs(teams)
+    got = run_engine(inp)
+    assert got.diverged.tolist() == [False, True]
+    n_teams, n = inp.state.shape[:2]
+    prefilled = np.full((n_teams, inp.n_rows, n, N_LOG), np.nan)
+    want = run_engine(inp, log=prefilled)
+    np.testing.assert_array_equal(got.log, want.log)
+    assert np.isnan(got.log[1, got.rows[1] :]).all() and not np.isnan(got.log[0]).any()
+    # in chunks: each chunk's own log, concatenated
+    chunks, carry, tick = [], None, 0
+    while tick <= inp.n_ticks:
+        part = run_engine(inp, carry=carry, ticks=7)
+        r0, r1 = log_rows(tick, part.carry.tick, inp.log_every)
+        assert part.log.shape[1] == r1 - r0
+        chunks.append(part.log)
+        carry, tick = part.carry, part.carry.tick
+    np.testing.assert_array_equal(np.concatenate(chunks, axis=1), want.log)
