@@ -239,29 +239,60 @@ def _involuntary_switches() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_nivcsw
 
 
-def _time_engine(inp: Any, budget_s: float, max_repeats: int) -> _Timing:
-    """Best wall time of ``run_engine(inp)`` after a warm-up, with that run's CPU time and
-    involuntary context switches (a sign that other processes took the cores)."""
-    from formationlab.engine import run_engine
-
-    run_engine(dataclasses.replace(inp, n_ticks=min(inp.n_ticks, WARMUP_TICKS)))
+def _best_time(run: Callable[[], Any], budget_s: float, max_repeats: int) -> _Timing:
+    """Best wall time of ``run()`` (already warmed up), with that run's CPU time and
+    involuntary context switches (a sign that other processes took the cores); ``run``
+    returns the number of diverged teams."""
     best = _Timing()
     spent = 0.0
     while best.repeats < max_repeats and (best.repeats == 0 or spent < budget_s):
         switches = _involuntary_switches()
         cpu = time.process_time()
         t0 = time.perf_counter()
-        out = run_engine(inp)
+        best.diverged = run()
         wall = time.perf_counter() - t0
         cpu = time.process_time() - cpu
         switches = _involuntary_switches() - switches
-        best.diverged = int(np.count_nonzero(out.diverged))
-        del out  # free the log before the next run
         if wall < best.wall_s:
             best.wall_s, best.cpu_s, best.preempted = wall, cpu, switches
         spent += wall
         best.repeats += 1
     return best
+
+
+def _time_engine(inp: Any, budget_s: float, max_repeats: int) -> _Timing:
+    """:func:`_best_time` of ``run_engine(inp)`` after a short warm-up run."""
+    from formationlab.engine import run_engine
+
+    run_engine(dataclasses.replace(inp, n_ticks=min(inp.n_ticks, WARMUP_TICKS)))
+    # the log is freed before the next run: only the diverged count is kept
+    return _best_time(lambda: int(np.count_nonzero(run_engine(inp).diverged)), budget_s,
+                      max_repeats)  # fmt: skip
+
+
+def _throughput(case: Case, inp: Any, timing: _Timing) -> dict[str, Any]:
+    """The figures every timed row has: steps, robot-steps and simulated robot-seconds per
+    second of ``inp`` run in ``timing.wall_s``."""
+    wall = timing.wall_s
+    n_steps = inp.n_ticks * inp.steps_per_tick
+    robot_steps = n_steps * case.n_robots * case.batch
+    return {
+        "n_robots": case.n_robots,
+        "batch": case.batch,
+        "steps_per_s": n_steps / wall,
+        "robot_steps_per_s": robot_steps / wall,
+        "ns_per_robot_step": 1e9 * wall / robot_steps,
+        # what a user waits for: simulated robot-seconds per wall second, at this accuracy
+        "sim_robot_seconds_per_s": robot_steps * inp.dt / wall,
+        "n_steps": n_steps,
+        "sim_time_s": n_steps * inp.dt,
+        "wall_s": wall,
+        "cpu_s": timing.cpu_s,
+        "preempted": timing.preempted,
+        "repeats": timing.repeats,
+        "dt_s": inp.dt,
+        "control_period_s": inp.dt * inp.steps_per_tick,
+    }
 
 
 #: The accuracy run: at most this many robots, for at most this long [s].
@@ -297,28 +328,11 @@ def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict
 
     inp = engine_inputs(case, law)
     timing = _time_engine(inp, budget_s, max_repeats)
-    wall = timing.wall_s
-    n_steps = inp.n_ticks * inp.steps_per_tick
-    robot_steps = n_steps * case.n_robots * case.batch
     return {
         "case": case.case,
         "law": law,
-        "n_robots": case.n_robots,
-        "batch": case.batch,
-        "steps_per_s": n_steps / wall,
-        "robot_steps_per_s": robot_steps / wall,
-        "ns_per_robot_step": 1e9 * wall / robot_steps,
-        # what a user waits for: simulated robot-seconds per wall second, at this accuracy
-        "sim_robot_seconds_per_s": robot_steps * inp.dt / wall,
+        **_throughput(case, inp, timing),
         "max_position_error_m": position_error(case, law),
-        "n_steps": n_steps,
-        "sim_time_s": n_steps * inp.dt,
-        "wall_s": wall,
-        "cpu_s": timing.cpu_s,
-        "preempted": timing.preempted,
-        "repeats": timing.repeats,
-        "dt_s": inp.dt,
-        "control_period_s": inp.dt * inp.steps_per_tick,
         "log_every": inp.log_every,
         "log_rows": inp.n_rows,
         "threads": min(case.batch, numba.get_num_threads()),
@@ -334,36 +348,18 @@ def _limit_row(case: Case, budget_s: float, max_repeats: int) -> dict[str, Any]:
 
     inp = engine_inputs(case, "coupled")
     kernel = LimitRun(inp)
-    small = LimitRun(dataclasses.replace(inp, n_ticks=min(inp.n_ticks, WARMUP_TICKS)))
-    small.run()  # compiles (or loads) the kernel
-    best = math.inf
-    spent = 0.0
-    repeats = 0
-    while repeats < max_repeats and (repeats == 0 or spent < budget_s):
-        t0 = time.perf_counter()
+    LimitRun(dataclasses.replace(inp, n_ticks=min(inp.n_ticks, WARMUP_TICKS))).run()  # warm-up
+
+    def run() -> int:
         kernel.run()
-        wall = time.perf_counter() - t0
-        best = min(best, wall)
-        spent += wall
-        repeats += 1
-    n_steps = inp.n_ticks * inp.steps_per_tick
-    robot_steps = n_steps * case.n_robots * case.batch
+        return 0  # it has no divergence check
+
+    timing = _best_time(run, budget_s, max_repeats)
     return {
         "case": f"limit-{case.case}",
         "law": "coupled",
-        "n_robots": case.n_robots,
-        "batch": case.batch,
-        "steps_per_s": n_steps / best,
-        "robot_steps_per_s": robot_steps / best,
-        "ns_per_robot_step": 1e9 * best / robot_steps,
-        "sim_robot_seconds_per_s": robot_steps * inp.dt / best,
+        **_throughput(case, inp, timing),
         "max_position_error_m": None,
-        "n_steps": n_steps,
-        "sim_time_s": n_steps * inp.dt,
-        "wall_s": best,
-        "repeats": repeats,
-        "dt_s": inp.dt,
-        "control_period_s": inp.dt * inp.steps_per_tick,
         "log_every": None,
         "options": "",
     }
