@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from typing import Any, Literal
 
+import numba as nb
 import numpy as np
 
 from formationlab.errors import ConfigError, UnknownNameError
@@ -56,9 +57,8 @@ _X, _Y, _THETA, _OMEGA, _F, _TAU = (
 _H = slice(LOG_COLUMNS.index("hx"), LOG_COLUMNS.index("hy") + 1)
 _HD = slice(LOG_COLUMNS.index("hx_d"), LOG_COLUMNS.index("hy_d") + 1)
 _VX, _VY, _PSI = (FRAME_COLUMNS.index(c) for c in ("vx", "vy", "psi"))
+_HX, _HY, _HXD, _HYD = _H.start, _H.start + 1, _HD.start, _HD.start + 1
 
-# Pair separations evaluated at once by the dense path (rows × pairs), bounding its memory.
-_PAIR_BUDGET = 1 << 20
 _METHODS = ("auto", "dense", "kdtree")
 
 Method = Literal["auto", "dense", "kdtree"]
@@ -394,7 +394,12 @@ def stable_distance(
     t = _check_series("t", t)
     e = _check_series("e", e, t.size)
     threshold = _check_level("threshold", threshold)
-    s = reference_distance(t, frame)
+    return _stable_distance(reference_distance(t, frame), e, threshold)
+
+
+def _stable_distance(s: np.ndarray, e: np.ndarray, threshold: float) -> float:
+    """:func:`stable_distance` given the path length ``s`` of :func:`reference_distance`."""
+    threshold = _check_level("threshold", threshold)
     above = ~(e <= threshold)
     below = np.flatnonzero(~above)
     if below.size == 0:
@@ -563,6 +568,269 @@ def contact_events(touching: np.ndarray) -> int:
     return int(starts)
 
 
+# --------------------------------------------------------------------------- compiled scans
+#
+# team_metrics reads the log once, in one compiled pass over its rows, instead of a few dozen
+# numpy passes over strided columns. The kernels repeat the numpy formulas of the public
+# functions operation for operation (same libm hypot, NumPy's float remainder, fmin/fmax NaN
+# rules, NumPy's pairwise summation for the means over robots and edges), so the results agree
+# bit for bit (to an ulp for the shape error of a large team, whose edge mean NumPy may sum in
+# another order); tests/test_metrics.py checks them against the numpy formulas within 1e-12.
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _fmax(a, b):
+    # np.fmax: NaN only when both are NaN.
+    if b != b:
+        return a
+    if a != a:
+        return b
+    return a if a >= b else b
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _fmin(a, b):
+    if b != b:
+        return a
+    if a != a:
+        return b
+    return a if a <= b else b
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _remainder(a, b):
+    # NumPy's float remainder (npy_divmod): the sign of b, like Python's %.
+    if 0.0 < a < b:  # the common case, where fmod(a, b) is a (b > 0 here)
+        return a
+    mod = np.fmod(a, b)
+    if mod != 0.0:
+        if (b < 0.0) != (mod < 0.0):
+            mod += b
+    else:
+        mod = math.copysign(0.0, b)
+    return mod
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _block_sum(a, lo, n):
+    # A leaf of NumPy's pairwise summation (loops_utils.h): n <= 128 values from a[lo].
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _pairwise_sum(a, n):
+    """NumPy's pairwise summation of ``a[:n]``, as np.sum does it along a contiguous row.
+
+    The halving recursion of NumPy runs on an explicit stack (numba cannot cache recursion).
+    """
+    if n <= 128:
+        return _block_sum(a, 0, n)
+    depth = 64
+    starts = np.empty(depth, dtype=np.int64)
+    sizes = np.empty(depth, dtype=np.int64)
+    phase = np.empty(depth, dtype=np.int64)
+    values = np.empty(depth)
+    top = 0
+    starts[0], sizes[0], phase[0] = 0, n, 0
+    done = 0
+    while top >= 0:
+        lo, m = starts[top], sizes[top]
+        if m <= 128:
+            values[done] = _block_sum(a, lo, m)
+            done += 1
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if phase[top] < 2:
+            phase[top] += 1
+            first = phase[top] == 1
+            top += 1
+            starts[top] = lo if first else lo + half
+            sizes[top] = half if first else m - half
+            phase[top] = 0
+        else:
+            done -= 1
+            values[done - 1] = values[done - 1] + values[done]
+            top -= 1
+    return values[0]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _row_pairs(p, k, cx, cy, radius, touching, closest):
+    """Min disc gap over pairs i < j at row k and the pairs starting to touch there.
+
+    The gap is ``hypot(dx, dy) − (r_i + r_j)`` of :func:`_pair_gap`, but libm's hypot is slow:
+    it is called for ``closest`` (the pair (i, j) that was closest at the previous row, updated
+    here) and then only for the pairs whose squared distance cannot rule them out, with a
+    1e-13 relative margin (hypot is within 1 ulp, the squares within 3 ulp, for 1e-200 < d² <
+    1e200). A pair ruled out has ``hypot − reach`` at least the exact gap already found and no
+    contact, so the minimum and the events are those of hypot for every pair.
+    """
+    n = p.shape[1]
+    ci, cj = closest[0], closest[1]
+    first = math.hypot(p[k, ci, cx] - p[k, cj, cx], p[k, ci, cy] - p[k, cj, cy]) - (
+        radius[ci] + radius[cj]
+    )
+    best = first
+    starts = 0
+    q = 0
+    for i in range(n):
+        xi, yi, ri = p[k, i, cx], p[k, i, cy], radius[i]
+        for j in range(i + 1, n):
+            dx, dy, reach = xi - p[k, j, cx], yi - p[k, j, cy], ri + radius[j]
+            if i == ci and j == cj:
+                gap = first
+            else:
+                d2 = dx * dx + dy * dy
+                far = best + reach  # > 0 and finite when it can rule pairs out
+                if (
+                    1e-200 < d2 < 1e200
+                    and far > 0.0
+                    and d2 > (far * far) * (1.0 + 1e-13)
+                    and d2 > (reach * reach) * (1.0 + 1e-13)
+                ):
+                    touching[q] = False
+                    q += 1
+                    continue
+                gap = math.hypot(dx, dy) - reach
+                if gap < best:
+                    best = gap
+                    closest[0], closest[1] = i, j
+                elif best != best:
+                    best = gap
+            touch = gap < 0.0
+            if touch and not touching[q]:
+                starts += 1
+            touching[q] = touch
+            q += 1
+    return best, starts
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _dense_kernel(p, radius):
+    rows, n = p.shape[0], p.shape[1]
+    per_row = np.full(rows, np.nan)
+    touching = np.zeros(n * (n - 1) // 2, dtype=np.bool_)
+    closest = np.array([0, 1])
+    events = 0
+    for k in range(rows):
+        per_row[k], starts = _row_pairs(p, k, 0, 1, radius, touching, closest)
+        events += starts
+    return per_row, events
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _team_kernel(log, t, psi, radius, edges, pairs):
+    """One pass over the log rows for :func:`team_metrics`.
+
+    Returns the per-row formation error, shape error (NaN without edges), largest heading error
+    and smallest disc gap (NaN unless ``pairs``), the collision events, the per-robot turn
+    integral and control effort, the peak |F| and |τ| and the first non-finite row (-1: none).
+    """
+    rows, n, cols = log.shape
+    flat = log.reshape(rows, n * cols)
+    n_edges = edges.shape[0]
+    e = np.empty(rows)
+    shape = np.full(rows, np.nan)
+    heading = np.empty(rows)
+    gaps = np.full(rows, np.nan)
+    turn = np.zeros(n)
+    effort = np.zeros(n)
+    ex = np.empty(n)
+    ey = np.empty(n)
+    sq = np.empty(n)
+    sq_edges = np.empty(n_edges)
+    touching = np.zeros(n * (n - 1) // 2 if pairs else 0, dtype=np.bool_)
+    closest = np.array([0, 1])
+    peak_f = np.nan
+    peak_tau = np.nan
+    first_bad = -1
+    events = 0
+    two_pi = 2.0 * np.pi
+    for k in range(rows):
+        swing = np.nan
+        dt = t[k + 1] - t[k] if k + 1 < rows else 0.0
+        for i in range(n):
+            dx = log[k, i, _HX] - log[k, i, _HXD]
+            dy = log[k, i, _HY] - log[k, i, _HYD]
+            ex[i] = dx
+            ey[i] = dy
+            sq[i] = dx * dx + dy * dy
+            wrapped = np.pi - _remainder(np.pi - (log[k, i, _THETA] - psi[k]), two_pi)
+            swing = _fmax(swing, abs(wrapped))
+            f, tau = log[k, i, _F], log[k, i, _TAU]
+            peak_f = _fmax(peak_f, abs(f))
+            peak_tau = _fmax(peak_tau, abs(tau))
+            if k + 1 < rows:
+                work = (f * f + tau * tau) * dt
+                if not math.isnan(work):
+                    effort[i] += work
+            if k > 0:
+                dw = abs(log[k, i, _OMEGA] - log[k - 1, i, _OMEGA])
+                if not math.isnan(dw):
+                    turn[i] += dw
+        if first_bad < 0:
+            bad = 0  # no early exit, so that the loop vectorises
+            for c in range(n * cols):
+                bad |= not math.isfinite(flat[k, c])
+            if bad:
+                first_bad = k
+        e[k] = math.sqrt(_pairwise_sum(sq, n) / n)
+        heading[k] = swing
+        if n_edges > 0:
+            for m in range(n_edges):
+                a, b = edges[m, 0], edges[m, 1]
+                dx = ex[a] - ex[b]
+                dy = ey[a] - ey[b]
+                sq_edges[m] = dx * dx + dy * dy
+            shape[k] = math.sqrt(_pairwise_sum(sq_edges, n_edges) / n_edges)
+        if pairs:
+            gaps[k], starts = _row_pairs(log, k, _X, _Y, radius, touching, closest)
+            events += starts
+    return e, shape, heading, gaps, events, turn, effort, peak_f, peak_tau, first_bad
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _clearance_kernel(clearance):
+    """Smallest clearance (NaN if none is finite) and world contact events (clearance < 0)."""
+    rows, n = clearance.shape
+    best = np.nan
+    touching = np.zeros(n, dtype=np.bool_)
+    events = 0
+    for k in range(rows):
+        for i in range(n):
+            c = clearance[k, i]
+            best = _fmin(best, c)
+            touch = c < 0.0
+            if touch and not touching[i]:
+                events += 1
+            touching[i] = touch
+    return best, events
+
+
 def _pair_gap(p: np.ndarray, r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     # One formula for both paths so dense and KD-tree results agree bit for bit.
     with np.errstate(invalid="ignore", over="ignore"):
@@ -570,21 +838,9 @@ def _pair_gap(p: np.ndarray, r: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.
 
 
 def _scan_dense(p: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, int]:
-    rows, n = p.shape[:2]
-    i, j = np.triu_indices(n, 1)
-    per_row = np.full(rows, np.nan)
-    events = 0
-    previous = np.zeros(i.size, dtype=bool)
-    step = max(1, _PAIR_BUDGET // i.size)
-    for start in range(0, rows, step):
-        gap = _pair_gap(p[start : start + step], radius, i, j)
-        per_row[start : start + step] = _nanmin(gap, axis=1)
-        touching = gap < 0.0
-        # The first row of a chunk continues the last row of the previous one.
-        events += int(np.count_nonzero(touching[0] & ~previous))
-        events += int(np.count_nonzero(touching[1:] & ~touching[:-1]))
-        previous = touching[-1]
-    return per_row, events
+    # The formula of _pair_gap, compiled: no (rows, pairs) temporaries.
+    per_row, events = _dense_kernel(p, np.ascontiguousarray(radius))
+    return per_row, int(events)
 
 
 def _kdtree_row(q: np.ndarray, radius: np.ndarray, r_max: float) -> tuple[float, np.ndarray]:
@@ -645,10 +901,10 @@ def _scan_pairs(log: np.ndarray, radius: np.ndarray, method: str) -> tuple[np.nd
 def separation(log: np.ndarray, radius: np.ndarray, method: Method = "auto") -> np.ndarray:
     """Smallest gap between robot discs at each row, ``min_{i<j} ‖p_i − p_j‖ − r_i − r_j``.
 
-    Exact on both paths: dense over all pairs for N <= :data:`DENSE_MAX_ROBOTS` (chunked over
-    rows to bound memory), otherwise a KD-tree per row (nearest neighbours give an upper bound
-    ``b``, then every pair closer than ``b + 2·r_max`` is checked exactly, which covers
-    heterogeneous radii). Robots with non-finite positions are left out.
+    Exact on both paths: dense over all pairs for N <= :data:`DENSE_MAX_ROBOTS` (a compiled loop
+    over the rows, no pair-sized temporaries), otherwise a KD-tree per row (nearest neighbours
+    give an upper bound ``b``, then every pair closer than ``b + 2·r_max`` is checked exactly,
+    which covers heterogeneous radii). Robots with non-finite positions are left out.
 
     Parameters
     ----------
@@ -730,11 +986,6 @@ def _none_if_nan(value: float) -> float | None:
     return None if math.isnan(value) else value
 
 
-def _first_nonfinite_time(t: np.ndarray, log: np.ndarray) -> float | None:
-    bad = ~np.isfinite(log).all(axis=(1, 2))
-    return float(t[np.argmax(bad)]) if bad.any() else None
-
-
 def team_metrics(
     t: np.ndarray,
     log: np.ndarray,
@@ -799,14 +1050,27 @@ def team_metrics(
     edges = _check_edges(edges, n)
     band = _check_level("band", band)
 
-    e = formation_error(log)
-    shape = shape_error(log, edges)
+    if method not in _METHODS:
+        raise UnknownNameError("method", method, _METHODS)
+    dense = n >= 2 and (method == "dense" or (method == "auto" and n <= DENSE_MAX_ROBOTS))
+
+    # One compiled pass over the rows for everything read from the log (see _team_kernel).
+    e, shape, heading, gaps, collisions, turn, effort, peak_f, peak_tau, first_bad = _team_kernel(
+        np.ascontiguousarray(log),
+        np.ascontiguousarray(t),
+        np.ascontiguousarray(frame[:, _PSI]),
+        np.ascontiguousarray(radius),
+        np.ascontiguousarray(edges),
+        dense,
+    )
+    collisions = int(collisions)
+    if n >= 2 and not dense:
+        gaps, collisions = _scan_kdtree(log[:, :, _X : _Y + 1], radius)
     settle = int(_settle_index((e <= band)[:, None])[0])
-    swing = _nanmax(heading_error(log, frame)[max(settle, 0) :])
-    gaps, collisions = _scan_pairs(log, radius, method)
-    nonfinite = has_nonfinite(log) or has_nonfinite(t)
+    swing = _nanmax(heading[max(settle, 0) :])
+    nonfinite = first_bad >= 0 or has_nonfinite(t)
     if diverged_at is None and nonfinite:
-        diverged_at = _first_nonfinite_time(t, log)
+        diverged_at = float(t[first_bad]) if first_bad >= 0 else None
 
     if clearance is None:
         min_clearance, world_collisions = None, 0
@@ -814,27 +1078,28 @@ def team_metrics(
         clearance = np.asarray(clearance, dtype=np.float64)
         if clearance.shape != (rows, n):
             raise ConfigError("clearance", clearance.shape, f"an array of shape ({rows}, {n})")
-        min_clearance = _none_if_nan(float(_nanmin(clearance)))
-        world_collisions = contact_events(clearance < 0.0)
+        lowest, world_collisions = _clearance_kernel(np.ascontiguousarray(clearance))
+        min_clearance, world_collisions = _none_if_nan(float(lowest)), int(world_collisions)
 
     with np.errstate(over="ignore", invalid="ignore"):
         rms = float(np.sqrt(_nanmean(e * e)))
+    path = reference_distance(t, frame)
     return {
         "final_error_m": float(e[-1]),
         "max_error_m": float(_nanmax(e)),
         "rms_error_m": rms,
         "settling_time_s": None if settle < 0 else float(t[settle]),
-        "stable_distance_m": stable_distance(t, e, frame, threshold),
-        "path_length_m": float(reference_distance(t, frame)[-1]),
+        "stable_distance_m": _stable_distance(path, e, threshold),
+        "path_length_m": float(path[-1]),
         "diverged": bool(diverged) or nonfinite,
         "diverged_at_s": None if diverged_at is None else float(diverged_at),
         "final_shape_error_m": _none_if_nan(float(shape[-1])) if edges.size else None,
         "max_shape_error_m": _none_if_nan(float(_nanmax(shape))) if edges.size else None,
         "heading_swing_rad": float(swing),
-        "turn_accel_integral_rad_per_s": float(np.mean(turn_accel_integral(log))),
-        "control_effort": float(np.sum(control_effort(t, log))),
-        "peak_force_N": float(_nanmax(np.abs(log[:, :, _F]))),
-        "peak_torque_Nm": float(_nanmax(np.abs(log[:, :, _TAU]))),
+        "turn_accel_integral_rad_per_s": float(np.mean(turn)),
+        "control_effort": float(np.sum(effort)),
+        "peak_force_N": float(peak_f),
+        "peak_torque_Nm": float(peak_tau),
         "min_separation_m": _none_if_nan(float(_nanmin(gaps))),
         "collisions": collisions,
         "min_clearance_m": min_clearance,

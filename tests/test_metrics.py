@@ -246,8 +246,7 @@ def test_collisions_count_events(method):
     assert M.min_separation(log, r, method) == 0.0
 
 
-def test_collision_events_across_dense_chunks(monkeypatch):
-    monkeypatch.setattr(M, "_PAIR_BUDGET", 1)  # one row per chunk
+def test_collision_events_over_consecutive_rows():
     log, r = touching_history([2.0, 0.5, 0.5, 3.0, 0.2, 0.2])
     assert M.collision_events(log, r, "dense") == 2
     np.testing.assert_allclose(M.separation(log, r, "dense"), [1.0, -0.5, -0.5, 2.0, -0.8, -0.8])
@@ -450,3 +449,192 @@ def test_wrap_angle_range():
     assert np.all(wrapped > -math.pi) and np.all(wrapped <= math.pi)
     np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e-12)
     np.testing.assert_allclose(np.sin(wrapped), np.sin(angles), atol=1e-12)
+
+
+# --------------------------------------------------------------------------- compiled pass
+#
+# team_metrics reads the log in one compiled pass (metrics._team_kernel). The reference below is
+# the numpy implementation it replaced, formula for formula.
+
+
+def _ref_pair_gap(p, r, i, j):
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.hypot(p[..., i, 0] - p[..., j, 0], p[..., i, 1] - p[..., j, 1]) - (r[i] + r[j])
+
+
+def _ref_scan_dense(p, radius):
+    i, j = np.triu_indices(p.shape[1], 1)
+    gap = _ref_pair_gap(p, radius, i, j)
+    return np.fmin.reduce(gap, axis=1), M.contact_events(gap < 0.0)
+
+
+def reference_team_metrics(t, log, frame, radius, edges, *, diverged=False, diverged_at=None,
+                           clearance=None, band=0.05, threshold=1.0, method="auto"):  # fmt: skip
+    """The numpy team_metrics that the compiled pass replaced."""
+    fmax, fmin = np.fmax.reduce, np.fmin.reduce
+    log, edges = np.asarray(log, dtype=np.float64), np.asarray(edges, dtype=np.int64)
+    rows, n = log.shape[:2]
+    c = COL
+    with np.errstate(invalid="ignore", over="ignore"):
+        err = log[:, :, c["hx"] : c["hy"] + 1] - log[:, :, c["hx_d"] : c["hy_d"] + 1]
+        e = np.sqrt(np.mean(np.sum(err * err, axis=2), axis=1))
+        if edges.size:
+            diff = err[:, edges[:, 0]] - err[:, edges[:, 1]]
+            shape = np.sqrt(np.mean(np.sum(diff * diff, axis=2), axis=1))
+        angle = log[:, :, c["theta"]] - frame[:, 6, None]
+        heading = np.abs(np.pi - np.mod(np.pi - angle, 2.0 * np.pi))
+        turn = np.nansum(np.abs(np.diff(log[:, :, c["omega"]], axis=0)), axis=0)
+        f, tau = log[:-1, :, c["F"]], log[:-1, :, c["tau"]]
+        effort = np.nansum((f * f + tau * tau) * np.diff(t)[:, None], axis=0)
+        rms = float(np.sqrt(np.nanmean(e * e))) if np.any(~np.isnan(e)) else math.nan
+    settle = int(M._settle_index((e <= band)[:, None])[0])
+    if n < 2:
+        gaps, collisions = np.full(rows, np.nan), 0
+    elif method == "kdtree" or (method == "auto" and n > M.DENSE_MAX_ROBOTS):
+        gaps, collisions = M._scan_kdtree(log[:, :, 0:2], radius)
+    else:
+        gaps, collisions = _ref_scan_dense(log[:, :, 0:2], radius)
+    bad = ~np.isfinite(log).all(axis=(1, 2))
+    nonfinite = bool(bad.any()) or not np.all(np.isfinite(t))
+    if diverged_at is None and bad.any():
+        diverged_at = float(t[np.argmax(bad)])
+    if clearance is None:
+        min_clearance, world = None, 0
+    else:
+        low = float(fmin(np.asarray(clearance).reshape(-1)))
+        min_clearance, world = (None if math.isnan(low) else low), M.contact_events(clearance < 0)
+    none_nan = lambda v: None if math.isnan(v) else v  # noqa: E731
+    return {
+        "final_error_m": float(e[-1]),
+        "max_error_m": float(fmax(e)),
+        "rms_error_m": rms,
+        "settling_time_s": None if settle < 0 else float(t[settle]),
+        "stable_distance_m": M.stable_distance(t, e, frame, threshold),
+        "path_length_m": float(M.reference_distance(t, frame)[-1]),
+        "diverged": bool(diverged) or nonfinite,
+        "diverged_at_s": None if diverged_at is None else float(diverged_at),
+        "final_shape_error_m": none_nan(float(shape[-1])) if edges.size else None,
+        "max_shape_error_m": none_nan(float(fmax(shape))) if edges.size else None,
+        "heading_swing_rad": float(fmax(heading[max(settle, 0) :].reshape(-1))),
+        "turn_accel_integral_rad_per_s": float(np.mean(turn)),
+        "control_effort": float(np.sum(effort)),
+        "peak_force_N": float(fmax(np.abs(log[:, :, c["F"]]).reshape(-1))),
+        "peak_torque_Nm": float(fmax(np.abs(log[:, :, c["tau"]]).reshape(-1))),
+        "min_separation_m": none_nan(float(fmin(gaps))),
+        "collisions": int(collisions),
+        "min_clearance_m": min_clearance,
+        "world_collisions": int(world),
+        "n_robots": n,
+        "duration_s": float(t[-1] - t[0]),
+    }
+
+
+def assert_same_team_metrics(got: dict, want: dict) -> float:
+    """Same keys, None-ness, ints and bools; floats within 1e-12 relative. Returns the worst."""
+    assert list(got) == list(want) == TEAM_KEYS
+    worst = 0.0
+    for key, w in want.items():
+        g = got[key]
+        if w is None or isinstance(w, (bool, int)) or g is None:
+            assert g == w and type(g) is type(w), (key, g, w)
+        elif math.isnan(w) or math.isinf(w):
+            assert g == w or (math.isnan(g) and math.isnan(w)), (key, g, w)
+        elif g != w:
+            rel = abs(g - w) / max(abs(g), abs(w))
+            assert rel <= 1e-12, (key, g, w)
+            worst = max(worst, rel)
+    return worst
+
+
+def team_args(r):
+    own = r.thresholds
+    kwargs = {
+        "diverged": r.diverged,
+        "diverged_at": r.diverged_at,
+        "clearance": r.clearance,
+        "band": own.settle_band,
+        "threshold": own.stable_threshold,
+    }
+    return (r.t, r.log, r.frame, r.radius, r.edges), kwargs
+
+
+@pytest.fixture(scope="module")
+def catalogue_runs():
+    from formationlab.catalogue import get_scenario, scenario_names
+    from formationlab.simulation import simulate_batch
+
+    names = list(scenario_names())
+    short = {"integration": {"duration": 8.0}}
+    runs = simulate_batch([get_scenario(name).with_overrides(short) for name in names])
+    diverging = get_scenario("line-forward").with_overrides(
+        {"integration": {"control_period": 0.8, "duration": 40.0}}
+    )
+    return dict(zip([*names, "diverging"], [*runs, *simulate_batch([diverging])], strict=True))
+
+
+def test_compiled_team_metrics_equal_the_numpy_reference_on_the_catalogue(catalogue_runs):
+    assert catalogue_runs["diverging"].diverged
+    for name, r in catalogue_runs.items():
+        args, kwargs = team_args(r)
+        methods = (
+            ["auto", "dense", "kdtree"] if name in ("large-team", "door-crossing") else ["auto"]
+        )
+        for method in methods:
+            got = M.team_metrics(*args, **kwargs, method=method)
+            assert_same_team_metrics(got, reference_team_metrics(*args, **kwargs, method=method))
+
+
+def test_compiled_team_metrics_equal_the_reference_with_nan_inf_rows_and_contacts(
+    catalogue_runs,
+):
+    r = catalogue_runs["door-crossing"]
+    (t, log, frame, radius, edges), kwargs = team_args(r)
+    rng = np.random.default_rng(7)
+    log = log.copy()
+    rows = log.shape[0]
+    log[rows // 2 :, :, COL["x"] : COL["y"] + 1] *= 0.05  # crowd the team: contacts
+    log[100] = np.nan  # a whole row
+    log[200, 1, COL["hx"]] = np.nan  # one robot's hand point
+    log[300, 2, COL["x"]] = np.inf  # a robot at infinity
+    log[301, :, COL["x"]] = np.inf  # all of them: inf - inf
+    log[400, 0, COL["theta"]] = -np.inf
+    log[500, 3, COL["F"]] = np.nan
+    log[501, 4, COL["tau"]] = -np.inf
+    log[600, 0, COL["omega"]] = np.nan
+    log[700:705, :, COL["hx_d"]] = np.inf
+    pick = rng.integers(0, rows, 50)
+    log[pick, rng.integers(0, log.shape[1], 50), rng.integers(0, log.shape[2], 50)] = np.nan
+    clearance = None if r.clearance is None else r.clearance.copy()
+    if clearance is not None:
+        clearance[50:60, 0] = np.nan
+        clearance[70:90, 1] = -0.01
+    kwargs.update(clearance=clearance, diverged_at=None)
+    for method in ("auto", "dense", "kdtree"):
+        got = M.team_metrics(t, log, frame, radius, edges, **kwargs, method=method)
+        want = reference_team_metrics(t, log, frame, radius, edges, **kwargs, method=method)
+        assert_same_team_metrics(got, want)
+        assert got["diverged"] and got["collisions"] > 0
+    assert M.team_metrics(t[:1], log[:1], frame[:1], radius, edges)["collisions"] == 0
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(2, 12),
+    st.integers(1, 30),
+    st.sampled_from([0.0, 0.25, 0.5]),
+    st.integers(0, 2**32 - 1),
+)
+def test_dense_scan_equals_the_numpy_pair_gaps(n, rows, spread, seed):
+    # Points on a grid of pitch 1 with radii 0.5 touch exactly (gap 0, not a contact): the
+    # screening of the compiled scan must fall back to hypot at the boundary.
+    rng = np.random.default_rng(seed)
+    p = rng.integers(0, 4, (rows, n, 2)).astype(float) + spread * rng.standard_normal((rows, n, 2))
+    p[rng.random((rows, n)) < 0.05] = np.nan
+    p[rng.random((rows, n, 2)) < 0.02] = np.inf
+    p[rng.random((rows, n, 2)) < 0.02] = -np.inf
+    radius = np.where(rng.random(n) < 0.5, 0.5, rng.uniform(0.0, 1.0, n))
+    log = place(p)
+    got_gap, got_events = M._scan_pairs(log, radius, "dense")
+    want_gap, want_events = _ref_scan_dense(p, radius)
+    np.testing.assert_array_equal(got_gap, want_gap)
+    assert got_events == want_events
