@@ -288,13 +288,13 @@ def sweep(
         typer.Option(
             "--keep",
             help="none (the table only), summary (also DIR/summary.html) or every=K (also each "
-            "run's trajectory, one logged row in K, in DIR/trajectories/) [none]",
+            "run's trajectory, one logged row in K, in DIR/trajectories/) [summary]",
         ),
     ] = None,
     set_: Annotated[list[str] | None, typer.Option("--set", help="base override")] = None,
 ) -> None:
     """Run a grid (and random samples) of settings × seeds in shards into a Parquet dataset
-    DIR/runs/part-*.parquet (with --keep summary also DIR/summary.html, with --keep every=K
+    DIR/runs/part-*.parquet and DIR/summary.html (--keep none: the table only; --keep every=K:
     also the trajectories); rerunning skips the shards already written. SCENARIO may be a
     sweep file (base, axes, seeds, …; DIR/sweep.yaml is one): the options then add axes or
     replace its settings.
@@ -331,7 +331,7 @@ def sweep(
         options = {"seeds": seeds, "samples": samples, "sampling": sampling,
                    "shard_size": shard_size, "predict": predict, "keep": keep}  # fmt: skip
         defaults = {"seeds": 1, "samples": 0, "sampling": "random", "shard_size": 256,
-                    "predict": "verdict", "keep": "none"}  # fmt: skip
+                    "predict": "verdict", "keep": "summary"}  # fmt: skip
         chosen = {k: v if v is not None else given.get(k, defaults[k]) for k, v in options.items()}
         chosen["keep"] = parse_keep(chosen["keep"], "--keep")  # before anything runs
         total = len(plan_runs(sc, axes, chosen["seeds"], chosen["samples"], chosen["sampling"]))

@@ -13,8 +13,8 @@ row per run: its index, every varied value, the seed, every DESIGN §6 team metr
 predictor's verdict — on request its critical values too — for its setting), named by the
 hash of what it runs — so rerunning the same sweep skips the shards already written, and a
 killed sweep loses at most the shard in flight. ``DIR/sweep.yaml`` is the resolved sweep;
-``--keep`` says what else is written: nothing (``none``, the default), ``DIR/summary.html``
-(``summary``: its pictures, :mod:`formationlab.viz.sweep_summary`), or also every run's
+``--keep`` says what else is written: nothing (``none``), ``DIR/summary.html``
+(``summary``, the default: its pictures, :mod:`formationlab.viz.sweep_summary`), or also every run's
 trajectory, one logged row in K (``every=K``), as ``DIR/trajectories/every=K/part-<hash>.parquet``
 (the same shards, the columns of ``trajectory.parquet`` after ``run``). The table does not
 depend on the shard size: each run is the same whoever it is batched with.
@@ -238,7 +238,7 @@ def read_sweep_file(data: dict[str, Any], source: str = "sweep file") -> SweepFi
         samples: 16
         sampling: latin
         seeds: 3
-        keep: every=10                 # none (default), summary, or every=K
+        keep: every=10                 # none, summary (default), or every=K
 
     (``DIR/sweep.yaml`` of a sweep is such a file: rerun it to resume or repeat the sweep.)
     Errors name the field (``axes[2].grid``) as the scenario's do.
@@ -820,7 +820,7 @@ def sweep(
     progress: Progress | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
-    keep: str | Keep = "none",
+    keep: str | Keep = "summary",
 ) -> SweepResult:
     """Run the sweep into ``out`` (see the module docstring); shards already written there are
     not run again. A shard that raises is retried once, then recorded in

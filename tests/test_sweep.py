@@ -191,11 +191,11 @@ def test_the_cli_writes_the_table_and_reports(tmp_path):
     out = tmp_path / "s"
     res = CliRunner().invoke(app, ["sweep", "line-forward", "--grid", "law.kf=0.1,1",
                                    "--seeds", "2", "--set", "integration.duration=3",
-                                   "--out", str(out)])  # fmt: skip
+                                   "--keep", "none", "--out", str(out)])  # fmt: skip
     assert res.exit_code == 0, res.output
     assert "4 runs (1 shards run, 0 reused); 0 diverged" in res.output
     assert read_table(out).num_rows == 4
-    # --keep none (the default): the table alone
+    # --keep none: the table alone
     assert "summary:" not in res.output and not (out / "summary.html").exists()
     assert not (out / "trajectories").exists()
     res = CliRunner().invoke(app, ["sweep", "line-forward", "--grid", "law.kf=0.1,1",
@@ -511,7 +511,7 @@ def test_keep_is_not_in_the_shards_hash_a_rerun_writes_only_what_it_lacks(tmp_pa
     with another keep simulates the shards again for their trajectories alone (runs parts
     untouched), each rate in its own partition; none writes no summary.html."""
     out = tmp_path / "s"
-    first = sweep(BASE, GRID, out, seeds=2, shard_size=5)
+    first = sweep(BASE, GRID, out, seeds=2, shard_size=5, keep="none")
     assert first.shards_run == 3
     assert not (out / "summary.html").exists() and not (out / "trajectories").exists()
     parts = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("part-*.parquet")}
