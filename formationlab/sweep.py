@@ -91,16 +91,22 @@ SAMPLINGS = ("random", "latin", "sobol")
 PREDICTIONS = ("none", "verdict", "bounds")
 #: Runs per shard, at most (a shard is one kernel call and one Parquet file).
 SHARD_SIZE = 256
-#: What the workers of a LocalCluster start with. Dask sets ``MALLOC_TRIM_THRESHOLD_=65536``,
-#: which also freezes glibc's mmap threshold at 128 kB: every temporary array of a run's
-#: metrics is then mapped and unmapped afresh (26× the page faults, a shard 1.9× slower,
-#: scripts/sweep_scaling.py). glibc's own ceilings (32 MiB, trim at twice that) restore the
-#: in-process behaviour. One numba thread: the workers already use one process per core.
-WORKER_ENVIRONMENT = {
+#: What the worker processes of a LocalCluster are started with. Dask sets
+#: ``MALLOC_TRIM_THRESHOLD_=65536``, which also freezes glibc's mmap threshold at 128 kB:
+#: every temporary array of a run's metrics is then mapped and unmapped afresh (26× the page
+#: faults, a shard 1.9× slower, scripts/sweep_scaling.py). glibc's own ceilings (32 MiB, trim at
+#: twice that) restore the in-process behaviour. glibc reads them when a process starts, so
+#: they go in Dask's ``pre-spawn-environ`` (which Dask also writes into this process's
+#: environment, as it does its own value; this process's allocator is not affected).
+WORKER_ALLOCATOR = {
     "MALLOC_MMAP_THRESHOLD_": str(32 << 20),
     "MALLOC_TRIM_THRESHOLD_": str(64 << 20),
-    "NUMBA_NUM_THREADS": "1",
 }
+#: One numba thread per worker: the workers already are one process per core. Set in the
+#: worker only (``env``), never in this process, whose numba threads may be running.
+WORKER_THREADS = {"NUMBA_NUM_THREADS": "1"}
+#: Everything a LocalCluster worker gets.
+WORKER_ENVIRONMENT = {**WORKER_ALLOCATOR, **WORKER_THREADS}
 #: Bump when a row's meaning or the physics changes: finished shards of an older layout are
 #: not reused (3: the unicycle's ticks solved exactly).
 LAYOUT = 3
@@ -1018,10 +1024,10 @@ def _client(scheduler: str | None, workers: int | None):
         raise ConfigError("--workers", workers, "at least 1")
     import dask
 
-    spawn = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENVIRONMENT}
+    spawn = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ALLOCATOR}
     with dask.config.set({"distributed.nanny.pre-spawn-environ": spawn}):
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-            silence_logs=logging.ERROR,
+            silence_logs=logging.ERROR, env=WORKER_THREADS,
         )  # fmt: skip
     return Client(cluster), cluster

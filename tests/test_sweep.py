@@ -252,7 +252,10 @@ def test_local_cluster_workers_allocate_and_thread_as_in_process():
     """Dask's default ``MALLOC_TRIM_THRESHOLD_`` freezes glibc's mmap threshold at 128 kB (a
     shard then ran 1.9× slower on a worker, page-faulting its temporaries); the workers that
     ``--workers`` starts get glibc's own ceilings and one numba thread each."""
+    before = os.environ.get("NUMBA_NUM_THREADS")
     client, cluster = sweep_module._client(None, 1)
+    # this process's numba threads may be running: its environment must not change them
+    assert os.environ.get("NUMBA_NUM_THREADS") == before
     try:
         env = next(iter(client.run(lambda: dict(os.environ)).values()))
         threads = next(iter(client.run(lambda: __import__("numba").get_num_threads()).values()))
