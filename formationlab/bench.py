@@ -314,7 +314,7 @@ def position_error(case: Case, law: str) -> float:
     )  # fmt: skip
     sc = to_scenario(_scenario_data(short, law, 0))
     reference = {"integration.dt": sc.integration.dt / 10}
-    if "integrator" in type(sc.model).model_fields:
+    if "integrator" in type(sc.model.params()).model_fields:
         reference["model.integrator"] = "rk4"
     coarse, ref = simulate_batch([sc, sc.with_overrides(reference)])
     cols = [LOG_COLUMNS.index("hx"), LOG_COLUMNS.index("hy")]

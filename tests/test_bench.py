@@ -220,6 +220,26 @@ def test_the_position_error_is_measured_not_assumed(monkeypatch):
     assert rough > 100 * max(fine, 1e-16) and rough > 1e-12
 
 
+def test_the_position_error_reference_is_rk4_at_a_tenth_of_dt(monkeypatch):
+    """The reference is an independent integration (RK4), not the exact tick run again."""
+    import formationlab.simulation as simulation
+
+    seen = []
+    original = simulation.simulate_batch
+
+    def spy(scenarios):
+        seen.extend(scenarios)
+        return original(scenarios)
+
+    monkeypatch.setattr(simulation, "simulate_batch", spy)
+    case = bench.case_specs(quick=True, scale=0.05, cases=["single"])[0]
+    bench.position_error(case, "coupled")
+    run, ref = seen
+    assert run.model.params().integrator == "exact"
+    assert ref.model.params().integrator == "rk4"
+    assert ref.integration.dt == pytest.approx(run.integration.dt / 10)
+
+
 def test_the_limit_kernel_computes_what_the_engine_computes():
     """Same arithmetic: the limit kernel's final states equal the engine's on the benchmark's
     scenario (a batch of differently started teams) to rounding."""
