@@ -36,7 +36,7 @@ import numpy as np
 from formationlab.compiled import CompiledScenario, event_field_error
 from formationlab.engine import EngineCarry, history_depth, log_rows, run_engine, start_carry
 from formationlab.errors import ConfigError
-from formationlab.layout import N_LOG, ST_DIVERGED
+from formationlab.layout import N_LOG, ST_DIVERGED, ST_DIVERGED_AT
 from formationlab.scenario import Scenario, normalise_path, parse_scenario
 
 __all__ = ["MAX_PINS", "Change", "Chunk", "Control", "Pin", "Session", "controls"]
@@ -176,6 +176,12 @@ class Session:
     def diverged(self) -> bool:
         return bool(self._carry.status[0, ST_DIVERGED] > 0)
 
+    @property
+    def diverged_at(self) -> float | None:
+        """Simulated time at which the team diverged [s] (None while it has not): the run
+        stops there, though the kernel call that found it ran on to its end."""
+        return float(self._carry.status[0, ST_DIVERGED_AT]) if self.diverged else None
+
     # ----------------------------------------------------------------------- running
 
     def advance(self, ticks: int = 1) -> Chunk:
@@ -208,13 +214,16 @@ class Session:
         """Change one field; it acts at the next control tick.
 
         A run-time field (a gain, comms, noise, limits, the formation, …) joins the running
-        simulation and is recorded as a timed event. Any other field restarts the session
-        from t = 0 with the change (``Change.restarted``). A bad value raises the scenario's
-        ConfigError and changes nothing.
+        simulation and is recorded as a timed event. Any other field, and any change once the
+        run has ended (reached its duration or diverged), restarts the session from t = 0
+        with the setting in force and the change (``Change.restarted``). A bad value raises
+        the scenario's ConfigError and changes nothing.
         """
         norm = normalise_path(path)
         at = self.time
-        if event_field_error(norm, len(self._events) + 1) is not None:
+        # A run that has ended (its duration, or diverged) has no next tick to take the
+        # change: it runs again from t = 0 with it, like a field fixed for a run.
+        if self.finished or event_field_error(norm, len(self._events) + 1) is not None:
             data = self._current.scenario.resolved()
             data["events"] = []
             data["law"].pop("P", None)

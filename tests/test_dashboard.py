@@ -255,7 +255,9 @@ def test_the_page_loads_plays_and_the_first_frame_comes_quickly(server, page):
 
 def test_a_gain_change_updates_the_verdict_and_the_running_simulation(server, page):
     _open(page, server["url"])
-    _set(page, "fl-speed", "10×")
+    # 2× leaves the run 47 s of wall time for the three changes: at 10× a loaded machine
+    # once set the third after the 95 s run had ended (CI, Dec 17)
+    _set(page, "fl-speed", "2×")
     _click(page, "fl-play")
     _wait(lambda: _sim_time(page) > 1.0)
     _set(page, "fl-comms-latency-own", 0.25)
@@ -274,8 +276,11 @@ def test_a_gain_change_updates_the_verdict_and_the_running_simulation(server, pa
         " if (m.type.endsWith('PaintedFrame')) return m.seq; return 0;"
     )
     assert painted > 0
-    _wait(lambda: _sim_time(page) > 8.0)
-    _click(page, "fl-pause")
+    changed_at = _sim_time(page)
+    # the run diverges as predicted, and stops where it did (~6 s after the changes)
+    _wait(lambda: "diverged" in _text(page, "fl-status"))
+    assert 1.0 < _sim_time(page) < 90.0, _text(page, "fl-status")
+    assert "responsible: latency" in _text(page, "fl-verdict") and changed_at > 1.0
     _shoot(page, "dashboard-diverges.png")
     assert _severe(page) == []
 

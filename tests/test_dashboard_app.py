@@ -136,3 +136,21 @@ def test_the_verdict_comes_first_then_what_is_responsible_then_the_bounds():
                                  "integration.control_period": 0.1, "comms.loss": 0.5})  # fmt: skip
     assert "0.5 packet loss (mean square):** **diverges**" in _loss_text(needy)
     assert "stable, RMS error" in _loss_text(needy.with_overrides({"comms.loss": 0.2}))
+
+
+def test_a_diverged_run_shows_where_it_stopped_and_a_change_then_runs_it_again(tmp_path):
+    app = DashboardApp("door-crossing", workdir=tmp_path)
+    app.session.advance(100)
+    for path, value in (("comms.latency_own", 0.25), ("comms.latency_neighbour", 0.25),
+                        ("law.kf", 4.0)):  # fmt: skip
+        app.change(path, value)
+    _playing(app)
+    app._take(app.session.advance(20_000))  # a fast frame: past the divergence to the end
+    app.frame()
+    assert not app.playing and app.session.diverged
+    at = app.session.diverged_at
+    assert f"t = {at:.2f} s" in app.status.object and "diverged" in app.status.object
+    assert f"tick {round(at / 0.01)} " in app.status.object and 1.0 < at < 90.0
+    app.change("law.kf", 1.0)
+    assert "the run had ended: restarted at t = 0 with law.kf = 1.0" in app.message.object
+    assert app.session.tick == 0 and app.session.scenario.comms.latency_own == 0.25

@@ -146,3 +146,22 @@ def test_controls_follow_the_robot_model():
     paths = {c.path for c in controls(sc)}
     assert {"model.wheel_radius", "model.track", "model.wheel_torque_max"} <= paths
     assert "model.wheel_radius" not in {c.path for c in controls(fl.get_scenario("line-forward"))}
+
+
+def test_a_diverged_run_stops_where_it_diverged_and_a_change_then_runs_it_again():
+    session = Session(door())
+    session.advance(100)
+    for path, value in (("comms.latency_own", 0.25), ("comms.latency_neighbour", 0.25),
+                        ("law.kf", 4.0)):  # fmt: skip
+        session.set(path, value)
+    assert session.diverged_at is None
+    session.advance(20_000)  # one call runs past the divergence to the end of the run
+    assert session.diverged and session.finished
+    again = fl.simulate(door().with_overrides({"events": session.scenario_data()["events"]}))
+    assert again.diverged and session.diverged_at == pytest.approx(again.diverged_at, abs=1e-12)
+    assert 1.0 < session.diverged_at < session.time  # not the time the kernel call ran to
+    change = session.set("law.kf", 1.0)  # nothing is left to run: again from t = 0, with it
+    assert change.restarted and session.tick == 0 and not session.finished
+    assert session.scenario.law.gains()["kf"] == 1.0
+    assert session.scenario.comms.latency_own == 0.25  # the setting in force is kept
+    assert session.scenario_data()["events"] == []

@@ -491,6 +491,7 @@ class DashboardApp:
         if isinstance(value, float) and not math.isfinite(value):
             self._error(f"{path}: got {value!r}, expected a finite number")
             return
+        ended = self.session.finished
         try:
             result = self.session.set(path, value)
         except FormationLabError as exc:
@@ -503,7 +504,8 @@ class DashboardApp:
             was = self.playing
             self.pause()
             self._rebuild()
-            self._error(f"{path} cannot change mid-run: restarted at t = 0 with it", "info")
+            why = "the run had ended" if ended else f"{path} cannot change mid-run"
+            self._error(f"{why}: restarted at t = 0 with {path} = {value!r}", "info")
             if was:
                 self.play()
         else:
@@ -681,8 +683,12 @@ class DashboardApp:
             if s.finished
             else ("playing" if self.playing else "paused")
         )
+        t, tick = s.time, s.tick
+        if s.diverged:  # the run stops where it diverged
+            t = s.diverged_at
+            tick = round(t / s.scenario.integration.control_period)
         self.status.object = (
-            f"**t = {s.time:.2f} s** · tick {s.tick} · {state} · "
+            f"**t = {t:.2f} s** · tick {tick} · {state} · "
             f"{s.scenario.n_robots} robots · {s.scenario.law.name} law"
         )
 
