@@ -650,7 +650,8 @@ def run_row(run: Run, result: Any) -> dict[str, Any]:
     row.update(team)
     row["collided"] = bool(team["collisions"] or team.get("world_collisions"))
     # the criterion of formationlab.analysis.validate: diverged, or ended above the start
-    error = formation_error(result.log)
+    # (the error of the first and the last row only: each row's error is its own)
+    error = formation_error(result.log[[0, -1]])
     row["initial_error_m"] = float(error[0])
     row["grew"] = bool(result.diverged or not np.isfinite(error[-1]) or error[-1] > error[0])
     return row

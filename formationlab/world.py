@@ -262,7 +262,7 @@ def clearance(geometry: WorldGeometry, points: np.ndarray, radius: Any) -> np.nd
     """
     points = np.asarray(points, dtype=float)
     shape = points.shape[:-1]
-    flat = np.ascontiguousarray(points.reshape(-1, 2))
+    flat = points.reshape(-1, 2)  # a strided view of a log's columns stays a view: no copy
     rings = geometry.polygons
     ring_ptr = np.cumsum([0, *(len(r) for r in rings)]).astype(np.int64)
     ring_xy = np.concatenate([*rings, np.empty((0, 2))]).astype(float)

@@ -264,7 +264,9 @@ def test_a_gain_change_updates_the_verdict_and_the_running_simulation(server, pa
     _set(page, "fl-comms-latency-neighbour", 0.25)
     _set(page, "fl-law-kf", 4.0)
     _wait(lambda: "predicted: diverges" in _text(page, "fl-verdict"))
-    _wait(lambda: "critical: T*: none converges · τ* = " in _text(page, "fl-verdict"))
+    # the searched critical values come last, beside the frames (a few seconds on a quiet
+    # machine; a loaded one took over a minute)
+    _wait(lambda: "critical: T*: none converges · τ* = " in _text(page, "fl-verdict"), 240)
     assert "responsible: latency" in _text(page, "fl-verdict")
     # the frames drawn now were computed with all three changes (their 'gen' column), and the
     # page tells the server which frame it has painted (the flow control's PaintedFrame)
