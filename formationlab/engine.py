@@ -592,6 +592,15 @@ class EngineInputs:
 
     ``model`` is a :class:`~formationlab.models.base.RobotModel` (the engine reads its four
     compiled functions), ``law`` a law's compiled function.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import engine_inputs, prepare
+    >>> sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> inp = engine_inputs([prepare(sc)])  # one team of 5 robots, 100 control ticks
+    >>> inp.state.shape, inp.n_ticks, inp.n_rows  # (teams, robots, state), ticks, log rows
+    ((1, 5, 5), 100, 101)
     """
 
     state: np.ndarray
@@ -625,6 +634,16 @@ class EngineOutputs:
     """Final state, logs and per-team status of one kernel run (or of one chunk of a run).
 
     ``carry`` is everything a resumed run needs (:func:`run_engine` with ``carry=``).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import engine_inputs, prepare
+    >>> sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> inp = engine_inputs([prepare(sc)])  # one team of 5 robots, 100 control ticks
+    >>> out = run_engine(inp)
+    >>> out.log.shape, out.rows.tolist(), out.diverged.tolist()  # (teams, rows, robots, cols)
+    ((1, 101, 5, 19), [101], [False])
     """
 
     state: np.ndarray
@@ -648,6 +667,16 @@ class EngineCarry:
     per-team status (rows logged so far, diverged and when); ``fire_time`` each planned
     switch's firing time (NaN: not yet). Random numbers are pure functions of the seed and
     the step, tick, robot or edge they are for, so nothing about them needs carrying.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import engine_inputs, prepare
+    >>> sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> inp = engine_inputs([prepare(sc)])  # one team of 5 robots, 100 control ticks
+    >>> first = run_engine(inp, ticks=40)  # ticks 0…39
+    >>> first.carry.tick, first.carry.step
+    (40, 400)
     """
 
     tick: int
@@ -671,7 +700,13 @@ class EngineCarry:
 
 def history_depth(latency_steps: int, steps_per_tick: int) -> int:
     """Slots of the measurement ring: 1 without latency (only the latest measurement), else
-    enough for the largest delay plus one control period."""
+    enough for the largest delay plus one control period.
+
+    Examples
+    --------
+    >>> history_depth(0, 10), history_depth(5, 10)  # physics steps: latency, control period
+    (1, 16)
+    """
     return latency_steps + steps_per_tick + 1 if latency_steps > 0 else 1
 
 
@@ -684,6 +719,16 @@ def start_carry(inp: EngineInputs, depth: int | None = None) -> EngineCarry:
 
     ``depth`` (default: from the inputs' latencies) must cover every chunk's latency and
     control period when they change during the run.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import engine_inputs, prepare
+    >>> sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> inp = engine_inputs([prepare(sc)])  # one team of 5 robots, 100 control ticks
+    >>> carry = start_carry(inp)
+    >>> carry.tick, carry.history.shape  # no latency: a ring of one measurement
+    (0, (1, 1, 5, 5))
     """
     state = _c(inp.state, np.float64).copy()
     n_teams, n, size = state.shape
@@ -707,7 +752,13 @@ def start_carry(inp: EngineInputs, depth: int | None = None) -> EngineCarry:
 
 
 def log_rows(first_tick: int, end_tick: int, log_every: int) -> tuple[int, int]:
-    """Global log rows ``(r0, r1)`` of the ticks ``first_tick ≤ k < end_tick``."""
+    """Global log rows ``(r0, r1)`` of the ticks ``first_tick ≤ k < end_tick``.
+
+    Examples
+    --------
+    >>> log_rows(0, 101, 1), log_rows(40, 101, 10)  # every tick logged; every 10th
+    ((0, 101), (4, 11))
+    """
     r0 = -(-first_tick // log_every)
     r1 = -(-end_tick // log_every)
     return r0, max(r0, r1)
@@ -749,6 +800,18 @@ def run_engine(
     benchmarks); rows a team did not reach stay NaN. ``advance_carry=True`` moves the given
     carry on in place instead of copying it (a live session's carry: its measurement ring can
     be tens of MB, copied every frame otherwise).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import engine_inputs, prepare
+    >>> sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> inp = engine_inputs([prepare(sc)])  # one team of 5 robots, 100 control ticks
+    >>> whole = run_engine(inp)
+    >>> first = run_engine(inp, ticks=40)
+    >>> rest = run_engine(inp, carry=first.carry)  # resumed: the same run, bit for bit
+    >>> bool(np.array_equal(np.concatenate([first.log, rest.log], axis=1), whole.log))
+    True
     """
     if carry is None:
         carry = start_carry(inp)

@@ -41,7 +41,14 @@ __all__ = [
 
 
 def to_scenario(spec: Scenario | dict | str | Path) -> Scenario:
-    """Accept a Scenario, plain data, a YAML path or a built-in scenario name."""
+    """Accept a Scenario, plain data, a YAML path or a built-in scenario name.
+
+    Examples
+    --------
+    >>> sc = to_scenario("line-forward")  # a name of the catalogue
+    >>> to_scenario(sc) is sc, to_scenario(sc.resolved()) == sc
+    (True, True)
+    """
     if isinstance(spec, Scenario):
         return spec
     if isinstance(spec, dict):
@@ -55,7 +62,14 @@ def to_scenario(spec: Scenario | dict | str | Path) -> Scenario:
 
 
 def prepare(scenario: Scenario | CompiledScenario) -> CompiledScenario:
-    """The compiled form of a scenario: everything the engine needs, nothing run yet."""
+    """The compiled form of a scenario: everything the engine needs, nothing run yet.
+
+    Examples
+    --------
+    >>> team = prepare(to_scenario("line-forward"))
+    >>> team.n_robots, prepare(team) is team
+    (5, True)
+    """
     if isinstance(scenario, CompiledScenario):
         return scenario
     return scenario.compile()
@@ -66,7 +80,15 @@ def engine_inputs(
 ) -> EngineInputs:
     """Stack compiled scenarios (same model, law, team size, topology and time grid) into one
     batch: the engine's ``(batch, N, …)`` arrays. ``frames``: the teams' frame tables stacked
-    already, one per team (a live session keeps its own rather than copy them per change)."""
+    already, one per team (a live session keeps its own rather than copy them per change).
+
+    Examples
+    --------
+    >>> sc = to_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> inp = engine_inputs([prepare(sc), prepare(sc.with_overrides({"seed": 2}))])
+    >>> inp.state.shape, inp.law_params.shape[0]  # two teams of 5 in one batch
+    ((2, 5, 5), 2)
+    """
     first = teams[0]
     g = first.timing
     n = first.n_robots
@@ -270,6 +292,13 @@ def simulate_batch(
 
     ``progress(done, total)`` is called after every kernel call (a large group is run in a few
     chunks so that the count moves; teams are independent, so chunking changes no number).
+
+    Examples
+    --------
+    >>> sc = to_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> runs = simulate_batch([sc, sc.with_overrides({"law.kf": 2.0})])  # one kernel call
+    >>> len(runs), runs[0].log.shape, bool(np.array_equal(runs[0].log, simulate(sc).log))
+    (2, (101, 5, 19), True)
     """
     teams = [prepare(s if isinstance(s, CompiledScenario) else to_scenario(s)) for s in scenarios]
     groups: dict[tuple, list[int]] = {}

@@ -122,7 +122,14 @@ Progress = Callable[[int, int], None]
 
 @dataclass(frozen=True)
 class Axis:
-    """One varied field: listed ``values``, or a ``uniform``/``log_uniform`` range."""
+    """One varied field: listed ``values``, or a ``uniform``/``log_uniform`` range.
+
+    Examples
+    --------
+    >>> axis = Axis("law.kf", "uniform", low=1.0, high=3.0)
+    >>> axis.draw(np.array([0.0, 0.5])).tolist(), axis.random, axis.as_dict()
+    ([1.0, 2.0], True, {'key': 'law.kf', 'uniform': [1.0, 3.0]})
+    """
 
     key: str
     kind: str  # "values" | "uniform" | "log_uniform"
@@ -161,7 +168,17 @@ def _number(text: str, field_name: str, item: str) -> float:
 def parse_axis(item: str, option: str) -> Axis:
     """``key=a:b:n`` (n values from a to b), ``key=v1,v2,…`` (YAML values) for ``--grid``
     (and ``compare``'s ``--vary``); ``key=lo:hi`` (uniform) or ``key=log:lo:hi``
-    (log-uniform) for ``--random``. Errors name ``option``."""
+    (log-uniform) for ``--random``. Errors name ``option``.
+
+    Examples
+    --------
+    >>> parse_axis("law.kf=0.5:2:4", "--grid").values
+    (0.5, 1.0, 1.5, 2.0)
+    >>> parse_axis("comms.order=synchronous,sequential", "--grid").values
+    ('synchronous', 'sequential')
+    >>> parse_axis("law.kg=log:0.3:3", "--random").kind
+    'log_uniform'
+    """
     key, sep, text = item.partition("=")
     key, text = key.strip(), text.strip()
     if not sep or not key or not text:
@@ -228,7 +245,13 @@ class SweepFile:
 
 
 def is_sweep_file(data: Any) -> bool:
-    """Plain data that is a sweep file (a mapping with ``base`` and ``axes``), not a scenario."""
+    """Plain data that is a sweep file (a mapping with ``base`` and ``axes``), not a scenario.
+
+    Examples
+    --------
+    >>> is_sweep_file({"base": "line-forward", "axes": []}), is_sweep_file({"law": {"kf": 1}})
+    (True, False)
+    """
     return isinstance(data, dict) and "axes" in data and "base" in data
 
 
@@ -248,6 +271,13 @@ def read_sweep_file(data: dict[str, Any], source: str = "sweep file") -> SweepFi
 
     (``DIR/sweep.yaml`` of a sweep is such a file: rerun it to resume or repeat the sweep.)
     Errors name the field (``axes[2].grid``) as the scenario's do.
+
+    Examples
+    --------
+    >>> f = read_sweep_file({"base": "line-forward", "set": {"integration.duration": 2.0},
+    ...                      "axes": [{"key": "law.kf", "grid": [0.5, 2, 4]}], "seeds": 2})
+    >>> f.base.integration.duration, f.axes[0].values, f.settings
+    (2.0, (0.5, 1.0, 1.5, 2.0), {'seeds': 2})
     """
     from formationlab.errors import UnknownNameError
     from formationlab.simulation import to_scenario
@@ -317,7 +347,13 @@ def _parsed(text: str, option: str, field_name: str) -> Axis:
 class Keep:
     """What a sweep writes beside its runs table (:data:`KEEPS`): ``summary.html`` when
     ``summary`` is set, and with ``every`` (K) also each run's trajectory, its logged rows 0,
-    K, 2K, … (``every=K`` keeps the summary too)."""
+    K, 2K, … (``every=K`` keeps the summary too).
+
+    Examples
+    --------
+    >>> Keep(summary=True).text, Keep(summary=True, every=10).text, Keep().text
+    ('summary', 'every=10', 'none')
+    """
 
     summary: bool = False
     every: int | None = None
@@ -373,7 +409,13 @@ def parse_keep(value: Any, field: str = "--keep") -> Keep:
 
 @dataclass(frozen=True)
 class Run:
-    """One run of a sweep: its index in the table, its varied values and its seed."""
+    """One run of a sweep: its index in the table, its varied values and its seed.
+
+    Examples
+    --------
+    >>> Run(0, {"law.kf": 0.5}, seed=1)
+    Run(index=0, values={'law.kf': 0.5}, seed=1)
+    """
 
     index: int
     values: dict[str, Any]
@@ -381,12 +423,26 @@ class Run:
 
 
 def setting_label(values: Mapping[str, Any]) -> str:
-    """A setting as text, ``law.kf=0.5, comms.order=sequential`` (``base`` when empty)."""
+    """A setting as text, ``law.kf=0.5, comms.order=sequential`` (``base`` when empty).
+
+    Examples
+    --------
+    >>> setting_label({"law.kf": 0.5, "comms.order": "sequential"}), setting_label({})
+    ('law.kf=0.5, comms.order=sequential', 'base')
+    """
     return ", ".join(f"{k}={v}" for k, v in values.items()) or "base"
 
 
 def check_distinct(axes: Sequence[Axis], field: str = "axes") -> None:
-    """Refuse two axes of one key (a ConfigError naming ``field``)."""
+    """Refuse two axes of one key (a ConfigError naming ``field``).
+
+    Examples
+    --------
+    >>> check_distinct([parse_axis("law.kf=1,2", "--grid"), parse_axis("law.kf=3,4", "--grid")])
+    Traceback (most recent call last):
+    ...
+    formationlab.errors.ConfigError: axes: got ['law.kf', 'law.kf'], expected each key varied once
+    """
     keys = [a.key for a in axes]
     if len(set(keys)) != len(keys):
         raise ConfigError(field, keys, "each key varied once")
@@ -397,7 +453,19 @@ def check_setting(
 ) -> Scenario:
     """The scenario of one setting: ``base`` with the ``fixed`` overrides and the setting's
     values in one change (a setting that switches ``law.name`` still takes the fixed gains);
-    a bad key or value is the scenario's ConfigError, naming the setting."""
+    a bad key or value is the scenario's ConfigError, naming the setting.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> check_setting(base, {"law.kf": 2.0}).law.gains()["kf"]
+    2.0
+    >>> check_setting(base, {"law.kf": -1.0})
+    Traceback (most recent call last):
+    ...
+    formationlab.errors.ConfigError: law.kf: got -1.0, expected a gain ≥ 0 (in the run law.kf=-1.0)
+    """
     try:
         return base.with_overrides({**(fixed or {}), **values})
     except ConfigError as exc:
@@ -421,6 +489,14 @@ def plan_runs(
     uniform, a Latin hypercube or a scrambled Sobol sequence); seeds are the setting's seed
     (``base.seed`` unless ``fixed`` sets one), +1, … ``fixed`` overrides go into every run
     with its values (see :func:`check_setting`).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> runs = plan_runs(base, [parse_axis("law.kf=0.5,2", "--grid")], seeds=2)
+    >>> [(r.index, r.values["law.kf"], r.seed) for r in runs]
+    [(0, 0.5, 1), (1, 0.5, 2), (2, 2.0, 1), (3, 2.0, 2)]
     """
     check_distinct(axes)
     if seeds < 1:
@@ -473,7 +549,16 @@ def _unit_points(dims: int, samples: int, sampling: str, seed: int) -> np.ndarra
 
 def run_scenario(base: Scenario, run: Run, fixed: Mapping[str, Any] | None = None) -> Scenario:
     """The scenario a run simulates: ``base`` with the ``fixed`` overrides, the run's values
-    and its seed, in one change."""
+    and its seed, in one change.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> sc = run_scenario(base, Run(1, {"law.kf": 0.5}, seed=2))
+    >>> sc.seed, sc.law.gains()["kf"]
+    (2, 0.5)
+    """
     return base.with_overrides({**(fixed or {}), **run.values, "seed": run.seed})
 
 
@@ -485,6 +570,11 @@ def shard_indices(keys: Sequence[Hashable], size: int) -> list[list[int]]:
     --------
     >>> shard_indices(["a", "b", "a", "a", "b"], 2)
     [[0, 2], [3], [1, 4]]
+
+    Examples
+    --------
+    >>> shard_indices(["a", "a", "b", "a", "b"], 2)  # by key, two at most
+    [[0, 1], [3], [2, 4]]
     """
     if size < 1:
         raise ConfigError("shard size", size, "at least 1")
@@ -523,6 +613,14 @@ def simulate_in_shards(
     list
         One entry per scenario, in input order. Each run is the same whoever it is batched
         with.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> simulate_in_shards([base, base.with_overrides({"law.kf": 2.0})],
+    ...                    measure=lambda result: result.log.shape)
+    [(101, 5, 19), (101, 5, 19)]
     """
     from formationlab.simulation import simulate_batch
 
@@ -570,6 +668,14 @@ def simulate_runs(
     -------
     BatchResult
         A result per run, in the runs' order.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> results = simulate_runs(base, plan_runs(base, [parse_axis("law.kf=0.5,2", "--grid")]))
+    >>> len(results), results[0].log.shape
+    (2, (101, 5, 19))
     """
     from formationlab.result import BatchResult
 
@@ -634,7 +740,16 @@ def _prediction_columns(scenario: Scenario, what: str) -> dict[str, Any]:
 @dataclass(frozen=True)
 class ShardOutput:
     """What one shard gives back: a row per run and, when trajectories are kept, their table
-    (a pyarrow Table: ``run``, then the columns of ``trajectory.parquet``)."""
+    (a pyarrow Table: ``run``, then the columns of ``trajectory.parquet``).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> out = run_shard(base, [Run(0, {}, seed=1)], predict="none", every=50)
+    >>> len(out.rows), out.trajectories.num_rows, out.trajectories.column_names[:3]
+    (1, 15, ['run', 't', 'robot'])
+    """
 
     rows: list[dict[str, Any]]
     trajectories: Any = None
@@ -642,7 +757,16 @@ class ShardOutput:
 
 def run_row(run: Run, result: Any) -> dict[str, Any]:
     """A run's row of the table: its index, its values, its seed, its team metrics,
-    ``collided``, ``initial_error_m`` and ``grew`` (the predictor's columns aside)."""
+    ``collided``, ``initial_error_m`` and ``grew`` (the predictor's columns aside).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> row = run_row(Run(0, {"law.kf": 2.0}, seed=1), fl.simulate(base, **{"law.kf": 2.0}))
+    >>> row["run"], row["law.kf"], row["seed"], row["diverged"], row["collided"]
+    (0, 2.0, 1, False, False)
+    """
     from formationlab.metrics import formation_error
 
     team = result.team_metrics()  # (not metrics(): the per-robot ones would go unused)
@@ -693,6 +817,15 @@ def run_shard(
     ShardOutput
         A row per run (:func:`run_row` and the predictor's columns), in the runs' order, and
         the trajectories table or None.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> runs = plan_runs(base, [parse_axis("law.kf=0.5,2", "--grid")])
+    >>> out = run_shard(base, runs)
+    >>> [(r["law.kf"], r["predicted_verdict"]) for r in out.rows], out.trajectories
+    ([(0.5, 'converges'), (2.0, 'converges')], None)
     """
     results = simulate_runs(base, runs, size=max(1, len(runs)))
     predicted: dict[str, dict[str, Any]] = {}
@@ -721,7 +854,20 @@ def _write_table(table: Any, path: Path, **options: Any) -> None:
 
 @dataclass
 class SweepResult:
-    """What a sweep did: its folder, its runs, the shards run now and before, and failures."""
+    """What a sweep did: its folder, its runs, the shards run now and before, and failures.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     done = sweep(base, [parse_axis("law.kf=0.5,2", "--grid")], folder + "/s", keep="none")
+    ...     again = sweep(base, [parse_axis("law.kf=0.5,2", "--grid")], folder + "/s", keep="none")
+    ...     rows = done.table().num_rows
+    >>> done.runs, done.shards_run, again.shards_run, again.shards_reused, rows
+    (2, 1, 0, 1, 2)
+    """
 
     directory: Path
     runs: int
@@ -739,7 +885,19 @@ class SweepResult:
 
 
 def read_table(directory: str | os.PathLike[str]) -> Any:
-    """The sweep's rows (a pyarrow Table), sorted by run index."""
+    """The sweep's rows (a pyarrow Table), sorted by run index.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     _ = sweep(base, [parse_axis("law.kf=0.5,2", "--grid")], folder, keep="none")
+    ...     table = read_table(folder)
+    >>> table.column("run").to_pylist(), table.column("law.kf").to_pylist()
+    ([0, 1], [0.5, 2.0])
+    """
     import pyarrow.parquet as pq
 
     parts = sorted((Path(directory) / "runs").glob("part-*.parquet"))
@@ -794,6 +952,17 @@ def read_trajectories(directory: str | os.PathLike[str], every: int | None = Non
     ------
     ConfigError
         No trajectories kept, several rates and no ``every``, or a rate not kept.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     _ = sweep(base, [], folder, seeds=2, keep="every=50", predict="none")
+    ...     table = read_trajectories(folder)
+    >>> table.num_rows, sorted(set(table.column("run").to_pylist()))  # 3 rows × 5 robots a run
+    (30, [0, 1])
     """
     import pyarrow.parquet as pq
 
@@ -843,7 +1012,20 @@ def sweep(
     ``scheduler`` (``tcp://host:8786``) runs the shards as tasks on that dask.distributed
     cluster, ``workers`` on a LocalCluster of that many single-threaded worker processes
     started here; the rows come back to this process, which writes them (no shared file
-    system needed). The table is the same either way."""
+    system needed). The table is the same either way.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     done = sweep(base, [parse_axis("law.kf=0.5:2:3", "--grid")], folder, seeds=2,
+    ...                  keep="none")
+    ...     table = done.table()
+    >>> done.runs, table.column("law.kf").to_pylist(), table.column("seed").to_pylist()
+    (6, [0.5, 0.5, 1.25, 1.25, 2.0, 2.0], [1, 2, 1, 2, 1, 2])
+    """
 
     from formationlab.rundir import check_path
 
