@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	@# compile and cache the kernels once, before anything runs in parallel
 	$(BIN)/python -m compileall -q formationlab
-	$(BIN)/python -c "import formationlab.simulation"
+	$(BIN)/python -c "import formationlab.simulation, formationlab.envs"
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -41,9 +41,11 @@ dashboard: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/formationlab bench
 
+# the formation pictures, then the site (mkdocs.yml) into site/: any warning is an error
 docs: $(STAMP)
 	$(BIN)/python scripts/make_formation_docs.py
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .ruff_cache
+	rm -rf $(VENV) runs site .pytest_cache .ruff_cache
 	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -83,7 +83,13 @@ __all__ = [
 
 
 def registered_laws() -> tuple[str, ...]:
-    """The laws every case is run with by default: every registered law."""
+    """The laws every case is run with by default: every registered law.
+
+    Examples
+    --------
+    >>> registered_laws()
+    ('coupled', 'passivity', 'saturated')
+    """
     from formationlab.laws import law_names
 
     return tuple(law_names())
@@ -117,7 +123,14 @@ sys.stdout.write(json.dumps([t0, t1, t2]))
 
 @dataclass(frozen=True)
 class Case:
-    """One engine case: its name, team size, batch size, simulated time, logging, comms."""
+    """One engine case: its name, team size, batch size, simulated time, logging, comms.
+
+    Examples
+    --------
+    >>> case = Case("single", n_robots=5, batch=1, duration=60.0, log_every=1)
+    >>> case.n_robots * case.batch, case.comms
+    (5, {})
+    """
 
     case: str
     n_robots: int
@@ -142,6 +155,13 @@ def case_specs(quick: bool = False, scale: float = 1.0, cases: Iterable[str] = C
     """The engine cases run by :func:`run_benchmarks` (``startup`` is not an engine case).
 
     ``scale`` multiplies every simulated time and the batch and large team sizes (for tests).
+
+    Examples
+    --------
+    >>> [c.case for c in case_specs(quick=True)]
+    ['single', 'single+latency+loss', 'batch', 'large-1k', 'large-10k']
+    >>> case_specs(cases=("batch",), scale=0.01)
+    [Case(case='batch', n_robots=5, batch=10, duration=0.6, log_every=100, comms={})]
     """
     if not scale > 0:
         raise ValueError(f"scale: got {scale!r}, expected a number > 0")
@@ -199,6 +219,13 @@ def engine_inputs(case: Case, law: str, distinct: int = 16) -> Any:
     through ``simulation.prepare`` and ``simulation.engine_inputs``; a larger batch repeats
     them cyclically along the team axis, each copy with its own random seed. (Preparing 1 000
     scenarios one by one takes half a minute and changes nothing in the kernel's work.)
+
+    Examples
+    --------
+    >>> case = Case("batch", n_robots=5, batch=4, duration=0.1, log_every=1)
+    >>> inputs = engine_inputs(case, "coupled", distinct=2)  # 2 teams prepared, repeated twice
+    >>> inputs.state.shape[:2], inputs.n_ticks
+    ((4, 5), 10)
     """
     from formationlab.layout import TI_SEED
     from formationlab.simulation import engine_inputs as build
@@ -518,6 +545,16 @@ def run_benchmarks(
         Which laws to run every engine case with (default: every registered law).
     startup_repeats : int, optional
         Fresh processes for ``startup`` (best is kept); default 3, 2 with ``quick``.
+
+    Examples
+    --------
+    One tiny case (0.1 % of the quick durations), the coupled law only:
+
+    >>> rows = run_benchmarks(quick=True, scale=0.001, cases=("single",), laws=("coupled",))
+    >>> [(r["case"], r["law"], r["n_robots"], r["n_steps"]) for r in rows]
+    [('single', 'coupled', 5, 10)]
+    >>> rows[0]["robot_steps_per_s"] > 0
+    True
     """
     cases = tuple(cases)
     budget_s = 0.3 if quick else 1.0
@@ -543,7 +580,14 @@ def run_benchmarks(
 
 
 def machine() -> dict[str, Any]:
-    """The machine and versions a benchmark ran on (for ``docs/benchmarks.md``)."""
+    """The machine and versions a benchmark ran on (for ``docs/benchmarks.md``).
+
+    Examples
+    --------
+    >>> info = machine()
+    >>> sorted(info)
+    ['cpu', 'cpus', 'numba', 'numba_threads', 'numpy', 'os', 'python']
+    """
     import numba
 
     return {
@@ -607,6 +651,14 @@ def format_table(rows: Sequence[dict[str, Any]]) -> Table:
 
     Throughputs are given with SI suffixes (22.3M = 2.23 × 10⁷); the JSON has the exact
     numbers and the other fields (``log_every``, ``cpu_s``, ``preempted`` …).
+
+    Examples
+    --------
+    >>> rows = [{"case": "single", "law": "coupled", "n_robots": 5, "batch": 1,
+    ...          "steps_per_s": 2.23e7, "robot_steps_per_s": 1.1e8}]
+    >>> table = format_table(rows)
+    >>> table.row_count, table.columns[0].header
+    (1, 'case')
     """
     table = Table(
         title="formationlab bench",

@@ -44,7 +44,14 @@ def _files() -> dict[str, resources.abc.Traversable]:
 
 
 def scenario_names() -> list[str]:
-    """Names of the built-in scenarios, sorted."""
+    """Names of the built-in scenarios, sorted.
+
+    Examples
+    --------
+    >>> names = scenario_names()
+    >>> len(names), names[:2], "door-crossing" in names
+    (24, ['column-backward', 'column-forward'], True)
+    """
     return list(_files())
 
 
@@ -55,6 +62,18 @@ def scenario_data(name: str) -> dict[str, Any]:
     ------
     UnknownNameError
         For a name that is not built in (field ``scenario``, with "did you mean").
+
+    Examples
+    --------
+    >>> data = scenario_data("line-forward")
+    >>> data["formation"], data["robots"]["count"]
+    ({'shape': 'line', 'spacing': 2.0}, 5)
+    >>> from formationlab.errors import UnknownNameError
+    >>> try:
+    ...     scenario_data("line-forwrd")
+    ... except UnknownNameError as err:
+    ...     print(err.hint)
+    did you mean 'line-forward' or 'column-forward' or 'diamond-forward'?
     """
     files = _files()
     if name not in files:
@@ -63,7 +82,13 @@ def scenario_data(name: str) -> dict[str, Any]:
 
 
 def scenario_descriptions() -> dict[str, str]:
-    """``{name: description}`` of every built-in scenario, sorted by name (nothing validated)."""
+    """``{name: description}`` of every built-in scenario, sorted by name (nothing validated).
+
+    Examples
+    --------
+    >>> scenario_descriptions()["line-forward"]
+    "Five robots in a line, coupled law, move forward 24 m (the paper's line-formation run)"
+    """
     return {name: str(scenario_data(name).get("description", "")) for name in scenario_names()}
 
 

@@ -65,7 +65,18 @@ LARGE_SWING_RAD = 0.2
 @dataclass(frozen=True)
 class Need:
     """Runs a claim needs beyond the matrix: ``variant`` of (law, shape, behaviour) under
-    ``conditions``; ``overrides(law, form, condition)`` gives the variant's settings."""
+    ``conditions``; ``overrides(law, form, condition)`` gives the variant's settings.
+
+    Examples
+    --------
+    C10 needs the passivity law with its P quartered (Q / 4), beyond the matrix:
+
+    >>> need = next(c for c in CLAIMS if c.id == "C10").needs[0]
+    >>> need.variant, need.cases[0], need.conditions
+    ('q_quarter', ('passivity', 'column', 'forward'), ('ideal', 'latency+high_kf'))
+    >>> need.overrides("passivity", "ours", "ideal")
+    {'law.Q': 25.0}
+    """
 
     variant: str
     cases: tuple[tuple[str, str, str], ...]
@@ -74,7 +85,19 @@ class Need:
 
 
 class Cell:
-    """The runs of one form and seed, as a claim's effect reads them (one condition in view)."""
+    """The runs of one form and seed, as a claim's effect reads them (one condition in view).
+
+    Examples
+    --------
+    >>> from formationlab.reproduce import Run
+    >>> run = Run(key=("ours", 1, "coupled", "line", "forward", "ideal", ""),
+    ...           team={"settling_time_s": None, "duration_s": 60.0, "final_error_m": 0.002})
+    >>> cell = Cell({run.key: run}, form="ours", seed=1, condition="ideal")
+    >>> cell.get("coupled", "line", "forward", "final_error_m")
+    0.002
+    >>> cell.get("coupled", "line", "forward", "settling_time_s")  # never settled: the duration
+    60.0
+    """
 
     def __init__(self, runs: dict[tuple, Run], form: str, seed: int, condition: str):
         self._runs, self.form, self.seed, self.condition = runs, form, seed, condition
@@ -115,6 +138,17 @@ class Claim:
     ``effect(cell)`` is a log-ratio, positive when the claim holds; ``conditions`` are the
     ones it is read under; ``causal`` claims must show under every one of them. A claim
     without an effect is listed with ``untestable``: why it is not a measurable statement.
+
+    Examples
+    --------
+    >>> c1 = CLAIMS[0]
+    >>> c1.id, c1.where, c1.subject
+    ('C1', '§V ¶1', 'Eq. 3, line, all four behaviours')
+    >>> c1.measure
+    'log(0.05 m / largest final error)'
+    >>> untestable = next(c for c in CLAIMS if c.effect is None)
+    >>> untestable.id, untestable.untestable
+    ('N1', '"like human behaviors" names no measure (C1 and C4 test the rest)')
     """
 
     id: str

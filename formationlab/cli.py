@@ -24,7 +24,7 @@ from rich.console import Console
 from rich.table import Table
 
 from formationlab.errors import ConfigError, FormationLabError
-from formationlab.rundir import OutputFile, RunDir
+from formationlab.rundir import OUTPUT_FILES, OutputFile, RunDir
 from formationlab.yamlio import YAMLSyntaxError, key_path, load_text
 
 app = typer.Typer(
@@ -33,6 +33,9 @@ app = typer.Typer(
     help="Decentralized formation control of multi-robot teams: simulate, compare, analyse.",
     pretty_exceptions_enable=False,
 )
+#: Files of an output folder that ``run`` owns: the files of any run, and ``run --mcap``'s
+#: (:data:`formationlab.foxglove.MCAP_FILE`, not imported here: the command line starts fast).
+_RUN_FILES = OUTPUT_FILES | {"run.mcap"}
 _out = Console(emoji=False)  # ":b:" in "a:b:n" is text, not an emoji
 _err = Console(stderr=True, emoji=False)
 
@@ -45,7 +48,13 @@ def _fail(exc: Exception) -> None:
 def parse_sets(items: list[str]) -> dict[str, Any]:
     """``["law.kg=2", "world.walls[1].doors[1].width=3"]`` → ``{"law.kg": 2,
     "world.walls.1.doors.1.width": 3}``: values are YAML (:func:`formationlab.yamlio.load_text`),
-    list items 1-based as ``walls.1`` or ``walls[1]``."""
+    list items 1-based as ``walls.1`` or ``walls[1]``.
+
+    Examples
+    --------
+    >>> parse_sets(["law.kg=2", "world.walls[1].doors[1].width=3", "comms.order=sequential"])
+    {'law.kg': 2, 'world.walls.1.doors.1.width': 3, 'comms.order': 'sequential'}
+    """
     out: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -201,6 +210,9 @@ def run(
         str | None, typer.Option("--animate", help="also write animation.gif or .mp4: gif|mp4")
     ] = None,
     plots: Annotated[bool, typer.Option("--plots/--no-plots", help="PNG plots + report")] = True,
+    mcap: Annotated[
+        bool, typer.Option("--mcap", help="also write run.mcap for Foxglove (docs/foxglove.md)")
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no table, no progress")] = False,
 ) -> None:
     """Run a scenario; write trajectory.parquet, metrics.json, scenario.yaml, plots, report.html."""
@@ -210,15 +222,28 @@ def run(
     try:
         if animate not in (None, "gif", "mp4"):
             raise ConfigError("--animate", animate, "gif or mp4")
+        if mcap:
+            from formationlab.foxglove import require_sdk
+
+            require_sdk("--mcap")  # before anything runs
         sc = _load(scenario, set_)
         directory = Path("runs") / sc.name if out is None else out
-        # the folder is checked, created and locked before the simulation runs
-        with RunDir(directory, field="--out") as folder, _stages(not quiet) as progress:
+        # the folder is checked, created and locked before the simulation runs; a run.mcap of
+        # an earlier run is removed when this one writes none
+        with (
+            RunDir(directory, field="--out", replaces=_RUN_FILES) as folder,
+            _stages(not quiet) as progress,
+        ):
             task = progress.add_task(f"simulating {sc.name}", total=None)
             result = simulate(sc)
             progress.update(task, description="writing results")
             staging = folder.path
             result.write_files(staging)
+            if mcap:
+                from formationlab.foxglove import MCAP_FILE, write_mcap
+
+                progress.update(task, description=f"writing {MCAP_FILE}")
+                write_mcap(result, staging / MCAP_FILE)
             if plots:
                 from formationlab.viz.report import save_figures, write_report
 
@@ -245,8 +270,42 @@ def run(
     _out.print(f"wrote {directory}", highlight=False)
     if plots:
         _out.print(f"report: {Path(directory) / 'report.html'}", highlight=False)
+    if mcap:
+        _out.print(f"mcap: {Path(directory) / 'run.mcap'}", highlight=False, soft_wrap=True)
     bad = team["diverged"] or team["collisions"] > 0 or team.get("world_collisions", 0) > 0
     raise typer.Exit(1 if bad else 0)
+
+
+@app.command()
+def export(
+    run_dir: Annotated[str, typer.Argument(help="a run folder (formationlab run --out)")],
+    to: Annotated[str, typer.Option("--to", help="the format: mcap (Foxglove)")] = "mcap",
+    out: Annotated[
+        str | None, typer.Option("--out", help="the file to write [RUN_DIR/run.mcap]")
+    ] = None,
+    every: Annotated[int, typer.Option("--every", help="write one logged row in K [1]")] = 1,
+) -> None:
+    """Export a run folder to one file: --to mcap writes an MCAP file for Foxglove (the world,
+    the robots' frames and discs, the formation, the plan's switches as log messages, the errors
+    and inputs as time series; see docs/foxglove.md). Written to a temporary file that replaces
+    the output only when complete."""
+    from formationlab.foxglove import export_run
+
+    try:
+        summary = export_run(run_dir, out, to=to, every=every,
+                             fields=("RUN_DIR", "--out", "--to", "--every"))  # fmt: skip
+    except FormationLabError as exc:
+        _fail(exc)
+        return
+    except OSError as exc:
+        _fail(_write_error(exc, out if out is not None else run_dir))
+        return
+    _out.print(
+        f"wrote {summary.path} ({summary.total} messages on {len(summary.messages)} topics, "
+        f"{summary.size / 1e6:.3g} MB) in {summary.seconds:.2g} s",
+        highlight=False,
+        soft_wrap=True,
+    )
 
 
 @app.command()
@@ -676,6 +735,13 @@ def dashboard(
     workdir: Annotated[
         Path | None, typer.Option("--workdir", help="the only folder pages write (downloads)")
     ] = None,
+    foxglove: Annotated[
+        bool,
+        typer.Option("--foxglove", help="also stream to Foxglove (WebSocket on 127.0.0.1)"),
+    ] = False,
+    foxglove_port: Annotated[
+        int, typer.Option("--foxglove-port", help="the Foxglove stream's port")
+    ] = 8765,
 ) -> None:
     """Serve the live simulator in the browser: watch the team, change any parameter."""
     try:
@@ -690,6 +756,16 @@ def dashboard(
     if not 0 <= port <= 65535:
         _fail(ConfigError("--port", port, "a port number from 0 to 65535"))
         return
+    if foxglove:
+        from formationlab.foxglove import require_sdk
+
+        try:
+            if not 0 <= foxglove_port <= 65535:
+                raise ConfigError("--foxglove-port", foxglove_port, "a port number 0 to 65535")
+            require_sdk("--foxglove")
+        except ConfigError as exc:
+            _fail(exc)
+            return
     if not is_loopback(host):
         _err.print(
             f"warning: listening on {host}: anyone who can reach this machine on that network "
@@ -703,7 +779,8 @@ def dashboard(
 
     try:
         serve(scenario, host=host, port=port, autoplay=autoplay, show=not no_browser,
-              workdir=workdir, ready=ready)  # fmt: skip
+              workdir=workdir, ready=ready,
+              foxglove=foxglove_port if foxglove else None)  # fmt: skip
     except FormationLabError as exc:
         _fail(exc)
     except OSError as exc:
@@ -711,7 +788,20 @@ def dashboard(
 
 
 def main() -> None:
-    """Entry point of the ``formationlab`` script."""
+    """Entry point of the ``formationlab`` script.
+
+    Examples
+    --------
+    The script's exit status is the command's: 2 for bad input, after a one-line error on
+    stderr.
+
+    >>> from unittest import mock
+    >>> with mock.patch("sys.argv", ["formationlab", "explain", "no-such-scenario"]):
+    ...     main()
+    Traceback (most recent call last):
+    ...
+    SystemExit: 2
+    """
     try:
         app()
     except ConfigError as exc:  # raised outside a command (e.g. while parsing options)

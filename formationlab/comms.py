@@ -23,7 +23,18 @@ TOPOLOGIES = ("ring", "chain", "complete")
 
 @dataclass(frozen=True)
 class Topology:
-    """Neighbour lists of a team (0-based, CSR)."""
+    """Neighbour lists of a team (0-based, CSR).
+
+    Examples
+    --------
+    >>> ring = build_topology("ring", 4)
+    >>> ring.n_robots, ring.max_degree, ring.neighbours(0).tolist()
+    (4, 2, [3, 1])
+    >>> ring.as_lists()  # 1-based, as in scenario files
+    [[4, 2], [1, 3], [2, 4], [3, 1]]
+    >>> ring.edges().tolist()
+    [[0, 1], [0, 3], [1, 2], [2, 3]]
+    """
 
     ptr: np.ndarray
     idx: np.ndarray
@@ -119,6 +130,15 @@ def _explicit(spec: Sequence[Sequence[int]], n: int, field: str) -> Topology:
 
 
 def ring_eigenvalues(n: int) -> np.ndarray:
-    """Eigenvalues λ_k = 2 − 2cos(2πk/N), k = 0…N−1, of the ring Laplacian."""
+    """Eigenvalues λ_k = 2 − 2cos(2πk/N), k = 0…N−1, of the ring Laplacian.
+
+    Examples
+    --------
+    >>> ring_eigenvalues(4).round(12).tolist()
+    [0.0, 2.0, 4.0, 2.0]
+    >>> bool(np.allclose(np.sort(ring_eigenvalues(5)),
+    ...                  np.linalg.eigvalsh(build_topology("ring", 5).laplacian())))
+    True
+    """
     k = np.arange(n)
     return 2.0 - 2.0 * np.cos(2.0 * np.pi * k / n)

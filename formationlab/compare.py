@@ -43,20 +43,47 @@ __all__ = ["Comparison", "Progress", "compare", "grid_size", "parse_vary"]
 
 def parse_vary(items: Sequence[str]) -> list[Axis]:
     """``["law.kf=0.1,0.5"]`` → one axis of ``law.kf`` with the values 0.1 and 0.5 (each
-    value read as YAML; ``key=a:b:n`` gives n values from a to b, as ``sweep --grid``)."""
+    value read as YAML; ``key=a:b:n`` gives n values from a to b, as ``sweep --grid``).
+
+    Examples
+    --------
+    >>> [(a.key, a.values) for a in parse_vary(["law.kf=0.1,0.5", "comms.order=sequential"])]
+    [('law.kf', (0.1, 0.5)), ('comms.order', ('sequential',))]
+    >>> [round(v, 2) for v in parse_vary(["law.kf=0.1:0.5:3"])[0].values]
+    [0.1, 0.3, 0.5]
+    """
     axes = [parse_axis(item, "--vary") for item in items]
     check_distinct(axes, "--vary")
     return axes
 
 
 def grid_size(grid: Sequence[Axis]) -> int:
-    """How many runs the grid makes: the product of its axes' lengths."""
+    """How many runs the grid makes: the product of its axes' lengths.
+
+    Examples
+    --------
+    >>> grid_size(parse_vary(["law.kf=0.1,0.5", "comms.order=synchronous,sequential"]))
+    4
+    """
     return math.prod(len(a.values) for a in grid)
 
 
 @dataclass
 class Comparison:
-    """The runs of a comparison grid, with their overrides and team metrics."""
+    """The runs of a comparison grid, with their overrides and team metrics.
+
+    Examples
+    --------
+    >>> from formationlab.catalogue import get_scenario
+    >>> base = get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> cmp = compare(base, parse_vary(["law.kf=0.1,2"]))
+    >>> cmp.labels
+    ['law.kf=0.1', 'law.kf=2.0']
+    >>> [(row["law.kf"], round(row["final_error_m"], 3)) for row in cmp.rows()]
+    [(0.1, 0.702), (2.0, 0.675)]
+    >>> cmp.to_csv().splitlines()[0].split(",")[:2]
+    ['law.kf', 'final_error_m']
+    """
 
     base: Scenario
     overrides: list[dict[str, Any]]

@@ -91,6 +91,13 @@ class Timing:
 
     ``n_ticks`` control ticks of ``steps_per_tick`` physics steps of ``dt``; one log row every
     ``log_every`` ticks (``n_rows`` rows, t = 0 included); latencies in physics steps.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> t = parse_scenario({"integration": {"duration": 2.0, "log_every": 10}}).compile().timing
+    >>> t.steps_per_tick, t.n_ticks, t.n_rows  # 10 ms ticks of 1 ms steps; rows at t = 0, 0.1 …
+    (10, 200, 21)
     """
 
     dt: float
@@ -126,7 +133,13 @@ class Timing:
 
 @dataclass(frozen=True)
 class Thresholds:
-    """The error thresholds of a run [m]: settling band, end of stable distance, divergence."""
+    """The error thresholds of a run [m]: settling band, end of stable distance, divergence.
+
+    Examples
+    --------
+    >>> Thresholds()
+    Thresholds(settle_band=0.05, stable_threshold=1.0, divergence_threshold=100.0)
+    """
 
     settle_band: float = 0.05
     stable_threshold: float = 1.0
@@ -139,6 +152,14 @@ def desired_hand(frame: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     ``frame`` is ``(R, 9)`` (or one ``(9,)`` row → ``(N, 6)``) rows of the frame table and
     ``offsets`` ``(N, 2)``: ``h^d = p + R d``, ``ḣ^d = ṗ + ψ̇ R J d``,
     ``ḧ^d = p̈ + ψ̈ R J d − ψ̇² R d`` — computed by the engine's own compiled formula.
+
+    Examples
+    --------
+    A frame moving along x at 1 m/s; a slot 2 m to its left:
+
+    >>> row = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # px py vx vy ax ay ψ ψ̇ ψ̈
+    >>> desired_hand(row, np.array([[0.0, 2.0]])).tolist()  # h, ḣ, ḧ of the slot
+    [[0.0, 2.0, 1.0, 0.0, 0.0, 0.0]]
     """
     from formationlab.engine import desired_rows
 
@@ -149,7 +170,17 @@ def desired_hand(frame: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 
 
 def memory_estimate(n_robots: int, timing: Timing, batch: int = 1) -> int:
-    """Bytes a run holds at its peak: the frame table, the log, and the log's copy as a table."""
+    """Bytes a run holds at its peak: the frame table, the log, and the log's copy as a table.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> timing = parse_scenario({"integration": {"duration": 2.0}}).compile().timing
+    >>> memory_estimate(5, timing) < memory_estimate(5, timing, batch=10)
+    True
+    >>> memory_estimate(5, timing) // 1000  # kB
+    602
+    """
     frame = (timing.n_steps + 1) * N_FRAME * 8
     log = timing.n_rows * n_robots * N_LOG * 8 * batch
     return frame + 3 * log
@@ -199,6 +230,16 @@ class CompiledScenario:
     Build it with :meth:`Scenario.compile <formationlab.scenario.Scenario.compile>` or
     :func:`compile_scenario`; :meth:`with_overrides` recompiles only what the changed fields
     feed.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> c = parse_scenario({"robots": {"count": 3}, "integration": {"duration": 2.0}}).compile()
+    >>> c.n_robots, c.frame.shape, c.state0.shape  # the frame table: one row per physics step
+    (3, (2001, 9), (3, 5))
+    >>> faster = c.with_overrides({"law.kg": 2.0})  # only the law's parameters are rebuilt
+    >>> faster.gains["kg"], faster.shapes is c.shapes
+    (2.0, True)
     """
 
     scenario: Scenario
@@ -595,6 +636,17 @@ def compile_scenario(scenario: Scenario, previous: CompiledScenario | None = Non
 
     Raises :class:`~formationlab.errors.ConfigError` (field, value, expectation) when the
     scenario does not compile.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"duration": 2.0}})
+    >>> c = compile_scenario(sc)
+    >>> c.timing.n_ticks, c.law.name
+    (200, 'coupled')
+    >>> again = compile_scenario(sc.with_overrides({"law.kg": 2.0}), previous=c)
+    >>> again.frame is c.frame  # the motion did not change: its frame table is reused
+    True
     """
     values: dict[str, Any] = {}
     keys: dict[str, Any] = {}

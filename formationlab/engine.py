@@ -212,7 +212,16 @@ def _desired(row, c, s, off, out):
 @nb.njit(cache=True, error_model="numpy")
 def desired_rows(frame, offsets):
     """Desired hand point, velocity, acceleration ``(R, N, 6)`` for static offsets ``(N, 2)``
-    at frame rows ``(R, N_FRAME)``: the kernel's own formula, for code outside the kernel."""
+    at frame rows ``(R, N_FRAME)``: the kernel's own formula, for code outside the kernel.
+
+    Examples
+    --------
+    >>> from formationlab.layout import FR_PSI, FR_PSI_DOT, FR_PX, N_FRAME
+    >>> frame = np.zeros((1, N_FRAME))
+    >>> frame[0, FR_PX], frame[0, FR_PSI], frame[0, FR_PSI_DOT] = 1.0, np.pi / 2, 0.5
+    >>> desired_rows(frame, np.array([[2.0, 0.0]])).round(12).tolist()  # h_d, its velocity, accel
+    [[[1.0, 2.0, -1.0, 0.0, -0.0, -0.5]]]
+    """
     out = np.empty((frame.shape[0], offsets.shape[0], 6))
     off = np.zeros(6)
     for r in range(frame.shape[0]):

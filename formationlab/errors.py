@@ -22,7 +22,17 @@ __all__ = [
 
 
 class FormationLabError(Exception):
-    """Base class of every exception raised on purpose by formationlab."""
+    """Base class of every exception raised on purpose by formationlab.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> try:
+    ...     fl.get_law("coupld")
+    ... except FormationLabError as err:  # every error formationlab raises on purpose
+    ...     print(type(err).__name__, isinstance(err, ValueError))
+    UnknownNameError True
+    """
 
 
 def _short(value: Any, limit: int = 60) -> str:
@@ -62,7 +72,15 @@ class ConfigError(FormationLabError, ValueError):
 
 
 def did_you_mean(name: str, choices: Iterable[str]) -> list[str]:
-    """Return the known names closest to ``name``, best first (at most three)."""
+    """Return the known names closest to ``name``, best first (at most three).
+
+    Examples
+    --------
+    >>> did_you_mean("wedgee", ["wedge", "line", "vee"])
+    ['wedge']
+    >>> did_you_mean("zzz", ["wedge", "line"])
+    []
+    """
     return difflib.get_close_matches(str(name), sorted(choices), n=3, cutoff=0.5)
 
 
@@ -96,4 +114,16 @@ class UnknownNameError(ConfigError):
 
 
 class DuplicateNameError(FormationLabError, ValueError):
-    """A name is registered twice in the same registry."""
+    """A name is registered twice in the same registry.
+
+    Examples
+    --------
+    >>> from formationlab.registry import Registry
+    >>> shapes = Registry("shape")
+    >>> _ = shapes.register("line", 1)
+    >>> try:
+    ...     shapes.register("line", 2)
+    ... except DuplicateNameError as err:
+    ...     print(err)
+    shape 'line' is already registered
+    """

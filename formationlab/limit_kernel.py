@@ -91,6 +91,20 @@ class LimitRun:
     inp : EngineInputs
         A batch of ``coupled``-law unicycle teams with one fixed formation, one frame table,
         feed-forward on and no latency, loss or noise (what :func:`limit_inputs` checks).
+
+    Examples
+    --------
+    Two teams of the benchmark's scenario for 0.1 s: the same final states as the engine's.
+
+    >>> from formationlab.bench import Case, engine_inputs
+    >>> from formationlab.engine import run_engine
+    >>> inputs = engine_inputs(Case("batch", n_robots=5, batch=2, duration=0.1, log_every=1),
+    ...                        "coupled")
+    >>> limit = LimitRun(inputs)
+    >>> limit.n_teams, limit.s.shape  # one chunk, (chunks, state, N, teams)
+    (2, (1, 5, 5, 2))
+    >>> bool(np.abs(limit.run() - run_engine(inputs).state).max() < 1e-9)
+    True
     """
 
     def __init__(self, inp: EngineInputs) -> None:
@@ -139,7 +153,19 @@ class LimitRun:
 
 
 def limit_inputs(inp: EngineInputs) -> None:
-    """Raise ``ValueError`` if the limit kernel cannot run ``inp`` exactly as the engine does."""
+    """Raise ``ValueError`` if the limit kernel cannot run ``inp`` exactly as the engine does.
+
+    Examples
+    --------
+    >>> from formationlab.bench import Case, engine_inputs
+    >>> case = Case("single", n_robots=5, batch=1, duration=0.1, log_every=1)
+    >>> limit_inputs(engine_inputs(case, "coupled"))  # runnable: no error
+    >>> try:
+    ...     limit_inputs(engine_inputs(case, "passivity"))
+    ... except ValueError as err:
+    ...     print(err)
+    limit kernel: the batch needs the coupled law
+    """
     from formationlab.laws import get_law
     from formationlab.models import get_model
 
@@ -167,7 +193,21 @@ def run_limit(s, cs, par, offsets, p, nbr_ptr, nbr_idx, frame, dt, steps, n_tick
     """``n_ticks`` control ticks of every team, in place (see the module docstring).
 
     ``stretch[c, q]`` ← the largest turn or bend of a tick of team q of chunk c relative to
-    what one quadrature piece integrates exactly: ≤ 1 means the run was exact to rounding."""
+    what one quadrature piece integrates exactly: ≤ 1 means the run was exact to rounding.
+
+    Examples
+    --------
+    What :meth:`LimitRun.run` calls, on copies of its arrays:
+
+    >>> from formationlab.bench import Case, engine_inputs
+    >>> case = Case("single", n_robots=5, batch=1, duration=0.1, log_every=1)
+    >>> r = LimitRun(engine_inputs(case, "coupled"))
+    >>> s, cs, stretch = r.s.copy(), r.cs.copy(), np.zeros((r.s.shape[0], r.s.shape[-1]))
+    >>> run_limit(s, cs, r.par, r.offsets, r.gains, r.nbr_ptr, r.nbr_idx, r.frame, r.dt,
+    ...           r.steps, r.n_ticks, stretch)
+    >>> bool(stretch.max() <= 1.0), bool(np.abs(s - r.s).max() > 0)  # exact ticks; it moved
+    (True, True)
+    """
     n = s.shape[2]
     h = steps * dt  # (s is (chunks, 5, N, width))
     n_frame = frame.shape[0] - 1

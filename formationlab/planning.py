@@ -51,7 +51,16 @@ _KINDS = {"time": SW_TIME, "near": SW_NEAR, "past": SW_PAST}
 
 
 class Trigger(Strict):
-    """When a switch fires."""
+    """When a switch fires.
+
+    Examples
+    --------
+    >>> Trigger(kind="time", at=5.0)
+    Trigger(kind='time', at=5.0, robots=[1], feature=None, distance=0.0)
+    >>> Trigger.model_validate({"kind": "past", "robots": [4, 5], "feature": "door",
+    ...                         "distance": 6.0}).robots
+    [4, 5]
+    """
 
     kind: Literal["time", "near", "past"] = Field("time", description="what is tested")
     at: NonNegFloat | None = Field(None, description="for time: the time [s]")
@@ -73,7 +82,16 @@ class Trigger(Strict):
 
 
 class Switch(Strict):
-    """Switch to ``formation`` (keys not given keep the scenario's formation) when triggered."""
+    """Switch to ``formation`` (keys not given keep the scenario's formation) when triggered.
+
+    Examples
+    --------
+    The plan of a scenario is a list of them (``plan:`` in YAML):
+
+    >>> sw = Switch(trigger=Trigger(kind="time", at=5.0), formation={"shape": "column"})
+    >>> sw.formation, sw.transition  # a 3 s morph by default
+    ({'shape': 'column'}, 3.0)
+    """
 
     trigger: Trigger = Field(description="when the switch fires")
     formation: dict[str, Any] = Field(
@@ -84,7 +102,18 @@ class Switch(Strict):
 
 @dataclass
 class PlanArrays:
-    """The kernel's view of a plan (see :mod:`formationlab.engine`)."""
+    """The kernel's view of a plan (see :mod:`formationlab.engine`).
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "plan": [
+    ...     {"trigger": {"kind": "time", "at": 1.0}, "formation": {"shape": "column"}}]})
+    >>> c = sc.compile()
+    >>> p = c.plan
+    >>> p.shapes.shape, p.sw_int.shape, p.sw_robots.tolist()  # 2 formations, 1 switch
+    ((2, 3, 2), (1, 3), [[1, 0, 0]])
+    """
 
     shapes: np.ndarray  # (K, N, 2): shape 0 is the initial formation
     sw_int: np.ndarray  # (S, 3)
@@ -94,7 +123,15 @@ class PlanArrays:
 
 
 def travel_direction(start: np.ndarray, end: np.ndarray, heading: float) -> np.ndarray:
-    """Unit vector from the motion's start to its end (the start heading if they coincide)."""
+    """Unit vector from the motion's start to its end (the start heading if they coincide).
+
+    Examples
+    --------
+    >>> travel_direction(np.array([0.0, 0.0]), np.array([3.0, 4.0]), heading=0.0).tolist()
+    [0.6, 0.8]
+    >>> travel_direction(np.zeros(2), np.zeros(2), heading=np.pi / 2).round(9).tolist()
+    [0.0, 1.0]
+    """
     delta = np.asarray(end, dtype=float) - np.asarray(start, dtype=float)
     norm = float(np.hypot(*delta))
     if norm < 1e-9:
@@ -109,7 +146,19 @@ def compile_plan(
     direction: np.ndarray,
     n_robots: int,
 ) -> PlanArrays:
-    """Arrays for the kernel. ``shapes[0]`` is the initial formation, ``shapes[k+1]`` switch k's."""
+    """Arrays for the kernel. ``shapes[0]`` is the initial formation, ``shapes[k+1]`` switch k's.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "plan": [
+    ...     {"trigger": {"kind": "time", "at": 1.0}, "formation": {"shape": "column"}}]})
+    >>> c = sc.compile()
+    >>> p = compile_plan(list(sc.plan), [c.shapes[0], c.plan.shapes[1]], c.geometry,
+    ...                  c.direction, c.n_robots)
+    >>> p.sw_float[0].tolist() == c.plan.sw_float[0].tolist()  # what compiling did
+    True
+    """
     s_count = len(switches)
     g_max = max(
         [1] + [

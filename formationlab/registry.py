@@ -24,6 +24,18 @@ class RegistrySnapshot(Generic[T]):
     """The contents of one registry at one moment (see :meth:`Registry.snapshot`).
 
     Opaque: only :meth:`Registry.restore` of the same registry reads it.
+
+    Examples
+    --------
+    >>> shapes = Registry("shape")
+    >>> _ = shapes.register("line", 1)
+    >>> token = shapes.snapshot()
+    >>> token
+    <RegistrySnapshot of shape: line>
+    >>> _ = shapes.register("ring", 2)
+    >>> shapes.restore(token)
+    >>> shapes.names()
+    ['line']
     """
 
     __slots__ = ("_items", "_owner")

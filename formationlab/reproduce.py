@@ -286,7 +286,18 @@ def _cases(conditions: dict[str, dict[str, Any]], forms: tuple[str, ...], seeds:
 
 @dataclass
 class Reproduction:
-    """All runs, and per claim and form the effects per condition and the verdict."""
+    """All runs, and per claim and form the effects per condition and the verdict.
+
+    Examples
+    --------
+    >>> run = Run(key=("ours", 1, "coupled", "line", "forward", "ideal", ""),
+    ...           team={"final_error_m": 0.002})
+    >>> rep = Reproduction(runs=[run], effects={}, verdicts={}, forms=("ours",), seeds=2,
+    ...                    conditions={"ideal": {}})
+    >>> print(rep.results_csv(), end="")
+    form,seed,law,formation,behaviour,condition,variant,final_error_m
+    ours,1,coupled,line,forward,ideal,,0.002
+    """
 
     runs: list[Run]
     effects: dict[tuple[str, str], dict[str, Effect]]  # (claim id, form) -> condition -> effect
@@ -457,7 +468,21 @@ def reproduce(
 
     The cases run through the sweep's shard runner
     (:func:`~formationlab.sweep.simulate_in_shards`): those that share a kernel call together,
-    :data:`_BATCH` at most, each run's measures taken as its shard finishes."""
+    :data:`_BATCH` at most, each run's measures taken as its shard finishes.
+
+    Examples
+    --------
+    The whole matrix takes minutes (``formationlab reproduce`` runs it); its arguments are
+    checked before anything runs:
+
+    >>> try:
+    ...     reproduce(conditions={"ideal": {}, "latncy": {}}, seeds=2)
+    ... except ConfigError as err:
+    ...     print(err.field, err.value)
+    conditions ['latncy']
+    >>> sorted(CONDITIONS)[:3]  # the conditions a claim can be read under
+    ['high_kf', 'ideal', 'large_error']
+    """
     from formationlab.sweep import simulate_in_shards
 
     conditions = CONDITIONS if conditions is None else conditions
@@ -505,7 +530,18 @@ def _simulations(progress: Callable[[str], None]) -> Callable[[int, int], None]:
 
 def check_seeds(seeds: Any, field: str = "seeds") -> int:
     """``seeds`` if it is a whole number from 2 to 100 (an interval needs two), else the
-    usual one-line error."""
+    usual one-line error.
+
+    Examples
+    --------
+    >>> check_seeds(3)
+    3
+    >>> try:
+    ...     check_seeds(1, field="--seeds")
+    ... except ConfigError as err:
+    ...     print(err)
+    --seeds: got 1, expected a whole number from 2 to 100 (an interval needs two)
+    """
     if not isinstance(seeds, int) or isinstance(seeds, bool) or not 2 <= seeds <= 100:
         raise ConfigError(field, seeds, "a whole number from 2 to 100 (an interval needs two)")
     return seeds

@@ -229,6 +229,8 @@ class SimulationResult:
         The time each of the scenario's timed events (in time order) acted, None for one that
         did not (past the end, or after the team diverged).
 
+    Notes
+    -----
     Equality compares every field: arrays exactly (dtype, shape, values and the sign of
     zeros; NaN equals NaN), plain data with NaN equal to NaN. It holds for a round trip,
     ``SimulationResult.load(r.save(d)) == r``.

@@ -51,20 +51,45 @@ def _mix(z):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _bits(seed, stream, a, b):
-    z = _mix(seed + _GAMMA * np.uint64(stream))
+    # a plain int seed would mix int64 with uint64 through float64: the seed's bits as uint64
+    z = _mix(np.uint64(seed) + _GAMMA * np.uint64(stream))
     z = _mix(z + _GAMMA * np.uint64(a))
     return _mix(z + _GAMMA * np.uint64(b))
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def uniform(seed, stream, a, b):
-    """A uniform number in [0, 1) for the counter ``(seed, stream, a, b)`` (a, b ≥ 0)."""
+    """A uniform number in [0, 1) for the counter ``(seed, stream, a, b)`` (a, b ≥ 0).
+
+    Examples
+    --------
+    The seed is an unsigned 64-bit integer, as the kernel holds it (a plain int is taken as
+    one):
+
+    >>> seed = np.uint64(7)
+    >>> u = uniform(seed, NOISE, 3, 4)
+    >>> round(u, 6), u == uniform(seed, NOISE, 3, 4), u == uniform(7, NOISE, 3, 4)
+    (0.172596, True, True)
+    >>> draws = np.array([uniform(seed, LOSS, k, 0) for k in range(4000)])
+    >>> bool(abs(draws.mean() - 0.5) < 0.02), bool(draws.min() >= 0.0 and draws.max() < 1.0)
+    (True, True)
+    """
     return float(_bits(seed, stream, a, b) >> _S11) * _TWO_M53
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def normal(seed, stream, a, b):
-    """A standard normal number for the counter ``(seed, stream, a, b)`` (Box–Muller)."""
+    """A standard normal number for the counter ``(seed, stream, a, b)`` (Box–Muller).
+
+    Examples
+    --------
+    >>> seed = np.uint64(7)
+    >>> round(normal(seed, NOISE, 3, 4), 6)
+    -0.027263
+    >>> draws = np.array([normal(seed, NOISE, k, 0) for k in range(4000)])
+    >>> bool(abs(draws.mean()) < 0.05), bool(abs(draws.std() - 1.0) < 0.05)
+    (True, True)
+    """
     z = _bits(seed, stream, a, b)
     # the counter's bits and one more mix of them: two uniforms, in (0, 1] and [0, 1)
     w = _mix(z + _GAMMA)

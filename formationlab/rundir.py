@@ -91,6 +91,20 @@ def check_path(path: str | os.PathLike[str], field: str, *, kind: str = "directo
 
     Refuses an empty path, a path with a NUL character, a path below a regular file, and an
     existing entry of the other kind. Nothing is created.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> check_path(Path(tmp.name) / "new" / "run", "--out") == Path(tmp.name) / "new" / "run"
+    True
+    >>> _ = (Path(tmp.name) / "notes.txt").write_text("")
+    >>> try:
+    ...     check_path(Path(tmp.name) / "notes.txt" / "run", "--out")
+    ... except ConfigError as err:
+    ...     print(err.field, err.expected)
+    --out a directory path
+    >>> tmp.cleanup()
     """
     text = os.fspath(path)
     if not str(text).strip():
@@ -183,6 +197,11 @@ class _Transaction:
 class RunDir(_Transaction):
     """An output folder written as one transaction (see the module docstring).
 
+    Use it as a context manager: ``with RunDir(d) as out:`` checks, creates and locks ``d``
+    and returns the transaction; write files into ``out.path`` (the staging folder); leaving
+    the block commits, an exception rolls back. Errors writing into the folder become a
+    :class:`ConfigError` naming it.
+
     Parameters
     ----------
     target : path-like
@@ -193,10 +212,30 @@ class RunDir(_Transaction):
         Files of ``target`` that this transaction owns: those it does not write are removed on
         commit.
 
-    Use it as a context manager: ``with RunDir(d) as out:`` checks, creates and locks ``d``
-    and returns the transaction; write files into ``out.path`` (the staging folder); leaving
-    the block commits, an exception rolls back. Errors writing into the folder become a
-    :class:`ConfigError` naming it.
+    Examples
+    --------
+    A second run into the same folder replaces the first one's files, and removes those of
+    :data:`OUTPUT_FILES` it did not write; an exception leaves the folder as it was:
+
+    >>> import tempfile
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> run = Path(tmp.name) / "run"
+    >>> with RunDir(run) as out:
+    ...     _ = (out.path / "metrics.json").write_text("{}")
+    ...     _ = (out.path / "report.html").write_text("<html></html>")
+    >>> with RunDir(run) as out:
+    ...     _ = (out.path / "metrics.json").write_text('{"team": {}}')
+    >>> sorted(p.name for p in run.iterdir()), (run / "metrics.json").read_text()
+    (['metrics.json'], '{"team": {}}')
+    >>> try:
+    ...     with RunDir(run) as out:
+    ...         _ = (out.path / "metrics.json").write_text("half-written")
+    ...         raise KeyboardInterrupt
+    ... except KeyboardInterrupt:
+    ...     pass
+    >>> (run / "metrics.json").read_text()
+    '{"team": {}}'
+    >>> tmp.cleanup()
     """
 
     def __init__(
@@ -292,6 +331,17 @@ class OutputFile(_Transaction):
     ``with OutputFile(p) as out:`` checks ``p``'s folder (created if needed) and locks
     ``.NAME.formationlab.lock`` beside it; write to ``out.path`` (a temporary file beside
     ``p``), which replaces ``p`` when the block succeeds. On failure nothing is left.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> target = Path(tmp.name) / "tuned.yaml"
+    >>> with OutputFile(target, field="--out") as out:
+    ...     _ = out.path.write_text("law: {kg: 2.0}")
+    >>> target.read_text(), sorted(p.name for p in target.parent.iterdir())
+    ('law: {kg: 2.0}', ['tuned.yaml'])
+    >>> tmp.cleanup()
     """
 
     def __init__(self, target: str | os.PathLike[str], *, field: str = "path"):

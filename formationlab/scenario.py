@@ -44,7 +44,16 @@ __all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario"]
 
 
 class ScenarioError(ConfigError):
-    """One or more problems in a scenario; ``errors`` lists them as ConfigErrors."""
+    """One or more problems in a scenario; ``errors`` lists them as ConfigErrors.
+
+    Examples
+    --------
+    >>> try:
+    ...     parse_scenario({"law": {"name": "coupld"}, "integration": {"dt": -1.0}})
+    ... except ScenarioError as err:
+    ...     print(len(err.errors), [e.field for e in err.errors], isinstance(err, ConfigError))
+    2 ['law.name', 'integration.dt'] True
+    """
 
     def __init__(self, errors: list[ConfigError], source: str | None = None):
         self.errors = errors
@@ -633,6 +642,17 @@ def parse_scenario(
 
     ``previous`` (the compiled form of a related scenario) lends the compiler the pieces whose
     inputs did not change.
+
+    Examples
+    --------
+    >>> sc = parse_scenario({"robots": {"count": 3}, "law": {"name": "passivity", "kf": 1.0}})
+    >>> sc.law.resolved()["kf"], sc.formation.shape
+    (1.0, 'line')
+    >>> try:
+    ...     parse_scenario({"robots": {"count": 3}, "formaton": {}})
+    ... except ScenarioError as err:
+    ...     print(err.field, err.hint)
+    formaton did you mean 'formation' or 'motion' or 'integration'?
     """
     if data is None:
         data = {}
@@ -669,6 +689,17 @@ def load_scenario(path: str | Path) -> Scenario:
 
     The file is read by :func:`formationlab.yamlio.load_file`: at most 10 MB, no duplicate keys,
     bounded aliases, not empty (``{}`` means every default).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = Path(tmp.name) / "team.yaml"
+    >>> _ = path.write_text("{robots: {count: 3}, law: {name: saturated}}")
+    >>> sc = load_scenario(path)
+    >>> len(sc.robots), sc.law.name, sc.integration.dt  # the rest: defaults
+    (3, 'saturated', 0.001)
+    >>> tmp.cleanup()
     """
     from formationlab.yamlio import load_file
 

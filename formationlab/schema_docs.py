@@ -142,7 +142,18 @@ def primitive_reference() -> list[str]:
 
 
 def scenario_reference() -> str:
-    """Markdown reference of every scenario field: type, default, unit and meaning."""
+    """Markdown reference of every scenario field: type, default, unit and meaning.
+
+    Examples
+    --------
+    What ``scripts/make_scenario_docs.py`` writes to docs/scenarios.md:
+
+    >>> text = scenario_reference()
+    >>> text.splitlines()[0]
+    '# Scenario files'
+    >>> next(line for line in text.splitlines() if "`law.name`" in line)
+    "| `law.name` | string | `'coupled'` | a registered law (docs/laws.md) |"
+    """
     from formationlab.scenario import Scenario
 
     out = [

@@ -52,7 +52,15 @@ HISTORY_S = 2.5
 @dataclass(frozen=True)
 class Chunk:
     """The log rows one :meth:`Session.advance` produced: ``t (rows,)``, ``log (rows, N,
-    19)``, ``frame (rows, 9)`` (the formation frame at those rows)."""
+    19)``, ``frame (rows, 9)`` (the formation frame at those rows).
+
+    Examples
+    --------
+    >>> s = Session("line-forward")
+    >>> chunk = s.advance(10)  # ten control ticks, one logged row each
+    >>> chunk.t.tolist()[:3], chunk.log.shape, chunk.frame.shape
+    ([0.0, 0.01, 0.02], (10, 5, 19), (10, 9))
+    """
 
     t: np.ndarray
     log: np.ndarray
@@ -62,7 +70,17 @@ class Chunk:
 @dataclass(frozen=True)
 class Change:
     """What :meth:`Session.set` did: the field, its new value, the time it acts from, and
-    whether the session had to restart (a field fixed for a run)."""
+    whether the session had to restart (a field fixed for a run).
+
+    Examples
+    --------
+    >>> s = Session("line-forward")
+    >>> _ = s.advance(50)
+    >>> s.set("law.kg", 2.0)  # a gain acts on the running team, from the next tick
+    Change(path='law.kg', value=2.0, at=0.5, restarted=False)
+    >>> s.set("robots.count", 4)  # the team itself cannot change mid-run: start again
+    Change(path='robots.count', value=4, at=0.0, restarted=True)
+    """
 
     path: str
     value: Any
@@ -72,7 +90,16 @@ class Change:
 
 @dataclass(frozen=True)
 class Pin:
-    """A run kept for comparison: its label and its logged times and log so far."""
+    """A run kept for comparison: its label and its logged times and log so far.
+
+    Examples
+    --------
+    >>> s = Session("line-forward")
+    >>> _ = s.advance(20)
+    >>> pin = s.pin("default gains")
+    >>> pin.label, pin.t.shape, pin.log.shape
+    ('default gains', (20,), (20, 5, 19))
+    """
 
     label: str
     t: np.ndarray
@@ -86,6 +113,19 @@ class Session:
     ----------
     scenario : Scenario, dict, path or built-in name
         What to run; its own timed events, if any, are dropped (the session records its own).
+
+    Examples
+    --------
+    >>> s = Session("line-forward")
+    >>> _ = s.advance(100)
+    >>> round(s.time, 2), s.finished, s.diverged
+    (1.0, False, False)
+    >>> _ = s.set("comms.latency_own", 0.1)
+    >>> s.verdict().verdict
+    'converges'
+    >>> s.reset()
+    >>> s.tick
+    0
     """
 
     def __init__(self, scenario: Scenario | dict | str | Path):
@@ -288,7 +328,17 @@ class Session:
 class Control:
     """One parameter a user can change: its dotted path, kind (``number``, ``choice`` or
     ``bool``), current value, the choices or lower bound, its documentation, and whether a
-    change acts on the running simulation (``live``) or restarts it."""
+    change acts on the running simulation (``live``) or restarts it.
+
+    Examples
+    --------
+    >>> s = Session("line-forward")
+    >>> kg = next(c for c in controls(s.scenario) if c.path == "law.kg")
+    >>> kg.kind, kg.value, kg.live, kg.minimum, kg.exclusive_minimum  # k_G > 0, changed live
+    ('number', 1.0, True, 0.0, True)
+    >>> next(c for c in controls(s.scenario) if c.path == "law.name").choices
+    ('coupled', 'passivity', 'saturated')
+    """
 
     path: str
     kind: str

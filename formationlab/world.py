@@ -39,7 +39,14 @@ __all__ = [
 
 
 class Door(Strict):
-    """A gap in a wall: its centre at ``at`` metres from the wall's start, ``width`` wide."""
+    """A gap in a wall: its centre at ``at`` metres from the wall's start, ``width`` wide.
+
+    Examples
+    --------
+    >>> door = Door(name="door", at=5.0, width=2.0)
+    >>> Wall(start=(5.0, -5.0), end=(5.0, 5.0), doors=[door]).doors[0].width
+    2.0
+    """
 
     name: str | None = Field(None, description="feature name for triggers")
     at: Finite = Field(description="distance of the door centre from the wall's start [m]")
@@ -47,7 +54,15 @@ class Door(Strict):
 
 
 class Wall(Strict):
-    """A straight wall from ``start`` to ``end``, with door gaps."""
+    """A straight wall from ``start`` to ``end``, with door gaps.
+
+    Examples
+    --------
+    >>> wall = Wall.model_validate({"start": [0.0, 0.0], "end": [10.0, 0.0],
+    ...                             "doors": [{"at": 5.0, "width": 2.0}]})
+    >>> compile_world(World(walls=[wall])).segments.tolist()  # the solid pieces beside the gap
+    [[0.0, 0.0, 4.0, 0.0], [6.0, 0.0, 10.0, 0.0]]
+    """
 
     name: str | None = Field(None, description="feature name for triggers")
     start: Point = Field(description="first end point [m]")
@@ -72,7 +87,13 @@ class Wall(Strict):
 
 
 class Obstacle(Strict):
-    """A polygon obstacle: ``polygon`` vertices, or an axis-aligned ``center`` + ``size``."""
+    """A polygon obstacle: ``polygon`` vertices, or an axis-aligned ``center`` + ``size``.
+
+    Examples
+    --------
+    >>> Obstacle(center=(1.0, 2.0), size=(2.0, 1.0)).vertices().tolist()
+    [[0.0, 1.5], [2.0, 1.5], [2.0, 2.5], [0.0, 2.5]]
+    """
 
     name: str | None = Field(None, description="feature name for triggers")
     polygon: list[Point] | None = Field(None, description="vertices [m]")
@@ -105,7 +126,19 @@ class Obstacle(Strict):
 
 
 class World(Strict):
-    """Walls and obstacles. Feature names must be unique (triggers refer to them)."""
+    """Walls and obstacles. Feature names must be unique (triggers refer to them).
+
+    Examples
+    --------
+    A wall across x = 5 m with a 2 m door at its middle, and a 2 m box at (10, 0):
+
+    >>> world = World.model_validate({
+    ...     "walls": [{"name": "wall", "start": [5.0, -5.0], "end": [5.0, 5.0],
+    ...                "doors": [{"name": "door", "at": 5.0, "width": 2.0}]}],
+    ...     "obstacles": [{"name": "box", "center": [10.0, 0.0], "size": [2.0, 2.0]}]})
+    >>> world.feature_names()
+    ['wall', 'door', 'box']
+    """
 
     walls: list[Wall] = Field(default_factory=list, description="straight walls with doors")
     obstacles: list[Obstacle] = Field(default_factory=list, description="polygon obstacles")
@@ -144,7 +177,22 @@ class Feature:
 
 @dataclass(frozen=True)
 class WorldGeometry:
-    """The world reduced to arrays for fast queries."""
+    """The world reduced to arrays for fast queries.
+
+    Examples
+    --------
+    A wall across x = 5 m with a 2 m door at its middle, and a 2 m box at (10, 0):
+
+    >>> world = World.model_validate({
+    ...     "walls": [{"name": "wall", "start": [5.0, -5.0], "end": [5.0, 5.0],
+    ...                "doors": [{"name": "door", "at": 5.0, "width": 2.0}]}],
+    ...     "obstacles": [{"name": "box", "center": [10.0, 0.0], "size": [2.0, 2.0]}]})
+    >>> geometry = compile_world(world)
+    >>> geometry.segments.shape, len(geometry.polygons), sorted(geometry.features)
+    ((6, 4), 1, ['box', 'door', 'wall'])
+    >>> geometry.feature("door", "plan[1].trigger.feature").segments.tolist()  # the gap
+    [[5.0, -1.0, 5.0, 1.0]]
+    """
 
     segments: np.ndarray  # (G, 4) solid wall pieces and obstacle edges
     polygons: tuple[np.ndarray, ...]  # rings of the union of the obstacles (holes included)
@@ -184,7 +232,20 @@ def _wall_pieces(wall: Wall) -> tuple[list[np.ndarray], list[tuple[Door, np.ndar
 
 
 def compile_world(world: World) -> WorldGeometry:
-    """Reduce a :class:`World` to segment and polygon arrays, and index its named features."""
+    """Reduce a :class:`World` to segment and polygon arrays, and index its named features.
+
+    Examples
+    --------
+    A wall across x = 5 m with a 2 m door at its middle, and a 2 m box at (10, 0):
+
+    >>> world = World.model_validate({
+    ...     "walls": [{"name": "wall", "start": [5.0, -5.0], "end": [5.0, 5.0],
+    ...                "doors": [{"name": "door", "at": 5.0, "width": 2.0}]}],
+    ...     "obstacles": [{"name": "box", "center": [10.0, 0.0], "size": [2.0, 2.0]}]})
+    >>> geometry = compile_world(world)
+    >>> geometry.empty, [d.name for d in geometry.doors()]
+    (False, ['door'])
+    """
     segments: list[np.ndarray] = []
     features: dict[str, Feature] = {}
     for w, wall in enumerate(world.walls):
@@ -228,7 +289,14 @@ def _union_rings(rings: list[np.ndarray]) -> list[np.ndarray]:
 
 
 def point_segment_distance(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Distance from each point ``(P, 2)`` to the nearest segment ``(G, 4)`` → ``(P,)``."""
+    """Distance from each point ``(P, 2)`` to the nearest segment ``(G, 4)`` → ``(P,)``.
+
+    Examples
+    --------
+    >>> segments = np.array([[0.0, 0.0, 4.0, 0.0], [6.0, 0.0, 10.0, 0.0]])  # x0 y0 x1 y1
+    >>> point_segment_distance(np.array([[5.0, 0.0], [2.0, 3.0]]), segments).tolist()
+    [1.0, 3.0]
+    """
     points = np.asarray(points, dtype=float)
     if len(segments) == 0:
         return np.full(len(points), np.inf)
@@ -259,6 +327,19 @@ def clearance(geometry: WorldGeometry, points: np.ndarray, radius: Any) -> np.nd
     NaN positions give NaN. The same arithmetic as :func:`point_segment_distance` and the
     even-odd rule, compiled: one pass over the points without temporaries (a sweep computes it
     for every logged row of every run).
+
+    Examples
+    --------
+    A wall across x = 5 m with a 2 m door at its middle, and a 2 m box at (10, 0):
+
+    >>> world = World.model_validate({
+    ...     "walls": [{"name": "wall", "start": [5.0, -5.0], "end": [5.0, 5.0],
+    ...                "doors": [{"name": "door", "at": 5.0, "width": 2.0}]}],
+    ...     "obstacles": [{"name": "box", "center": [10.0, 0.0], "size": [2.0, 2.0]}]})
+    >>> geometry = compile_world(world)
+    >>> points = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 0.0]])  # far, inside the box, in the door
+    >>> clearance(geometry, points, 0.3).round(4).tolist()
+    [4.799, -1.3, 0.7]
     """
     points = np.asarray(points, dtype=float)
     shape = points.shape[:-1]

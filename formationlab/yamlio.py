@@ -72,7 +72,18 @@ _BOMS = (  # longest first: the UTF-32 LE mark starts with the UTF-16 LE one
 
 
 class InputError(ConfigError):
-    """A :class:`ConfigError` in a document; the message starts with the document's name."""
+    """A :class:`ConfigError` in a document; the message starts with the document's name.
+
+    Examples
+    --------
+    >>> print(InputError("team.yaml", "robots", 1, "a mapping"))
+    team.yaml: robots: got 1, expected a mapping
+    >>> try:
+    ...     load_text("{law: {kg: 1}, law: {kg: 2}}", source="team.yaml")
+    ... except InputError as err:
+    ...     print(err.field)
+    law
+    """
 
     def __init__(
         self, source: str | None, field: str, value: Any, expected: str, hint: str | None = None
@@ -87,7 +98,16 @@ class InputError(ConfigError):
 
 
 class YAMLSyntaxError(ConfigError):
-    """The text is not valid YAML (or uses a tag the safe loader refuses)."""
+    """The text is not valid YAML (or uses a tag the safe loader refuses).
+
+    Examples
+    --------
+    >>> try:
+    ...     load_text("law: [1,", source="--set law")
+    ... except YAMLSyntaxError as err:
+    ...     print(err.field, "|", err.value)
+    --set law | invalid YAML at line 1, column 9
+    """
 
 
 class _Text:
@@ -118,6 +138,22 @@ def load_file(path: str | os.PathLike[str], *, field: str = "scenario") -> Any:
     ------
     ConfigError
         One line naming the file, what was found and what was expected.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = Path(tmp.name) / "team.yaml"
+    >>> _ = path.write_text("robots: {count: 3}", encoding="utf-8")
+    >>> load_file(path)
+    {'robots': {'count': 3}}
+    >>> _ = path.write_text("", encoding="utf-8")
+    >>> try:
+    ...     load_file(path)
+    ... except ConfigError as err:
+    ...     print(err.expected)
+    a mapping of sections
+    >>> tmp.cleanup()
     """
     path = Path(path)
     try:
@@ -190,6 +226,13 @@ def load_text(text: str, *, source: str | None = None, allow_empty: bool = True)
     ConfigError
         For invalid YAML (with line and column), a duplicate key, too many aliases, too deep
         nesting, a too long text or, unless allowed, an empty document.
+
+    Examples
+    --------
+    >>> load_text("law: {name: saturated, kg: 2}")
+    {'law': {'name': 'saturated', 'kg': 2}}
+    >>> load_text("") is None, load_text("[1, 2]")
+    (True, [1, 2])
     """
     if len(text) > MAX_BYTES:
         raise InputError(

@@ -49,7 +49,16 @@ CAP_S = 10.0
 
 @dataclass(frozen=True)
 class CriticalValues:
-    """T* and τ* of one setting (see the module docstring); latencies in seconds."""
+    """T* and τ* of one setting (see the module docstring); latencies in seconds.
+
+    Examples
+    --------
+    >>> b = CriticalValues(control_period=0.525, latency_own=0.2, latency_neighbour=0.35)
+    >>> b.latency  # the larger of the two latencies at the bound
+    0.35
+    >>> CriticalValues(None, None, None).latency is None  # no bound below CAP_S
+    True
+    """
 
     control_period: float | None
     latency_own: float | None
@@ -89,7 +98,19 @@ def _largest_stable(stable: Callable[[int], bool], start: int, cap: int) -> int 
 
 
 def critical_values(scenario: Scenario) -> CriticalValues:
-    """T* and τ* of ``scenario`` on its linear model (see the module docstring)."""
+    """T* and τ* of ``scenario`` on its linear model (see the module docstring).
+
+    Examples
+    --------
+    A three-robot ring on a coarse grid (a period and a latency are whole steps of dt):
+
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3},
+    ...                      "integration": {"dt": 0.05, "control_period": 0.05}})
+    >>> b = critical_values(sc)
+    >>> round(b.control_period, 3), round(b.latency, 3)
+    (0.55, 0.35)
+    """
     s = _setting(scenario)
     failed_last: dict[tuple[bool, int], list[int]] = {}
 
@@ -153,7 +174,18 @@ def mode_margins(scenario: Scenario) -> list[dict[str, Any]]:
     lifted model about the operating point: its spectral radius, its own T* and τ*, and its
     gain margin (the largest factor on all the law's gains that keeps the mode converging).
     Empty when the team does not decouple. At most :data:`MAX_MODES` modes, the extremes
-    included."""
+    included.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3},
+    ...                      "integration": {"dt": 0.05, "control_period": 0.05}})
+    >>> [(m["laplacian_eigenvalue"], m["critical_latency_s"]) for m in mode_margins(sc)]
+    [(3.0, 0.35), (0.0, 0.6)]
+    >>> mode_margins(sc)[0]["gain_margin"]  # all gains ×11.42 and the fast mode stops converging
+    11.42
+    """
     s = _setting(scenario)
     modes = adjacency_modes(s)
     if modes is None or any(a.speeds is not None for a in _moving_axes(s)):

@@ -29,7 +29,18 @@ def operating_point(scenario: Scenario) -> dict[str, Any]:
     """What the linear model is linearized about: the team at rest, or cruising straight at
     the reference's speed (then the axis across the motion carries the heading's dynamics and
     the engine's inversion at the delayed measurement; see ``predict._lateral_plant``), and
-    what a wrong inversion (``model.assumed_*``) does to each axis."""
+    what a wrong inversion (``model.assumed_*``) does to each axis.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> operating_point(parse_scenario({}))["kind"]
+    'rest'
+    >>> cruise = {"motion": {"kind": "constant_velocity", "velocity": [0.5, 0.0]}}
+    >>> point = operating_point(parse_scenario(cruise))
+    >>> point["kind"], point["speed_m_s"], point["backward"]
+    ('straight', 0.5, False)
+    """
     from formationlab.analysis.predict import _setting
 
     s = _setting(scenario)
@@ -95,7 +106,17 @@ def _moving_point(scenario: Scenario, s: Any) -> dict[str, Any]:
 
 def moving_backward(scenario: Scenario) -> bool:
     """Whether the reference moves against the formation's heading (a path of ``backward``
-    primitives, or a constant velocity pointing behind ``motion.start``'s heading)."""
+    primitives, or a constant velocity pointing behind ``motion.start``'s heading).
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> moving_backward(parse_scenario({"motion": {"kind": "constant_velocity",
+    ...                                            "velocity": [-0.5, 0.0]}}))
+    True
+    >>> moving_backward(parse_scenario({}))
+    False
+    """
     mo = scenario.motion
     if mo.kind == "path":
         return {p["kind"] for p in mo.path} == {"backward"}  # validated primitives, as dicts
@@ -139,7 +160,17 @@ def explanation(
     linearized about (keys: see ``docs/analysis.md``). ``prediction`` and its ``suspects``,
     when the caller has them already, are not computed again. ``region``: estimate how large
     an initial error still converges (by simulation, :mod:`~formationlab.analysis.region`);
-    by default only for a setting within 10 % of a bound."""
+    by default only for a setting within 10 % of a bound.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3},
+    ...                      "integration": {"dt": 0.05, "control_period": 0.05}})
+    >>> e = explanation(sc)
+    >>> e["verdict"], e["critical_control_period_s"], e["critical_latency_s"]
+    ('converges', 0.55, 0.35)
+    """
     p = predict(scenario) if prediction is None else prediction
     suspects = p.suspects() if suspects is None else suspects
     bounds = critical_values(scenario)

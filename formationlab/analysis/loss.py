@@ -74,7 +74,18 @@ _SCAN = np.round(np.arange(0.05, 1.0, 0.05), 2)
 
 @dataclass(frozen=True)
 class JumpModel:
-    """``F(δ) = F₀ + Σ_e δ_e T_e Q_e`` of one setting (see the module docstring)."""
+    """``F(δ) = F₀ + Σ_e δ_e T_e Q_e`` of one setting (see the module docstring).
+
+    Examples
+    --------
+    >>> from formationlab.analysis.predict import _setting, lift
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1},
+    ...                      "law": {"kg": 0.15, "dg": 0.2, "kf": 3.2, "df": 0.2}})
+    >>> model = jump_model(lift(_setting(sc)))
+    >>> model.n_x, model.period, model.T.shape  # 6 states, 6 directed edges
+    (6, 0.1, (6, 18, 2))
+    """
 
     hold: np.ndarray  # F₀: every message lost, the held ones kept
     T: np.ndarray  # E × dim × 2d
@@ -99,7 +110,18 @@ class JumpModel:
 
 
 def jump_model(lifted: Lifted) -> JumpModel:
-    """The jump model of a synchronous lifted model (see the module docstring)."""
+    """The jump model of a synchronous lifted model (see the module docstring).
+
+    Examples
+    --------
+    >>> from formationlab.analysis.predict import _setting, lift
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1},
+    ...                      "law": {"kg": 0.15, "dg": 0.2, "kf": 3.2, "df": 0.2}})
+    >>> model = jump_model(lift(_setting(sc)))
+    >>> model.hold.shape  # Y = [X, r_1 … r_6]: 6 + 6·2 states
+    (18, 18)
+    """
     n_x = len(lifted.base)
     n_e, two_d = len(lifted.edges), 2 * lifted.d
     dim = n_x + n_e * two_d
@@ -140,7 +162,22 @@ def _read(model: JumpModel) -> np.ndarray:
 
 
 def kronecker_operator(model: JumpModel, loss: float) -> np.ndarray:
-    """𝓛 as a ``dim² × dim²`` matrix (row-major vec): for checking, and tiny models."""
+    """𝓛 as a ``dim² × dim²`` matrix (row-major vec): for checking, and tiny models.
+
+    Examples
+    --------
+    >>> from formationlab.analysis.predict import _setting, lift
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 2}, "integration": {"control_period": 0.1},
+    ...                      "law": {"kg": 0.15, "dg": 0.2, "kf": 3.2, "df": 0.2}})
+    >>> model = jump_model(lift(_setting(sc)))
+    >>> import numpy as np
+    >>> L = kronecker_operator(model, 0.3)  # two robots: 4 + 2·2 states, 12² unknowns
+    >>> L.shape, round(float(np.abs(np.linalg.eigvals(L)).max()), 6)
+    ((144, 144), 0.991349)
+    >>> round(second_moment_radius(model, 0.3), 6)  # the same, without forming 𝓛
+    0.991349
+    """
     q = 1.0 - loss
     jumps = [t @ qq for t, qq in zip(model.T, model.Q, strict=True)]
     return _dense_operator(model.mean(q), jumps, q * (1.0 - q))
@@ -283,18 +320,49 @@ class _Loop:
 
 
 def second_moment_radius(model: JumpModel, loss: float) -> float:
-    """ρ(𝓛) of the jump model at loss probability ``loss`` (see :class:`_Loop`)."""
+    """ρ(𝓛) of the jump model at loss probability ``loss`` (see :class:`_Loop`).
+
+    Examples
+    --------
+    >>> from formationlab.analysis.predict import _setting, lift
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1},
+    ...                      "law": {"kg": 0.15, "dg": 0.2, "kf": 3.2, "df": 0.2}})
+    >>> model = jump_model(lift(_setting(sc)))
+    >>> round(second_moment_radius(model, 0.3), 6)  # the same as kronecker_operator's
+    0.98272
+    """
     return _Loop(model, loss).radius()
 
 
 def mean_square_stable(model: JumpModel, loss: float) -> bool:
-    """Whether ρ(𝓛) < 1 at loss probability ``loss`` (one small-gain test)."""
+    """Whether ρ(𝓛) < 1 at loss probability ``loss`` (one small-gain test).
+
+    Examples
+    --------
+    >>> from formationlab.analysis.predict import _setting, lift
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1},
+    ...                      "law": {"kg": 0.15, "dg": 0.2, "kf": 3.2, "df": 0.2}})
+    >>> model = jump_model(lift(_setting(sc)))
+    >>> mean_square_stable(model, 0.3), mean_square_stable(model, 0.6)
+    (True, False)
+    """
     return _Loop(model, loss).stable()
 
 
 @dataclass(frozen=True)
 class MeanSquare:
-    """Mean-square stability of a setting under its packet loss."""
+    """Mean-square stability of a setting under its packet loss.
+
+    Examples
+    --------
+    >>> m = MeanSquare(loss=0.1, spectral_radius=0.99, period=0.1, critical_loss=0.4)
+    >>> m.stable, round(m.decay_rate_per_s, 4)
+    (True, 0.0503)
+    >>> m.as_dict()["second_moment_radius"]
+    0.99
+    """
 
     loss: float
     spectral_radius: float | None  # ρ(𝓛) per tick (None: not computed, see ``why``)
@@ -353,7 +421,20 @@ def mean_square(scenario: Scenario, critical: bool = True) -> MeanSquare:
     """ρ(𝓛) at the scenario's loss, and (``critical``) the smallest loss probability that is
     not mean-square stable, to 0.01 (scanned in steps of 0.05, then bisected: the stable
     losses need not be an interval; None when every loss below 1 is stable; 0.0 when not
-    even p = 0 is). The worst axis decides."""
+    even p = 0 is). The worst axis decides.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1},
+    ...                      "law": {"kg": 0.15, "dg": 0.2, "kf": 3.2, "df": 0.2},
+    ...                      "comms": {"loss": 0.3}})
+    >>> m = mean_square(sc)
+    >>> m.stable, m.critical_loss, round(m.decay_rate_per_s, 4)
+    (True, 0.51, 0.0872)
+    >>> mean_square(sc.with_overrides({"comms.order": "sequential"})).why
+    "sequential order: a robot's input depends on this tick's arrivals of others"
+    """
     loss = float(scenario.comms.loss)
     models = _jump_models(scenario)
     T = scenario.compile().timing.control_period
@@ -366,7 +447,18 @@ def mean_square(scenario: Scenario, critical: bool = True) -> MeanSquare:
 
 def critical_loss(models: list[JumpModel]) -> float | None:
     """The smallest loss probability at which one of ``models`` is not mean-square stable
-    (see :func:`mean_square`)."""
+    (see :func:`mean_square`).
+
+    Examples
+    --------
+    >>> from formationlab.analysis.predict import _setting, lift
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1},
+    ...                      "law": {"kg": 0.15, "dg": 0.2, "kf": 3.2, "df": 0.2}})
+    >>> model = jump_model(lift(_setting(sc)))
+    >>> critical_loss([model])
+    0.51
+    """
 
     def stable(p: float) -> bool:
         return all(mean_square_stable(m, p) for m in models)

@@ -285,7 +285,19 @@ class Lifted:
     same tick) ``U = own + Σ_e gains_e @ messages_e``: each directed edge e (robot i hears
     robot j) carries j's (position, velocity) error as sampled this tick, ``messages_e X``
     (2d rows), weighted into i's input by ``gains_e`` (d × 2d) — what a lost message
-    replaces by the last one received (:mod:`~formationlab.analysis.loss`)."""
+    replaces by the last one received (:mod:`~formationlab.analysis.loss`).
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1}})
+    >>> s = _setting(sc)
+    >>> m = lift(s)
+    >>> m.base.shape, m.d, len(m.edges)  # one axis (decoupled gains), a ring's 6 directed edges
+    ((6, 6), 1, 6)
+    >>> bool(np.allclose(m.base + m.inputs @ m.U, transition_matrix(s)[0]))
+    True
+    """
 
     base: np.ndarray  # dim × dim
     inputs: np.ndarray  # dim × n·d
@@ -304,7 +316,18 @@ class Lifted:
 
 
 def lifted_size(s: _Setting) -> int:
-    """The number of states of :func:`lift`'s model, without building it."""
+    """The number of states of :func:`lift`'s model, without building it.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1}})
+    >>> s = _setting(sc)
+    >>> lifted_size(s)
+    6
+    >>> lifted_size(_setting(sc.with_overrides({"comms.latency_own": 0.2})))  # 2 ticks held
+    24
+    """
     d = 1 if _decoupled(s) else 2
     zdim = 3 if s.lateral else 2 * d
     q_max = max(math.ceil(max(s.lat_own, s.lat_nbr) / s.steps), 0)
@@ -313,13 +336,33 @@ def lifted_size(s: _Setting) -> int:
 
 
 def transition_matrix(s: _Setting) -> tuple[np.ndarray, float]:
-    """The tick-to-tick matrix M of the lifted linear model, and the tick period T."""
+    """The tick-to-tick matrix M of the lifted linear model, and the tick period T.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1}})
+    >>> s = _setting(sc)
+    >>> M, T = transition_matrix(s)
+    >>> M.shape, T, round(float(np.abs(np.linalg.eigvals(M)).max()), 6)
+    ((6, 6), 0.1, 0.92)
+    """
     lifted = lift(s)
     return lifted.matrix, lifted.period
 
 
 def lift(s: _Setting) -> Lifted:
-    """The lifted linear model of ``s`` (see the module docstring and :class:`Lifted`)."""
+    """The lifted linear model of ``s`` (see the module docstring and :class:`Lifted`).
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1}})
+    >>> s = _setting(sc)
+    >>> m = lift(s)
+    >>> m.U.shape, m.messages.shape  # inputs from the states; each edge's message rows
+    ((3, 6), (6, 2, 6))
+    """
     d = 1 if _decoupled(s) else 2
     gains = [m[:d, :d] for m in (s.own_p, s.own_d, s.nbr_p, s.nbr_d)]
     kp, kd, fp, fd = gains
@@ -457,7 +500,18 @@ def _spectrum(M: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Prediction:
-    """The linear model's verdict for one scenario."""
+    """The linear model's verdict for one scenario.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> p = predict(parse_scenario({"robots": {"count": 3},
+    ...                             "integration": {"control_period": 0.1}}))
+    >>> p.verdict, round(p.spectral_radius, 6), round(p.rate, 4)
+    ('converges', 0.92, -0.8338)
+    >>> p.summary()
+    'converges: ρ = 0.92 per 0.1 s tick, decays ×1/e every 1.2 s'
+    """
 
     scenario: Scenario
     spectral_radius: float
@@ -660,6 +714,18 @@ def predict(scenario: Scenario, gains: dict | None = None) -> Prediction:
     """Linear prediction of a scenario's stability (see the module docstring).
 
     ``gains`` (validated by the law, e.g. ``law.parse_gains({...})``) replace the scenario's.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "integration": {"control_period": 0.1},
+    ...                      "comms": {"latency_own": 0.4, "latency_neighbour": 0.4}})
+    >>> p = predict(sc)
+    >>> p.verdict, p.responsible()
+    ('diverges', 'latency')
+    >>> softer = sc.compile().law.parse_gains({"kg": 0.3, "dg": 1.0, "kf": 0.1, "df": 0.1})
+    >>> predict(sc, gains=softer).verdict  # softer gains stand the latency
+    'converges'
     """
     dominant, T = _dominant(_setting(scenario, gains))
     return Prediction(scenario, float(abs(dominant)), dominant, T)

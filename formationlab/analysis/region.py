@@ -40,6 +40,12 @@ class RegionEstimate:
 
     ``initial_error_m`` is None when even the smallest tried diverged; ``lower_bound`` when
     the largest tried (``tested_up_to_m``) converged, so the region reaches further.
+
+    Examples
+    --------
+    >>> r = RegionEstimate(initial_error_m=2.15666, tested_up_to_m=4.0, lower_bound=False, runs=6)
+    >>> r.as_dict()
+    {'initial_error_m': 2.1567, 'tested_up_to_m': 4.0, 'lower_bound': False, 'runs': 6}
     """
 
     initial_error_m: float | None
@@ -77,7 +83,19 @@ def region_of_attraction(
     """Estimate how large an initial formation error ``scenario`` still recovers from (see
     the module docstring): ``per_round`` runs from ``cap_m / 2^(per_round-1)`` to
     ``cap_m`` (doubling), then ``per_round`` between the last that converged and the first
-    that did not."""
+    that did not.
+
+    Examples
+    --------
+    Three short runs of a three-robot team (the estimate is a lower bound: all converged):
+
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "law": {"name": "saturated"},
+    ...                      "integration": {"dt": 0.01, "duration": 10.0}})
+    >>> r = region_of_attraction(sc, cap_m=4.0, per_round=3)
+    >>> round(r.initial_error_m, 2), r.lower_bound, r.runs
+    (2.16, True, 3)
+    """
     from formationlab.simulation import simulate_batch
 
     if not cap_m > 0:

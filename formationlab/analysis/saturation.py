@@ -44,7 +44,15 @@ MAX_STATES = 2_000
 
 @dataclass(frozen=True)
 class Saturation:
-    """Peak |F| and |τ| the linear model asks for, next to the limits."""
+    """Peak |F| and |τ| the linear model asks for, next to the limits.
+
+    Examples
+    --------
+    >>> s = Saturation(force_peak=8.0, torque_peak=0.5, force_limit=4.0, torque_limit=None,
+    ...                force_at=0.0, torque_at=0.3)
+    >>> s.binds, s.linear_up_to  # up to half this initial error no limit binds
+    (True, 0.5)
+    """
 
     force_peak: float
     torque_peak: float
@@ -104,7 +112,17 @@ def _initial_errors(scenario: Scenario) -> tuple[np.ndarray, ...]:
 def saturation(scenario: Scenario) -> Saturation | None:
     """The peaks of F and τ along the linear response to the scenario's initial error; None
     where the model does not say (a point robot, gains that are not multiples of I, a team
-    too large to follow)."""
+    too large to follow).
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> s = saturation(parse_scenario({"initial": {"offset": [0.5, 0.0]}}))
+    >>> round(s.force_peak, 2), s.force_limit, s.linear_up_to
+    (5.0, None, None)
+    >>> saturation(parse_scenario({"model": {"name": "double_integrator"}})) is None
+    True
+    """
     s = _setting(scenario)
     if s.hand <= 0.0 or not _decoupled(s):
         return None

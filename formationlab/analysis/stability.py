@@ -44,7 +44,16 @@ __all__ = [
 
 
 def mode_gains(kg: float, dg: float, kf: float, df: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(k_p, k_d)`` of every ring mode k = 0…N−1."""
+    """``(k_p, k_d)`` of every ring mode k = 0…N−1.
+
+    Examples
+    --------
+    The paper's default gains on a ring of five (mode k has Laplacian eigenvalue λ_k):
+
+    >>> kp, kd = mode_gains(kg=1.0, dg=2.0, kf=0.5, df=0.5, n=5)
+    >>> kp.round(3).tolist(), kd.round(3).tolist()
+    ([1.0, 1.691, 2.809, 2.809, 1.691], [2.0, 2.691, 3.809, 3.809, 2.691])
+    """
     lam = ring_eigenvalues(n)
     return kg + kf * lam, dg + df * lam
 
@@ -59,20 +68,41 @@ def _mode_delay_margin(kp: float, kd: float) -> float:
 
 
 def sampling_bound(kg: float, dg: float, kf: float, df: float, n: int) -> float:
-    """Largest zero-order-hold control period T* [s] keeping every mode stable."""
+    """Largest zero-order-hold control period T* [s] keeping every mode stable.
+
+    Examples
+    --------
+    >>> round(sampling_bound(kg=1.0, dg=2.0, kf=0.5, df=0.5, n=5), 4)  # the fastest mode binds
+    0.5251
+    """
     kp, kd = mode_gains(kg, dg, kf, df, n)
     return float(min(_mode_sampling_bound(p, d) for p, d in zip(kp, kd, strict=True)))
 
 
 def delay_margin(kg: float, dg: float, kf: float, df: float, n: int) -> float:
-    """Largest delay τ* [s] on the whole control keeping every mode stable."""
+    """Largest delay τ* [s] on the whole control keeping every mode stable.
+
+    Examples
+    --------
+    >>> round(delay_margin(kg=1.0, dg=2.0, kf=0.5, df=0.5, n=5), 4)
+    0.3567
+    """
     kp, kd = mode_gains(kg, dg, kf, df, n)
     return float(min(_mode_delay_margin(p, d) for p, d in zip(kp, kd, strict=True)))
 
 
 @dataclass(frozen=True)
 class ModeBounds:
-    """Per-mode gains, continuous-time roots and bounds, and which mode limits each bound."""
+    """Per-mode gains, continuous-time roots and bounds, and which mode limits each bound.
+
+    Examples
+    --------
+    >>> b = stability_report(kg=1.0, dg=2.0, kf=0.5, df=0.5, n=5)
+    >>> round(b.slowest_decay, 3), round(b.sampling_limit[0], 4), b.sampling_limit[1]
+    (1.0, 0.5251, 2)
+    >>> b.explain(control_period=0.4, latency=0.0).split(". ")[-1]
+    'control period 0.4 s > T*/2: poorly damped'
+    """
 
     eigenvalues: np.ndarray
     kp: np.ndarray
@@ -119,7 +149,16 @@ class ModeBounds:
 
 
 def stability_report(kg: float, dg: float, kf: float, df: float, n: int) -> ModeBounds:
-    """Every mode's gains, roots and bounds for the coupled law with scalar gains on a ring."""
+    """Every mode's gains, roots and bounds for the coupled law with scalar gains on a ring.
+
+    Examples
+    --------
+    >>> b = stability_report(kg=1.0, dg=2.0, kf=0.5, df=0.5, n=5)
+    >>> b.eigenvalues.round(3).tolist()  # the ring's Laplacian eigenvalues
+    [0.0, 1.382, 3.618, 3.618, 1.382]
+    >>> round(b.delay_limit[0], 4)
+    0.3567
+    """
     return _mode_bounds(ring_eigenvalues(n), kg, dg, kf, df)
 
 

@@ -38,7 +38,18 @@ MARGIN_RANGE = (1.0, 10.0)
 
 
 def check_margin(margin: float, field: str = "margin") -> float:
-    """``margin`` as a float within :data:`MARGIN_RANGE`, or a ConfigError naming ``field``."""
+    """``margin`` as a float within :data:`MARGIN_RANGE`, or a ConfigError naming ``field``.
+
+    Examples
+    --------
+    >>> check_margin(2)
+    2.0
+    >>> try:
+    ...     check_margin(20, field="--margin")
+    ... except ConfigError as err:
+    ...     print(err.field, err.value)
+    --margin 20
+    """
     low, high = MARGIN_RANGE
     try:
         value = float(margin)
@@ -53,7 +64,15 @@ def check_margin(margin: float, field: str = "margin") -> float:
 
 
 def robustness_cases(scenario: Scenario, margin: float) -> list[Scenario]:
-    """The scenario, and the same with control period and latencies stretched by ``margin``."""
+    """The scenario, and the same with control period and latencies stretched by ``margin``.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> cases = robustness_cases(parse_scenario({"comms": {"latency_own": 0.1}}), margin=1.5)
+    >>> [(c.integration.control_period, round(c.comms.latency_own, 3)) for c in cases]
+    [(0.01, 0.1), (0.015, 0.15)]
+    """
     cases = [scenario]
     if margin <= 1.0:
         return cases
@@ -83,7 +102,20 @@ def _worst_rate(cases: list[Scenario], names: Sequence[str], values: np.ndarray)
 
 @dataclass(frozen=True)
 class TuneResult:
-    """Tuned gains, the worst-case rates before and after, and the simulated check."""
+    """Tuned gains, the worst-case rates before and after, and the simulated check.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({})
+    >>> res = TuneResult(scenario=sc, tuned=sc.with_overrides({"law.kg": 2.0}), gains={"kg": 2.0},
+    ...                  before_rate=-0.8, after_rate=-1.5, margin=1.5)
+    >>> res.stable
+    True
+    >>> print(res.summary())
+    tuned kg = 2
+    worst-case decay (margin ×1.5 on period and latency): 0.8/s → 1.5/s
+    """
 
     scenario: Scenario
     tuned: Scenario
@@ -151,6 +183,19 @@ def tune(
     verify : also simulate before and after and report the settling times
     progress : called as ``progress(done, total)`` after each generation of the search and
         after the simulated check (``total = maxiter + 1``, or ``maxiter`` without ``verify``)
+
+    Examples
+    --------
+    One generation of the search on a small team, without the simulated check:
+
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 2},
+    ...                      "integration": {"dt": 0.05, "control_period": 0.05}})
+    >>> res = tune(sc, gains=("kg", "dg"), bounds=(0.1, 5.0), maxiter=1, verify=False)
+    >>> sorted(res.gains), res.after_rate < res.before_rate, res.stable
+    (['dg', 'kg'], True, True)
+    >>> res.tuned.law.resolved()["kg"] == res.gains["kg"]
+    True
     """
     import scipy.optimize
 

@@ -40,11 +40,24 @@ __all__ = [
 
 
 def latency_override(value: float) -> dict[str, Any]:
-    """Own and neighbour latency both ``value``."""
+    """Own and neighbour latency both ``value``.
+
+    Examples
+    --------
+    >>> latency_override(0.2)
+    {'comms.latency_own': 0.2, 'comms.latency_neighbour': 0.2}
+    """
     return {"comms.latency_own": value, "comms.latency_neighbour": value}
 
 
 def period_override(value: float) -> dict[str, Any]:
+    """The override setting the control period to ``value``.
+
+    Examples
+    --------
+    >>> period_override(0.05)
+    {'integration.control_period': 0.05}
+    """
     return {"integration.control_period": value}
 
 
@@ -64,7 +77,18 @@ def simulated_bound(
     per_round: int = 9,
 ) -> tuple[float, float] | None:
     """(largest value seen converging, smallest seen growing), searched in [low, high] on the
-    dt grid; None when every value up to ``high`` converges. ``low`` must converge."""
+    dt grid; None when every value up to ``high`` converges. ``low`` must converge.
+
+    Examples
+    --------
+    Two rounds of five runs of a three-robot team (the predictor's τ* is 0.37 s):
+
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "initial": {"position_noise": 0.01},
+    ...                      "seed": 3, "integration": {"dt": 0.01, "duration": 20.0}})
+    >>> simulated_bound(sc, latency_override, 0.2, 0.6, rounds=2, per_round=5)
+    (0.4, 0.43)
+    """
     from formationlab.simulation import simulate_batch
 
     dt = scenario.integration.dt
@@ -89,7 +113,16 @@ def simulated_bound(
 
 @dataclass(frozen=True)
 class BoundCheck:
-    """A predicted critical value next to the simulated bracket."""
+    """A predicted critical value next to the simulated bracket.
+
+    Examples
+    --------
+    >>> c = BoundCheck("τ*", predicted=0.37, simulated=(0.36, 0.38))
+    >>> round(c.error, 6)  # relative to the bracket's midpoint
+    0.0
+    >>> BoundCheck("T*", predicted=None, simulated=(0.5, 0.6)).error is None
+    True
+    """
 
     what: str
     predicted: float | None
@@ -105,7 +138,16 @@ class BoundCheck:
 
 
 def compare(scenario: Scenario) -> list[BoundCheck]:
-    """T* (latency as set) and τ* (own = neighbour, period as set), predicted and simulated."""
+    """T* (latency as set) and τ* (own = neighbour, period as set), predicted and simulated.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"robots": {"count": 3}, "initial": {"position_noise": 0.01},
+    ...                      "seed": 3, "integration": {"dt": 0.01, "duration": 20.0}})
+    >>> [(c.what, round(c.predicted, 3), c.simulated) for c in compare(sc)]  # doctest: +ELLIPSIS
+    [('T*', 0.57, (0.58, 0.59)), ('τ*', 0.37, (0.4, 0.41...))]
+    """
     b = critical_values(scenario)
     checks = []
     if b.control_period:

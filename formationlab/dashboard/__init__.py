@@ -25,7 +25,15 @@ IDLE_S = 120
 
 
 def is_loopback(host: str) -> bool:
-    """Whether ``host`` only listens on this machine (127.0.0.0/8, ::1, localhost)."""
+    """Whether ``host`` only listens on this machine (127.0.0.0/8, ::1, localhost).
+
+    Examples
+    --------
+    >>> is_loopback("127.0.0.1"), is_loopback("::1"), is_loopback("localhost")
+    (True, True, True)
+    >>> is_loopback("0.0.0.0")  # every interface
+    False
+    """
     if host == "localhost":
         return True
     try:
@@ -43,12 +51,27 @@ def serve(
     show: bool = True,
     workdir: str | Path | None = None,
     ready: Any = None,
+    foxglove: int | None = None,
 ) -> None:
     """Serve the dashboard until interrupted (blocking).
 
     ``scenario`` is validated before the server starts (a bad one raises its ConfigError);
     ``workdir`` is the only folder the pages write (default: a new temporary folder);
-    ``ready(url)`` is called once the server listens.
+    ``ready(url)`` is called once the server listens; ``foxglove``, a port: also stream the
+    page that runs to Foxglove through foxglove-sdk's WebSocket server on 127.0.0.1 at that
+    port (:class:`formationlab.foxglove.LiveStream`; its address is logged).
+
+    Examples
+    --------
+    ``formationlab dashboard`` calls it; a scenario that cannot run is refused before the
+    server starts:
+
+    >>> from formationlab.errors import UnknownNameError
+    >>> try:
+    ...     serve("line-forwrd", show=False)
+    ... except UnknownNameError as err:
+    ...     print(err.field, err.value)
+    scenario line-forwrd
     """
     import panel as pn
 
@@ -58,6 +81,7 @@ def serve(
 
     first = to_scenario(scenario)
     Session(first)  # compiles: a scenario that cannot run is refused before serving
+    stream: Any = None  # the Foxglove stream, started with the server (after the forks)
     folder = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix="formationlab-"))
     folder.mkdir(parents=True, exist_ok=True)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
@@ -82,8 +106,9 @@ def serve(
 
     def page() -> Any:
         app = DashboardApp(
-            first, autoplay=autoplay, workdir=folder, predictor=predictor, searcher=searcher
-        )
+            first, autoplay=autoplay, workdir=folder, predictor=predictor, searcher=searcher,
+            stream=stream,
+        )  # fmt: skip
         return app.layout
 
     server = pn.serve(
@@ -116,11 +141,18 @@ def serve(
     # say where it is
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     try:
+        if foxglove is not None:
+            from formationlab.foxglove import LiveStream
+
+            stream = LiveStream("127.0.0.1", foxglove)  # loopback only, whatever --host says
+            logging.getLogger(__name__).info("streaming to Foxglove at %s", stream.url)
         server.io_loop.start()
     except KeyboardInterrupt:
         pass
     finally:
         server.stop()
+        if stream is not None:
+            stream.close()
         for executor in (predictor, searcher):
             # a search in progress would hold the exit until it ends (the executor joins its
             # workers at exit): stop them (no public way before Python 3.14's terminate_workers)

@@ -128,6 +128,17 @@ class DashboardApp:
     searcher : concurrent.futures.Executor, optional
         Where the critical values T* and τ* are searched (slower, at a lower priority, so
         that they take CPU from neither the frames nor the verdict); default: ``predictor``.
+    stream : formationlab.foxglove.LiveStream, optional
+        Where the rows run are also sent, for Foxglove (the server shares one among its
+        pages; it follows the page that ran last).
+
+    Examples
+    --------
+    What ``formationlab dashboard`` serves to each tab (here without a server):
+
+    >>> app = DashboardApp("line-forward")
+    >>> app.session.scenario.name, type(app.layout).__name__
+    ('line-forward', 'Row')
     """
 
     def __init__(
@@ -137,7 +148,9 @@ class DashboardApp:
         workdir: Path | None = None,
         predictor: Executor | None = None,
         searcher: Executor | None = None,
+        stream: Any = None,
     ):
+        self._stream = stream
         self.workdir = Path(workdir) if workdir else Path.cwd()
         self.session = Session(scenario)
         self.playing = False
@@ -500,6 +513,8 @@ class DashboardApp:
             return
         self.message.visible = False
         self._changes += 1
+        if self._stream is not None and not result.restarted:
+            self._stream.note(self.session, f"set {path}={value!r} (acts at t = {result.at:g} s)")
         if result.restarted:
             was = self.playing
             self.pause()
@@ -560,7 +575,9 @@ class DashboardApp:
             self._take(chunk)
 
     def _take(self, chunk: Any) -> None:
-        """Keep a chunk's rows for the next frame sent."""
+        """Keep a chunk's rows for the next frame sent (and stream them, with a stream)."""
+        if self._stream is not None:
+            self._stream.publish(self.session, chunk)
         if len(chunk.t):
             self._pending.append(chunk)
             self._latest = chunk.log[-1]

@@ -80,6 +80,15 @@ class GainSpec:
     tunable : bool
         Whether gain tuning searches it by default (structural parameters, such as a filter
         matrix or a saturation slope, are not).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> kg = fl.get_law("coupled").gains[0]
+    >>> kg.name, kg.default, kg.matrix, kg.require, kg.tunable
+    ('kg', 1.0, True, 'pd', True)
+    >>> fl.get_law("coupled").parse_gains({"kg": [[2.0, 0.0], [0.0, 1.0]]})["kg"].tolist()
+    [[2.0, 0.0], [0.0, 1.0]]
     """
 
     name: str
@@ -96,6 +105,17 @@ class LinearLaw:
 
     ``ν_i = −own_p e_i − own_d ė_i − Σ_j [nbr_p (e_i − e_j) + nbr_d (ė_i − ė_j)] − filter_out x̂_i``
     with an optional filter ``x̂̇_i = filter_A x̂_i + e_i`` (all 2×2).
+
+    Examples
+    --------
+    The saturated law linearizes to the coupled law without velocity coupling
+    (``tanh(k x) ≈ k x``):
+
+    >>> import formationlab as fl
+    >>> law = fl.get_law("saturated")
+    >>> lin = law.linear(law.parse_gains({}))
+    >>> lin.own_p.tolist(), lin.own_d.tolist(), lin.nbr_d.tolist(), lin.filter_A
+    ([[1.0, 0.0], [0.0, 1.0]], [[2.0, 0.0], [0.0, 2.0]], [[0.0, 0.0], [0.0, 0.0]], None)
     """
 
     own_p: np.ndarray
@@ -117,6 +137,18 @@ class Law:
     ``nu_bound(gains, max_degree)`` is a per-axis bound on the law's output without
     feed-forward, or None when the law is unbounded; ``linear(gains)`` its small-error
     :class:`LinearLaw` (None: the law cannot be analysed in closed form).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> law = fl.get_law("coupled")
+    >>> law.equation, law.gain_names(), law.defaults()["dg"]
+    ('paper Eq. 3', ['kg', 'dg', 'kf', 'df'], 2.0)
+    >>> gains = law.parse_gains({"kg": 2})  # validated, the defaults filled in
+    >>> law.resolved(gains)
+    {'kg': 2.0, 'dg': 2.0, 'kf': 0.5, 'df': 0.5}
+    >>> law.pack(gains, 0.01)[:4].tolist()  # the kernel's parameters: K_G as a row-major 2×2
+    [2.0, 0.0, 0.0, 2.0]
     """
 
     name: str
@@ -269,16 +301,52 @@ def filter_matrices(A: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarra
 
 
 def register_law(law: Law) -> Law:
-    """Add a law to :data:`LAWS` (its kernel must have been compiled with LAW_SIGNATURE)."""
+    """Add a law to :data:`LAWS` (its kernel must have been compiled with LAW_SIGNATURE).
+
+    Examples
+    --------
+    A law with the coupled law's kernel under another name, registered for the duration of a
+    ``with`` block only:
+
+    >>> import dataclasses
+    >>> import formationlab as fl
+    >>> twin = dataclasses.replace(fl.get_law("coupled"), name="coupled-twin")
+    >>> with fl.LAWS.temporarily():
+    ...     _ = fl.register_law(twin)
+    ...     fl.law_names()
+    ['coupled', 'passivity', 'saturated', 'coupled-twin']
+    >>> "coupled-twin" in fl.LAWS
+    False
+    """
     if not any(sig == LAW_SIGNATURE.args for sig in getattr(law.kernel, "signatures", [])):
         raise TypeError(f"law {law.name!r}: kernel must be compiled with LAW_SIGNATURE")
     return LAWS.register(law.name, law)
 
 
 def get_law(name: str) -> Law:
-    """The registered law called ``name`` (UnknownNameError with did-you-mean otherwise)."""
+    """The registered law called ``name`` (UnknownNameError with did-you-mean otherwise).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> fl.get_law("saturated").equation
+    'paper Eq. 5'
+    >>> try:
+    ...     fl.get_law("coupld")
+    ... except UnknownNameError as err:
+    ...     print(err)
+    law.name: got 'coupld', expected one of coupled, passivity, saturated (did you mean 'coupled'?)
+    """
     return LAWS.get(name)
 
 
 def law_names() -> list[str]:
+    """The names of the registered laws, in registration order.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> fl.law_names()
+    ['coupled', 'passivity', 'saturated']
+    """
     return LAWS.names()

@@ -22,6 +22,8 @@ from formationlab.laws.base import (
     register_law,
 )
 
+__all__ = ["COUPLED", "GAINS", "coupled_kernel"]
+
 GAINS = (
     GainSpec("kg", 1.0, True, "pd", "K_G, stiffness towards the own slot [1/s²]"),
     GainSpec("dg", 2.0, True, "pd", "D_G, damping of the own velocity error [1/s]"),
@@ -32,6 +34,22 @@ GAINS = (
 
 @nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
 def coupled_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
+    """Eq. 3 for robots ``i0 ≤ i < i1`` of a team at one control tick (see
+    :data:`~formationlab.laws.base.LAW_SIGNATURE` for the arguments); stateless.
+
+    Examples
+    --------
+    Two robots in a chain, robot 1's hand 1 m ahead of its slot along x:
+
+    >>> from formationlab.comms import build_topology
+    >>> top = build_topology("chain", 2)
+    >>> eh, ev, nu = np.array([[1.0, 0.0], [0.0, 0.0]]), np.zeros((2, 2)), np.zeros((2, 2))
+    >>> params = COUPLED.pack(COUPLED.parse_gains({}), 0.01)
+    >>> coupled_kernel(params, eh, ev, top.ptr, top.idx, eh[top.idx], ev[top.idx],
+    ...                np.zeros((2, 0)), nu, 0, 2)
+    >>> nu[:, 0].tolist()  # −(k_G + k_F)·1 for robot 1, k_F·1 pulls robot 2 along
+    [-1.5, 0.5]
+    """
     p = params
     for i in range(i0, i1):
         deg = ptr[i + 1] - ptr[i]

@@ -32,6 +32,8 @@ from formationlab.laws.base import (
     register_law,
 )
 
+__all__ = ["GAINS", "PASSIVITY", "passivity_kernel", "solve_p"]
+
 GAINS = (
     GainSpec("kg", 1.0, True, "pd", "K_G, stiffness towards the own slot [1/s²]"),
     GainSpec("d", 0.0, True, "psd", "D, damping of the own velocity error (0 = velocity-free)"),
@@ -67,6 +69,25 @@ def solve_p(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
 
 @nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
 def passivity_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
+    """Eq. 4 for robots ``i0 ≤ i < i1`` of a team at one control tick (see
+    :data:`~formationlab.laws.base.LAW_SIGNATURE` for the arguments); ``state`` holds each
+    robot's filter state x̂ (N, 2), advanced in place by one period.
+
+    Examples
+    --------
+    Two robots in a chain, robot 1's hand 1 m ahead of its slot, the filter started as the
+    engine starts it (x̂̇(0) = 0):
+
+    >>> from formationlab.comms import build_topology
+    >>> top = build_topology("chain", 2)
+    >>> eh, ev, nu = np.array([[1.0, 0.0], [0.0, 0.0]]), np.zeros((2, 2)), np.zeros((2, 2))
+    >>> gains = PASSIVITY.parse_gains({})
+    >>> state = np.ascontiguousarray(PASSIVITY.initial_state(gains, eh))
+    >>> passivity_kernel(PASSIVITY.pack(gains, 0.01), eh, ev, top.ptr, top.idx, eh[top.idx],
+    ...                  ev[top.idx], state, nu, 0, 2)
+    >>> nu[:, 0].tolist(), state[:, 0].round(6).tolist()
+    ([-1.5, 0.5], [0.2, 0.0])
+    """
     # params: KG+P (0:4), D (4:8), KF (8:12), PA (12:16), Φ (16:20), Γ (20:24), row-major 2×2
     p = params
     for i in range(i0, i1):

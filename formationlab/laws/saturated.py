@@ -16,6 +16,8 @@ import numpy as np
 
 from formationlab.laws.base import LAW_SIGNATURE, GainSpec, Law, LinearLaw, register_law
 
+__all__ = ["GAINS", "SATURATED", "saturated_kernel"]
+
 GAINS = (
     GainSpec("kg", 1.0, False, "positive", "k_g, saturated pull to the own slot [m/s²]"),
     GainSpec("d", 2.0, False, "nonnegative", "d, saturated damping [m/s²]"),
@@ -26,6 +28,22 @@ GAINS = (
 
 @nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
 def saturated_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
+    """Eq. 5 for robots ``i0 ≤ i < i1`` of a team at one control tick (see
+    :data:`~formationlab.laws.base.LAW_SIGNATURE` for the arguments); stateless.
+
+    Examples
+    --------
+    Two robots in a chain, robot 1's hand 1 m ahead of its slot along x:
+
+    >>> from formationlab.comms import build_topology
+    >>> top = build_topology("chain", 2)
+    >>> eh, ev, nu = np.array([[1.0, 0.0], [0.0, 0.0]]), np.zeros((2, 2)), np.zeros((2, 2))
+    >>> params = SATURATED.pack(SATURATED.parse_gains({}), 0.01)
+    >>> saturated_kernel(params, eh, ev, top.ptr, top.idx, eh[top.idx], ev[top.idx],
+    ...                  np.zeros((2, 0)), nu, 0, 2)
+    >>> nu[:, 0].round(6).tolist()  # −(k_g + k_f)·tanh(1), k_f·tanh(1)
+    [-1.142391, 0.380797]
+    """
     kg = params[0]
     d = params[1]
     kf = params[2]

@@ -109,6 +109,18 @@ class RobotModel:
         numpy ``saturation(par, body (..., N, 5), force, torque, nu=None) → bool (..., N)``:
         which logged commands sit on a limit, recomputed from the log's body columns, F, τ and
         the law's ν (so a loaded run reports the same).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> unicycle = fl.get_model("unicycle")
+    >>> unicycle.state_columns, unicycle.inputs
+    (('x', 'y', 'theta', 'v', 'omega'), ('F [N]', 'τ [N·m]'))
+    >>> sc = fl.parse_scenario({"robots": {"count": 2}})
+    >>> par = unicycle.pack(sc.robots, sc.model.params(), sc.limits)  # (N, P) for the kernels
+    >>> state = np.array([[0.0, 0.0, 0.0, 1.0, 0.0], [2.0, 0.0, 0.0, 0.0, 0.0]])
+    >>> unicycle.hand(par, state).tolist()  # hand point and velocity, L = 0.5 m ahead
+    [[0.5, 0.0, 1.0, 0.0], [2.5, 0.0, 0.0, 0.0]]
     """
 
     name: str
@@ -144,7 +156,23 @@ def _compiled_with(kernel: Any, signature: Any) -> bool:
 
 
 def register_model(model: RobotModel) -> RobotModel:
-    """Add a model to :data:`MODELS` (its kernels must be compiled with the fixed signatures)."""
+    """Add a model to :data:`MODELS` (its kernels must be compiled with the fixed signatures).
+
+    Examples
+    --------
+    The unicycle under a second name, registered for the duration of a ``with`` block only:
+
+    >>> import dataclasses
+    >>> import formationlab as fl
+    >>> twin = dataclasses.replace(fl.get_model("unicycle"), name="unicycle-twin")
+    >>> with fl.MODELS.temporarily():
+    ...     _ = fl.register_model(twin)
+    ...     fl.simulate({"model": {"name": "unicycle-twin"}, "integration": {"duration": 0.1}},
+    ...                 ).scenario["model"]["name"]
+    'unicycle-twin'
+    >>> "unicycle-twin" in fl.model_names()
+    False
+    """
     for attr, sig in (
         ("hand_kernel", HAND_SIGNATURE),
         ("actuate_kernel", ACTUATE_SIGNATURE),
@@ -161,9 +189,29 @@ def register_model(model: RobotModel) -> RobotModel:
 
 
 def get_model(name: str) -> RobotModel:
-    """The registered robot model called ``name`` (UnknownNameError with did-you-mean)."""
+    """The registered robot model called ``name`` (UnknownNameError with did-you-mean).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> fl.get_model("diff_drive").inputs
+    ('τ_r [N·m]', 'τ_l [N·m]')
+    >>> try:
+    ...     fl.get_model("unicycel")
+    ... except fl.UnknownNameError as err:
+    ...     print(err.hint)
+    did you mean 'unicycle'?
+    """
     return MODELS.get(name)
 
 
 def model_names() -> list[str]:
+    """The names of the registered robot models, in registration order.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> fl.model_names()
+    ['unicycle', 'diff_drive', 'double_integrator']
+    """
     return MODELS.names()

@@ -91,7 +91,16 @@ N_PAR = 13
 
 
 class DiffDriveParams(AssumedParams):
-    """Team-wide parameters of the differential-drive robot (the ``model:`` section)."""
+    """Team-wide parameters of the differential-drive robot (the ``model:`` section).
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"model": {"name": "diff_drive", "wheel_torque_max": 0.3}})
+    >>> p = sc.model.params()
+    >>> type(p).__name__, p.wheel_radius, p.track, p.wheel_torque_max
+    ('DiffDriveParams', 0.1, 0.5, 0.3)
+    """
 
     wheel_radius: PosFloat = Field(0.1, description="wheel radius r [m]")
     track: PosFloat = Field(0.5, description="distance b between the two wheels [m]")

@@ -52,7 +52,15 @@ P_FMAX = 1  # limit on |F| [N] (inf: none)
 
 class DoubleIntegratorParams(Strict):
     """The point mass has no team-wide parameters: ``m`` comes from ``robots``, the force
-    limit from ``limits.force``."""
+    limit from ``limits.force``.
+
+    Examples
+    --------
+    >>> from formationlab.scenario import parse_scenario
+    >>> sc = parse_scenario({"model": {"name": "double_integrator"}, "limits": {"force": 5.0}})
+    >>> type(sc.model.params()).__name__, sc.model.params().model_dump()
+    ('DoubleIntegratorParams', {})
+    """
 
 
 def pack(robots: Sequence[Any], params: DoubleIntegratorParams, limits: Any) -> np.ndarray:

@@ -66,14 +66,32 @@ def dynamics(state: np.ndarray, force, torque, m, J) -> np.ndarray:
 
 
 def hand_point(state: np.ndarray, L) -> np.ndarray:
-    """Hand point ``h = (x + L cos θ, y + L sin θ)``, shape ``(..., 2)``."""
+    """Hand point ``h = (x + L cos θ, y + L sin θ)``, shape ``(..., 2)``.
+
+    Examples
+    --------
+    A robot at (1, 2) heading along +y (θ = π/2) at v = 0.5 m/s, turning at ω = 0.2 rad/s:
+
+    >>> state = np.array([1.0, 2.0, np.pi / 2, 0.5, 0.2])
+    >>> hand_point(state, L=0.5).round(9).tolist()
+    [1.0, 2.5]
+    """
     state = np.asarray(state, dtype=float)
     theta = state[..., 2]
     return np.stack([state[..., 0] + L * np.cos(theta), state[..., 1] + L * np.sin(theta)], axis=-1)
 
 
 def hand_velocity(state: np.ndarray, L) -> np.ndarray:
-    """Hand velocity ``ḣ = (v cos θ − Lω sin θ, v sin θ + Lω cos θ)``, shape ``(..., 2)``."""
+    """Hand velocity ``ḣ = (v cos θ − Lω sin θ, v sin θ + Lω cos θ)``, shape ``(..., 2)``.
+
+    Examples
+    --------
+    A robot at (1, 2) heading along +y (θ = π/2) at v = 0.5 m/s, turning at ω = 0.2 rad/s:
+
+    >>> state = np.array([1.0, 2.0, np.pi / 2, 0.5, 0.2])
+    >>> hand_velocity(state, L=0.5).round(9).tolist()  # v along +y, Lω towards −x
+    [-0.1, 0.5]
+    """
     state = np.asarray(state, dtype=float)
     theta, v, omega = state[..., 2], state[..., 3], state[..., 4]
     c, s = np.cos(theta), np.sin(theta)
@@ -85,6 +103,14 @@ def hand_acceleration(state: np.ndarray, force, torque, m, J, L) -> np.ndarray:
 
     Differentiating ``ḣ`` gives
     ``ḧ = (F/m) e_θ + L (τ/J) e_θ⊥ + v ω e_θ⊥ − L ω² e_θ`` with ``e_θ = (cos θ, sin θ)``.
+
+    Examples
+    --------
+    A robot at (1, 2) heading along +y (θ = π/2) at v = 0.5 m/s, turning at ω = 0.2 rad/s:
+
+    >>> state = np.array([1.0, 2.0, np.pi / 2, 0.5, 0.2])
+    >>> hand_acceleration(state, force=10.0, torque=1.0, m=10.0, J=1.0, L=0.5).round(9).tolist()
+    [-0.6, 0.98]
     """
     state = np.asarray(state, dtype=float)
     theta, v, omega = state[..., 2], state[..., 3], state[..., 4]
@@ -118,7 +144,13 @@ def linearizing_inputs(state: np.ndarray, nu: np.ndarray, m, J, L) -> tuple[np.n
 
 
 def robot_from_hand(hand: np.ndarray, theta, L) -> np.ndarray:
-    """Body position ``(x, y)`` of a robot whose hand point is ``hand`` at heading ``θ``."""
+    """Body position ``(x, y)`` of a robot whose hand point is ``hand`` at heading ``θ``.
+
+    Examples
+    --------
+    >>> robot_from_hand(np.array([1.0, 2.5]), theta=np.pi / 2, L=0.5).round(9).tolist()
+    [1.0, 2.0]
+    """
     theta = np.asarray(theta, dtype=float)
     heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
     return np.asarray(hand, dtype=float) - np.asarray(L, dtype=float)[..., None] * heading

@@ -12,19 +12,24 @@ of the unit tangent (error below ``1e-15`` times the corner length).
 
 Modules
 -------
-=================  ==========================================================================
-``profiles``       :func:`smoothstep5` and the rest-to-rest :class:`SpeedProfile`
-``geometry``       path pieces (lines, arcs, curvature ramps) and :func:`smooth_corner`
-``phases``         what a primitive becomes once placed: :func:`travel`, :class:`Pivot`,
-                   :class:`Rest`, within the path's :class:`Limits`
-``base``           :class:`Primitive`, :func:`parameter`, the registry :data:`PRIMITIVES`,
-                   :func:`register_primitive`, :func:`make_primitive`
-``primitives``     the built-ins :class:`Forward`, :class:`Backward`, :class:`TurnLeft`,
-                   :class:`TurnRight`, :class:`Waypoints`, :class:`Wait`
-``schema``         the typed schema of ``motion.path`` (:data:`PathItem`, :func:`path_errors`)
-``motions``        the :class:`Motion` protocol, :class:`Stationary`,
-                   :class:`ConstantVelocity`, :class:`PathMotion` and :func:`frame_table`
-=================  ==========================================================================
+profiles
+    :func:`smoothstep5` and the rest-to-rest :class:`SpeedProfile`.
+geometry
+    Path pieces (lines, arcs, curvature ramps) and :func:`smooth_corner`.
+phases
+    What a primitive becomes once placed: :func:`travel`, :class:`Pivot`, :class:`Rest`,
+    within the path's :class:`Limits`.
+base
+    :class:`Primitive`, :func:`parameter`, the registry :data:`PRIMITIVES`,
+    :func:`register_primitive`, :func:`make_primitive`.
+primitives
+    The built-ins :class:`Forward`, :class:`Backward`, :class:`TurnLeft`, :class:`TurnRight`,
+    :class:`Waypoints`, :class:`Wait`.
+schema
+    The typed schema of ``motion.path`` (:data:`PathItem`, :func:`path_errors`).
+motions
+    The :class:`Motion` protocol, :class:`Stationary`, :class:`ConstantVelocity`,
+    :class:`PathMotion` and :func:`frame_table`.
 
 Motions
 -------

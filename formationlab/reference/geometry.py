@@ -109,6 +109,16 @@ class Piece:
     ``κ(σ) = κ₀ + Δκ σ(σ/L)`` and ``φ(σ) = φ₀ + κ₀σ + Δκ L Σ(σ/L)`` (``L = length``,
     ``σ(·)``, ``Σ(·)`` the quintic smoothstep and its integral). ``ramp = Δκ = 0`` gives lines
     and arcs.
+
+    Examples
+    --------
+    A half circle of radius 1 (κ₀ = 1) from the origin heading along +x, and a 2 m line:
+
+    >>> half = Piece(length=math.pi, x0=0.0, y0=0.0, phi0=0.0, kappa0=1.0)
+    >>> [round(v, 9) + 0.0 for v in half.end()]  # x, y, heading, curvature at its end
+    [0.0, 2.0, 3.141592654, 1.0]
+    >>> Piece(2.0, x0=1.0, y0=0.0, phi0=0.0).end()
+    (3.0, 0.0, 0.0, 0.0)
     """
 
     length: float

@@ -23,7 +23,19 @@ __all__ = ["ConstantVelocity", "Motion", "PathMotion", "Stationary", "frame_tabl
 
 @runtime_checkable
 class Motion(Protocol):
-    """Anything that can tell where the formation frame is at given times."""
+    """Anything that can tell where the formation frame is at given times.
+
+    Examples
+    --------
+    A protocol (checked at run time): every motion of this module follows it.
+
+    >>> from formationlab.reference import Forward
+    >>> isinstance(Stationary(), Motion), isinstance(PathMotion([Forward(2.0)]), Motion)
+    (True, True)
+    >>> m = PathMotion([Forward(2.0)])
+    >>> m.duration, m.length, m.sample(np.array([m.duration]))[0, :2].tolist()
+    (7.75, 2.0, [2.0, 0.0])
+    """
 
     @property
     def duration(self) -> float:

@@ -38,6 +38,12 @@ class Limits:
         Angular speed limit of a pivot in place (rad/s).
     pivot_accel : float
         Angular acceleration limit of a pivot in place (rad/s²).
+
+    Examples
+    --------
+    >>> limits = Limits(speed=0.5, accel=0.25, pivot_rate=0.25, pivot_accel=0.125)
+    >>> travel([Piece(2.0, 0.0, 0.0, 0.0)], limits).duration  # 2 m from rest to rest
+    7.75
     """
 
     speed: float
@@ -47,7 +53,20 @@ class Limits:
 
 
 class Phase(ABC):
-    """A stretch of a motion, at rest at both ends: ``duration`` (s) and path ``length`` (m)."""
+    """A stretch of a motion, at rest at both ends: ``duration`` (s) and path ``length`` (m).
+
+    Examples
+    --------
+    The three kinds of phase; each starts and ends at rest:
+
+    >>> phases = [travel([Piece(2.0, 0.0, 0.0, 0.0)], Limits(0.5, 0.25, 0.25, 0.125)),
+    ...           Pivot((2.0, 0.0, 0.0), math.pi / 2, rate=0.25, accel=0.125),
+    ...           Rest((2.0, 0.0, math.pi / 2), duration=1.0)]
+    >>> [(type(p).__name__, round(p.duration, 3), p.length) for p in phases]
+    [('Travel', 7.75, 2.0), ('Pivot', 10.033, 0.0), ('Rest', 1.0, 0.0)]
+    >>> all(isinstance(p, Phase) for p in phases)
+    True
+    """
 
     duration: float
     length: float
@@ -65,7 +84,17 @@ class Phase(ABC):
 
 
 class Travel(Phase):
-    """Motion along a path; ``heading=None`` follows the tangent, a number keeps it fixed."""
+    """Motion along a path; ``heading=None`` follows the tangent, a number keeps it fixed.
+
+    Examples
+    --------
+    >>> limits = Limits(speed=0.5, accel=0.25, pivot_rate=0.25, pivot_accel=0.125)
+    >>> phase = travel([Piece(2.0, 0.0, 0.0, 0.0)], limits)
+    >>> phase.travelled(np.array([0.0, phase.duration])).tolist()
+    [0.0, 2.0]
+    >>> phase.evaluate(np.array([phase.duration / 2]))[0, :3].round(9).tolist()  # x, y, vx
+    [1.0, 0.0, 0.5]
+    """
 
     def __init__(self, path: _Path, profile: SpeedProfile, heading: float | None = None):
         self.path = path
@@ -104,7 +133,16 @@ class Travel(Phase):
 
 
 class Pivot(Phase):
-    """Rotation in place by ``angle`` (signed, rad), at rest before and after."""
+    """Rotation in place by ``angle`` (signed, rad), at rest before and after.
+
+    Examples
+    --------
+    A quarter turn in place, at 0.25 rad/s at most:
+
+    >>> pivot = Pivot((0.0, 0.0, 0.0), math.pi / 2, rate=0.25, accel=0.125)
+    >>> round(pivot.duration, 3), [round(v, 9) + 0.0 for v in pivot.end_pose()]
+    (10.033, [0.0, 0.0, 1.570796327])
+    """
 
     def __init__(self, pose: Pose, angle: float, rate: float, accel: float):
         self.pose = pose
@@ -131,7 +169,14 @@ class Pivot(Phase):
 
 
 class Rest(Phase):
-    """At rest at ``pose`` for ``duration`` seconds."""
+    """At rest at ``pose`` for ``duration`` seconds.
+
+    Examples
+    --------
+    >>> rest = Rest((1.0, 2.0, 0.5), duration=3.0)
+    >>> rest.end_pose(), rest.evaluate(np.array([0.0, 1.0]))[:, [0, 1, 6]].tolist()
+    ((1.0, 2.0, 0.5), [[1.0, 2.0, 0.5], [1.0, 2.0, 0.5]])
+    """
 
     def __init__(self, pose: Pose, duration: float):
         self.pose = pose

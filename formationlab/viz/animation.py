@@ -51,7 +51,14 @@ _TRAIL_POINTS = 600
 
 
 class AnimationError(FormationLabError):
-    """An animation could not be written (e.g. no ffmpeg for an mp4)."""
+    """An animation could not be written (e.g. no ffmpeg for an mp4).
+
+    Examples
+    --------
+    >>> from formationlab.errors import FormationLabError
+    >>> issubclass(AnimationError, FormationLabError)
+    True
+    """
 
 
 def frame_rows(n_rows: int, max_frames: int) -> np.ndarray:
@@ -71,7 +78,14 @@ def frame_rows(n_rows: int, max_frames: int) -> np.ndarray:
 
 
 def find_ffmpeg() -> str | None:
-    """Path of an ffmpeg executable: on ``PATH``, else the one in ``imageio-ffmpeg``, else None."""
+    """Path of an ffmpeg executable: on ``PATH``, else the one in ``imageio-ffmpeg``, else None.
+
+    Examples
+    --------
+    >>> exe = find_ffmpeg()  # None when there is none: mp4 animations then fail
+    >>> exe is None or Path(exe).exists()
+    True
+    """
     exe = shutil.which("ffmpeg")
     if exe:
         return exe
@@ -236,6 +250,19 @@ def animate(
         For another suffix, ``fps <= 0`` or ``max_frames < 2``.
     AnimationError
         For an mp4 when no ffmpeg is found (nothing is written), or when ffmpeg fails.
+
+    Examples
+    --------
+    A five-frame GIF of a one-second run, small:
+
+    >>> import tempfile
+    >>> import formationlab as fl
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> res = fl.simulate("line-forward", integration__duration=1.0)
+    >>> gif = animate(res, Path(tmp.name) / "team.gif", max_frames=5, dpi=30, size=3.0)
+    >>> gif.name, Image.open(gif).n_frames
+    ('team.gif', 5)
+    >>> tmp.cleanup()
     """
     path = Path(path)
     suffix = path.suffix.lower()

@@ -165,6 +165,17 @@ def plot_trajectories(
     Returns
     -------
     matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> res = fl.simulate("line-forward", integration__duration=1.0)
+    >>> fig = plot_trajectories(res)
+    >>> paths = [line for line in fig.axes[0].lines if line.get_gid() == "robot-path"]
+    >>> len(paths), paths[0].get_label()
+    (5, 'robot 1')
+    >>> import io
+    >>> fig.savefig(io.BytesIO(), format="png")  # or a file name
     """
     limits = view_limits([result])
     own = ax is None
@@ -267,6 +278,14 @@ def plot_errors(result: SimulationResult, band: float | None = None) -> Figure:
     matplotlib.figure.Figure
         Two axes: team errors (``gid="formation-error"``, ``"shape-error"``) and per-robot
         ``‖h̃_i‖`` (one line per robot, ``gid="robot-error"``).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> res = fl.simulate("line-forward", integration__duration=1.0)
+    >>> fig = plot_errors(res)
+    >>> len(fig.axes), sorted({line.get_gid() for line in fig.axes[0].lines} - {None})
+    (2, ['formation-error', 'shape-error'])
     """
     band = settle_band(result) if band is None else float(band)
     t = result.t
@@ -337,6 +356,15 @@ def plot_heading_speed(result: SimulationResult, wrap: bool = False) -> Figure:
     -------
     matplotlib.figure.Figure
         Two axes, one line per robot each (``gid="heading"``, ``gid="speed"``).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> res = fl.simulate("line-forward", integration__duration=1.0)
+    >>> fig = plot_heading_speed(res)
+    >>> [len([ln for ln in ax.lines if ln.get_gid() == gid]) for ax, gid in zip(fig.axes,
+    ...                                                                ("heading", "speed"))]
+    [5, 5]
     """
     t = result.t
     psi = result.frame[:, _PSI]
@@ -399,6 +427,14 @@ def plot_inputs(result: SimulationResult) -> Figure:
     -------
     matplotlib.figure.Figure
         Two axes, one step line per robot each (``gid="force"``, ``gid="torque"``).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> res = fl.simulate("line-forward", integration__duration=1.0)
+    >>> fig = plot_inputs(res)
+    >>> len([line for line in fig.axes[0].lines if line.get_gid() == "force"])
+    5
     """
     t = result.t
     fig, (ax, ax2) = _new_axes(2, (10.5, 6.2))
@@ -453,6 +489,15 @@ def plot_compare(
     matplotlib.figure.Figure
         One axes with one curve per result (``gid="compare-curve"``, labelled), a marker at
         each run's settling time and a cross where a run diverged.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> runs = [fl.simulate("line-forward", integration__duration=1.0, law__kf=kf)
+    ...         for kf in (0.5, 2.0)]
+    >>> fig = plot_compare(runs, labels=["kf = 0.5", "kf = 2"])
+    >>> [line.get_label() for line in fig.axes[0].lines if line.get_gid() == "compare-curve"]
+    ['kf = 0.5', 'kf = 2']
     """
     labels = check_results(results, labels)
     if metric not in ("error", "shape"):
@@ -510,6 +555,15 @@ def plot_compare_trajectories(
     matplotlib.figure.Figure
         One axes; every robot path is a line with ``gid="compare-path"``, the first robot's of
         each run labelled with the run's label.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> runs = [fl.simulate("line-forward", integration__duration=1.0, law__kf=kf)
+    ...         for kf in (0.5, 2.0)]
+    >>> fig = plot_compare_trajectories(runs, labels=["kf = 0.5", "kf = 2"])
+    >>> len([line for line in fig.axes[0].lines if line.get_gid() == "compare-path"])  # 2 × 5
+    10
     """
     labels = check_results(results, labels)
     limits = view_limits(results)
@@ -573,6 +627,14 @@ def plot(result: SimulationResult, kind: str = "trajectories", **kwargs: Any) ->
     """One of the plots by name: ``trajectories``, ``errors``, ``heading_speed``, ``inputs``.
 
     Meant as the body of a ``SimulationResult.plot`` method.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> res = fl.simulate("line-forward", integration__duration=1.0)
+    >>> fig = plot(res, "errors")  # the same as plot_errors(res)
+    >>> [ax.get_ylabel() for ax in fig.axes] == [ax.get_ylabel() for ax in plot_errors(res).axes]
+    True
     """
     try:
         func = _KINDS[kind]

@@ -173,6 +173,11 @@ def format_value(value: Any) -> str:
 
     ``None`` → ``—``, booleans → ``yes``/``no``, integers as they are, floats ``.4g``
     (``NaN`` and ``∞`` spelled out).
+
+    Examples
+    --------
+    >>> [format_value(v) for v in (None, True, 3, 0.123456, float("nan"), float("inf"))]
+    ['—', 'yes', '3', '0.1235', 'NaN', '∞']
     """
     if value is None:
         return "—"
@@ -281,6 +286,17 @@ def save_figures(result: SimulationResult, directory: str | os.PathLike[str]) ->
     -------
     dict
         Figure name (the keys of :data:`FIGURE_FILES`) → path written, in that order.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import formationlab as fl
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> res = fl.simulate("line-forward", integration__duration=1.0)
+    >>> files = save_figures(res, tmp.name)
+    >>> list(files) == list(FIGURE_FILES), files["errors"].name, files["errors"].is_file()
+    (True, 'errors.png', True)
+    >>> tmp.cleanup()
     """
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
@@ -298,7 +314,19 @@ def save_compare_figures(
     labels: Sequence[str] | None,
     directory: str | os.PathLike[str],
 ) -> dict[str, Path]:
-    """Write ``compare_errors.png`` and ``compare_trajectories.png``; return name → path."""
+    """Write ``compare_errors.png`` and ``compare_trajectories.png``; return name → path.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import formationlab as fl
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> runs = [fl.simulate("line-forward", integration__duration=1.0, law__kf=kf)
+    ...         for kf in (0.5, 2.0)]
+    >>> sorted(save_compare_figures(runs, ["kf = 0.5", "kf = 2"], tmp.name))
+    ['compare_errors', 'compare_trajectories']
+    >>> tmp.cleanup()
+    """
     labels = check_results(results, labels)
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
@@ -510,6 +538,17 @@ def write_report(
     -------
     pathlib.Path
         The report's path.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import formationlab as fl
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> res = fl.simulate("line-forward", integration__duration=1.0)
+    >>> report = write_report(res, tmp.name, images={})  # no figures: the tables only
+    >>> report.name, "final_error_m" in report.read_text(encoding="utf-8")
+    ('report.html', True)
+    >>> tmp.cleanup()
     """
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
@@ -599,6 +638,20 @@ def write_compare_report(
     -------
     pathlib.Path
         The report's path (``directory/report.html``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import formationlab as fl
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> runs = [fl.simulate("line-forward", integration__duration=1.0, law__kf=kf)
+    ...         for kf in (0.5, 2.0)]
+    >>> rows = [{"law.kf": 0.5, **runs[0].metrics()["team"]},
+    ...         {"law.kf": 2.0, **runs[1].metrics()["team"]}]
+    >>> report = write_compare_report(runs, ["kf = 0.5", "kf = 2"], rows, tmp.name)
+    >>> sorted(p.name for p in Path(tmp.name).iterdir())
+    ['compare_errors.png', 'compare_trajectories.png', 'report.html']
+    >>> tmp.cleanup()
     """
     labels = check_results(results, labels)
     out = Path(directory)

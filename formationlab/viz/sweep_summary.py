@@ -32,7 +32,21 @@ def _numeric(values: list[Any]) -> bool:
 
 def grid_summary(rows: list[dict[str, Any]], x: str, y: str) -> dict[str, np.ndarray]:
     """Per cell of the (x, y) grid: the share of seeds that grew, the median final error, and
-    whether the predictor says it diverges (NaN where it said nothing)."""
+    whether the predictor says it diverges (NaN where it said nothing).
+
+    Examples
+    --------
+    Four settings of a latency × gain grid, one seed each:
+
+    >>> rows = [{"law.kf": kf, "comms.latency_own": lat, "grew": lat > 0.3, "final_error_m": 0.01,
+    ...          "predicted_verdict": "diverges" if lat > 0.3 else "converges"}
+    ...         for kf in (0.5, 1.0) for lat in (0.0, 0.4)]
+    >>> cells = grid_summary(rows, x="law.kf", y="comms.latency_own")
+    >>> cells["x"].tolist(), cells["y"].tolist()
+    ([0.5, 1.0], [0.0, 0.4])
+    >>> cells["grew"].tolist(), cells["predicted_diverges"].tolist()  # rows: y, columns: x
+    ([[0.0, 0.0], [1.0, 1.0]], [[0.0, 0.0], [1.0, 1.0]])
+    """
     xs = sorted({r[x] for r in rows})
     ys = sorted({r[y] for r in rows})
     grew = np.full((len(ys), len(xs)), np.nan)
@@ -115,7 +129,23 @@ def _curves(rows, x: str, path: Path) -> Path:
 
 
 def write_summary(directory: str | os.PathLike[str]) -> Path:
-    """Write ``DIR/summary.html`` (and its figures) for the sweep in ``directory``."""
+    """Write ``DIR/summary.html`` (and its figures) for the sweep in ``directory``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import formationlab as fl
+    >>> from formationlab.sweep import parse_axis, sweep
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> base = fl.parse_scenario({"robots": {"count": 2}, "integration": {"duration": 0.2}})
+    >>> _ = sweep(base, [parse_axis("law.kf=0.5,1", "--grid")], tmp.name, predict="none",
+    ...           keep="none")
+    >>> write_summary(tmp.name).name
+    'summary.html'
+    >>> sorted(p.name for p in Path(tmp.name).iterdir())
+    ['runs', 'summary.html', 'summary_curves.png', 'sweep.yaml']
+    >>> tmp.cleanup()
+    """
     import yaml
 
     from formationlab.sweep import read_table
