@@ -9,6 +9,7 @@ mode formula λ_k = 2 − 2 cos(2πk/N) true for every N ≥ 2.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -51,10 +52,17 @@ class Topology:
         return self.idx[self.ptr[i] : self.ptr[i + 1]]
 
     def edges(self) -> np.ndarray:
-        """Distinct undirected pairs ``(i, j)``, i < j, shape ``(E, 2)``."""
+        """Distinct undirected pairs ``(i, j)``, i < j, shape ``(E, 2)`` (read-only)."""
+        return self._edges
+
+    @functools.cached_property
+    def _edges(self) -> np.ndarray:
+        # once per topology: a sweep's runs share their compiled topology
         src = np.repeat(np.arange(self.n_robots), np.diff(self.ptr))
         pairs = np.sort(np.stack([src, self.idx], axis=1), axis=1)
-        return np.unique(pairs, axis=0).astype(np.int64)
+        edges = np.unique(pairs, axis=0).astype(np.int64)
+        edges.setflags(write=False)
+        return edges
 
     def laplacian(self) -> np.ndarray:
         """Graph Laplacian with multiplicity (row i: degree on the diagonal, −1 per listing)."""

@@ -79,6 +79,8 @@ __all__ = [
     "WORLD_FILE",
     "BatchResult",
     "SimulationResult",
+    "run_team_metrics",
+    "saturated_rows",
 ]
 
 TRAJECTORY_FILE = "trajectory.parquet"
@@ -392,13 +394,7 @@ class SimulationResult:
             section.params(),
             Limits.model_validate(sc.get("limits") or {}),
         )
-        nu = np.stack([self.column("nu_x"), self.column("nu_y")], axis=-1)
-        return np.asarray(
-            model.saturation(
-                par, self.log[:, :, BODY], self.column("F"), self.column("tau"), nu=nu
-            ),
-            dtype=bool,
-        )
+        return saturated_rows(model, par, self.log)
 
     def metrics(self, band: float | None = None, threshold: float | None = None) -> dict[str, Any]:
         """Team and per-robot metrics (:mod:`formationlab.metrics`).
@@ -437,21 +433,12 @@ class SimulationResult:
     ) -> dict[str, Any]:
         """Team metrics only (:func:`formationlab.metrics.team_metrics`); see :meth:`metrics`."""
         own = self.thresholds
-        saturated = self.saturated()
-        team = team_metrics(
-            self.t,
-            self.log,
-            self.frame,
-            self.radius,
-            self.edges,
-            diverged=self.diverged,
-            diverged_at=self.diverged_at,
-            clearance=self.clearance,
+        return run_team_metrics(
+            self,
+            self.saturated(),
             band=own.settle_band if band is None else band,
             threshold=own.stable_threshold if threshold is None else threshold,
         )
-        team["saturated_fraction"] = None if saturated is None else float(saturated.mean())
-        return team
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, SimulationResult):
@@ -585,6 +572,56 @@ class SimulationResult:
 
 
 # --------------------------------------------------------------------------- writers
+
+
+def saturated_rows(model: Any, par: np.ndarray, log: np.ndarray) -> np.ndarray:
+    """``(rows, N)`` True where a robot's logged command sat on an actuator limit: ``model``'s
+    ``saturation`` on its packed parameters ``par`` and the log's body state, F, τ and ν.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> run, team = fl.simulate(sc), sc.compile()
+    >>> cut = saturated_rows(team.model, team.robot_par, run.log)
+    >>> cut.shape, bool(np.array_equal(cut, run.saturated()))
+    ((101, 5), True)
+    """
+    nu = log[:, :, LOG_COLUMNS.index("nu_x") : LOG_COLUMNS.index("nu_y") + 1]
+    F, tau = log[:, :, LOG_COLUMNS.index("F")], log[:, :, LOG_COLUMNS.index("tau")]
+    return np.asarray(model.saturation(par, log[:, :, BODY], F, tau, nu=nu), dtype=bool)
+
+
+def run_team_metrics(
+    run: Any, saturated: np.ndarray | None, band: float, threshold: float
+) -> dict[str, Any]:
+    """The team metrics of a run's arrays (``t, log, frame, radius, edges, diverged,
+    diverged_at, clearance``: a :class:`SimulationResult` or a sweep's
+    :class:`~formationlab.simulation.TeamRun`), with ``saturated_fraction`` from the
+    ``saturated`` rows (None: the model cannot tell) — the one definition both use.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> run = fl.simulate("line-forward", integration__duration=1.0)
+    >>> team = run_team_metrics(run, run.saturated(), band=0.05, threshold=1.0)
+    >>> team == run.team_metrics(), team["saturated_fraction"]
+    (True, 0.0)
+    """
+    team = team_metrics(
+        run.t,
+        run.log,
+        run.frame,
+        run.radius,
+        run.edges,
+        diverged=run.diverged,
+        diverged_at=run.diverged_at,
+        clearance=run.clearance,
+        band=band,
+        threshold=threshold,
+    )
+    team["saturated_fraction"] = None if saturated is None else float(saturated.mean())
+    return team
 
 
 def _trajectory_schema(result: SimulationResult) -> pa.Schema:

@@ -12,6 +12,7 @@ import dataclasses
 import itertools
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,11 +27,12 @@ from formationlab.engine import (
     start_carry,
 )
 from formationlab.layout import LOG_BODY, TI_FRAME
-from formationlab.result import BatchResult, SimulationResult
+from formationlab.result import BatchResult, SimulationResult, run_team_metrics, saturated_rows
 from formationlab.scenario import Scenario, load_scenario, parse_scenario
 from formationlab.world import clearance, to_geojson
 
 __all__ = [
+    "TeamRun",
     "desired_hand",
     "engine_inputs",
     "prepare",
@@ -139,16 +141,131 @@ def engine_inputs(
     )
 
 
-def _run_group(teams: list[CompiledScenario]) -> list[SimulationResult]:
+@dataclass(frozen=True)
+class TeamRun:
+    """One team of a kernel call before a result is built around it: its logged arrays and
+    its compiled scenario, and no more (no resolved scenario, no world JSON). What a sweep's
+    row reads (:func:`simulate_batch` with ``raw=True``); :meth:`result` makes the
+    :class:`~formationlab.result.SimulationResult` of the same run.
+
+    Examples
+    --------
+    >>> sc = to_scenario("door-crossing").with_overrides({"integration.duration": 2.0})
+    >>> raw, = simulate_batch([sc], raw=True)
+    >>> raw.log.shape, raw.clearance.shape, raw.team_metrics() == simulate(sc).team_metrics()
+    ((201, 5, 19), (201, 5), True)
+    >>> raw.result() == simulate(sc)
+    True
+    """
+
+    team: CompiledScenario
+    t: np.ndarray
+    log: np.ndarray
+    frame: np.ndarray
+    diverged: bool
+    diverged_at: float | None
+    switch_times: list[float | None]
+    clearance: np.ndarray | None
+
+    @property
+    def radius(self) -> np.ndarray:
+        return self.team.radius
+
+    @property
+    def edges(self) -> np.ndarray:
+        return self.team.topology.edges()
+
+    def saturated(self) -> np.ndarray | None:
+        """As :meth:`SimulationResult.saturated <formationlab.result.SimulationResult.saturated>`,
+        from the compiled robot parameters."""
+        model = self.team.model
+        if model.saturation is None:
+            return None
+        return saturated_rows(model, self.team.robot_par, self.log)
+
+    def team_metrics(self) -> dict[str, Any]:
+        """As :meth:`SimulationResult.team_metrics
+        <formationlab.result.SimulationResult.team_metrics>` (the run's own thresholds)."""
+        own = self.team.thresholds
+        return run_team_metrics(
+            self, self.saturated(), band=own.settle_band, threshold=own.stable_threshold
+        )
+
+    def result(self, event_times: list[float | None] | None = None) -> SimulationResult:
+        """The run as a SimulationResult (its resolved scenario and world JSON built now)."""
+        team, world = self.team, None
+        if not team.geometry.empty or team.scenario.plan:
+            world = to_geojson(team.scenario.world, team.geometry, team.radius)
+            world["plan"] = [
+                {**sw.model_dump(mode="json"), "fired_at_s": self.switch_times[j]}
+                for j, sw in enumerate(team.scenario.plan)
+            ]
+        return SimulationResult(
+            t=self.t,
+            log=self.log,
+            frame=self.frame,
+            radius=team.radius,
+            edges=self.edges,
+            diverged=self.diverged,
+            diverged_at=self.diverged_at,
+            switch_times=self.switch_times,
+            event_times=[] if event_times is None else event_times,
+            scenario=team.scenario.resolved(),
+            world=world,
+            clearance=self.clearance,
+        )
+
+
+def _run_group(teams: list[CompiledScenario], raw: bool = False) -> list[Any]:
     inputs = engine_inputs(teams)
     out = run_engine(inputs)
     g = teams[0].timing
     frame_ids = inputs.team_int[:, TI_FRAME]
     row_steps = np.arange(inputs.n_rows) * g.log_every * g.steps_per_tick
-    return [
-        _result(team, out.log[k], inputs.frames[frame_ids[k]], row_steps, out, k, [])
+    # the frame at each logged row, once per distinct frame table (a sweep's runs share one)
+    logged = {int(f): _logged_frame(inputs.frames[f], row_steps) for f in np.unique(frame_ids)}
+    runs = [
+        _team_run(team, out.log[k], logged[int(frame_ids[k])], row_steps, out, k)
         for k, team in enumerate(teams)
     ]
+    return runs if raw else [run.result() for run in runs]
+
+
+def _logged_frame(frame: np.ndarray, row_steps: np.ndarray) -> np.ndarray:
+    """The rows of a frame table (one per physics step) at the logged steps (read-only: the
+    runs of a kernel call share them)."""
+    rows = frame[np.minimum(row_steps, frame.shape[0] - 1)]
+    rows.setflags(write=False)
+    return rows
+
+
+def _team_run(
+    team: CompiledScenario,
+    log: np.ndarray,
+    frame: np.ndarray,
+    row_steps: np.ndarray,
+    out: Any,
+    k: int,
+) -> TeamRun:
+    """Team k of a kernel run (``row_steps``: the physics step of each log row, ``frame``:
+    the team's frame at each of them, :func:`_logged_frame`)."""
+    rows = max(int(out.rows[k]), 1)
+    diverged = bool(out.diverged[k])
+    log = log[:rows]
+    n_switch = len(team.scenario.plan)
+    gap = None
+    if not team.geometry.empty:
+        gap = clearance(team.geometry, log[:, :, LOG_BODY : LOG_BODY + 2], team.radius)
+    return TeamRun(
+        team=team,
+        t=row_steps[:rows] * team.timing.dt,
+        log=log,
+        frame=frame[:rows],
+        diverged=diverged,
+        diverged_at=float(out.diverged_at[k]) if diverged else None,
+        switch_times=[None if np.isnan(x) else float(x) for x in out.fire_time[k, :n_switch]],
+        clearance=gap,
+    )
 
 
 def _result(
@@ -160,38 +277,10 @@ def _result(
     k: int,
     event_times: list[float | None],
 ) -> SimulationResult:
-    """Team k of a kernel run as a SimulationResult (``row_steps``: the physics step of each
-    log row, ``frame``: the team's frame table)."""
-    g = team.timing
-    rows = max(int(out.rows[k]), 1)
-    diverged = bool(out.diverged[k])
-    log = log[:rows]
-    radius = team.radius
-    n_switch = len(team.scenario.plan)
-    fired = [None if np.isnan(x) else float(x) for x in out.fire_time[k, :n_switch]]
-    world = None
-    gap = None
-    if not team.geometry.empty or n_switch:
-        gap = clearance(team.geometry, log[:, :, LOG_BODY : LOG_BODY + 2], radius)
-        world = to_geojson(team.scenario.world, team.geometry, radius)
-        world["plan"] = [
-            {**sw.model_dump(mode="json"), "fired_at_s": fired[j]}
-            for j, sw in enumerate(team.scenario.plan)
-        ]
-    return SimulationResult(
-        t=row_steps[:rows] * g.dt,
-        log=log,
-        frame=frame[np.minimum(row_steps[:rows], frame.shape[0] - 1)],
-        radius=radius,
-        edges=team.topology.edges(),
-        diverged=diverged,
-        diverged_at=float(out.diverged_at[k]) if diverged else None,
-        switch_times=fired,
-        event_times=event_times,
-        scenario=team.scenario.resolved(),
-        world=world,
-        clearance=None if team.geometry.empty else gap,
-    )
+    """Team k of a kernel run as a SimulationResult (``frame``: the team's frame table; see
+    :func:`_team_run`)."""
+    logged = _logged_frame(frame, row_steps[: max(int(out.rows[k]), 1)])
+    return _team_run(team, log, logged, row_steps, out, k).result(event_times)
 
 
 def _tick_at(time: float, tick: int, step: int, steps_per_tick: int, dt: float) -> int:
@@ -287,11 +376,15 @@ def simulate(scenario: Scenario | dict | str | Path, **overrides: Any) -> Simula
 def simulate_batch(
     scenarios: Sequence[Scenario | CompiledScenario | dict | str | Path],
     progress: Callable[[int, int], None] | None = None,
-) -> BatchResult:
+    raw: bool = False,
+) -> Any:
     """Run many scenarios, batching those that can share a kernel call; input order kept.
 
     ``progress(done, total)`` is called after every kernel call (a large group is run in a few
     chunks so that the count moves; teams are independent, so chunking changes no number).
+    Returns a BatchResult; with ``raw`` a list of each run's :class:`TeamRun` instead (what a
+    sweep's rows read, with no result built; a run with timed events, whose log is stitched
+    from chunks, is a SimulationResult there too).
 
     Examples
     --------
@@ -322,9 +415,9 @@ def simulate_batch(
         size = len(members) if progress is None else max(4, math.ceil(len(members) / 10))
         for c0 in range(0, len(members), size):
             chunk = members[c0 : c0 + size]
-            for k, res in zip(chunk, _run_group([teams[k] for k in chunk]), strict=True):
+            for k, res in zip(chunk, _run_group([teams[k] for k in chunk], raw), strict=True):
                 results[k] = res
             done += len(chunk)
             if progress is not None:
                 progress(done, total)
-    return BatchResult(results)
+    return results if raw else BatchResult(results)

@@ -590,6 +590,7 @@ def simulate_in_shards(
     measure: Callable[[Any], Any] | None = None,
     size: int = SHARD_SIZE,
     progress: Progress | None = None,
+    raw: bool = False,
 ) -> list[Any]:
     """Simulate the scenarios in shards — those that share a kernel call, at most ``size`` a
     shard, each one batched :func:`~formationlab.simulation.simulate_batch` call — and return
@@ -607,6 +608,10 @@ def simulate_in_shards(
         Runs per shard, at most (≥ 1).
     progress : callable, optional
         ``progress(done, total)``, from the start (0 done) and after every kernel call.
+    raw : bool
+        Hand ``measure`` each run's :class:`~formationlab.simulation.TeamRun` (its arrays and
+        compiled scenario) instead of a SimulationResult built for it: what a sweep's rows
+        need, for less.
 
     Returns
     -------
@@ -632,7 +637,7 @@ def simulate_in_shards(
     done = 0
     for members in shard_indices([s.compile().batch_key() for s in scenarios], size):
         report = None if progress is None else _offset(progress, done, total)
-        results = simulate_batch([scenarios[k] for k in members], progress=report)
+        results = simulate_batch([scenarios[k] for k in members], progress=report, raw=raw)
         for k, result in zip(members, results, strict=True):
             out[k] = result if measure is None else measure(result)
         done += len(members)
@@ -650,6 +655,7 @@ def simulate_runs(
     fixed: Mapping[str, Any] | None = None,
     size: int = SHARD_SIZE,
     progress: Progress | None = None,
+    raw: bool = False,
 ) -> Any:
     """The runs' results, simulated by :func:`simulate_in_shards`.
 
@@ -661,13 +667,13 @@ def simulate_runs(
         From :func:`plan_runs`.
     fixed : mapping, optional
         Overrides every run takes with its values, in one change (:func:`run_scenario`).
-    size, progress
+    size, progress, raw
         As for :func:`simulate_in_shards`.
 
     Returns
     -------
-    BatchResult
-        A result per run, in the runs' order.
+    BatchResult or list
+        A result per run, in the runs' order (with ``raw`` a list of TeamRun).
 
     Examples
     --------
@@ -685,7 +691,8 @@ def simulate_runs(
     with contextlib.suppress(ScenarioError):
         base.compile()
     scenarios = [run_scenario(base, r, fixed) for r in runs]
-    return BatchResult(simulate_in_shards(scenarios, size=size, progress=progress))
+    results = simulate_in_shards(scenarios, size=size, progress=progress, raw=raw)
+    return results if raw else BatchResult(results)
 
 
 @dataclass
@@ -827,7 +834,8 @@ def run_shard(
     >>> [(r["law.kf"], r["predicted_verdict"]) for r in out.rows], out.trajectories
     ([(0.5, 'converges'), (2.0, 'converges')], None)
     """
-    results = simulate_runs(base, runs, size=max(1, len(runs)))
+    # the rows read the kernel's arrays as they are; only kept trajectories need results
+    results = simulate_runs(base, runs, size=max(1, len(runs)), raw=every is None)
     predicted: dict[str, dict[str, Any]] = {}
     rows = []
     for run, result in zip(runs, results, strict=True):
