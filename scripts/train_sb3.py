@@ -64,8 +64,9 @@ def main() -> None:
     # (SuperSuit's vector env has no seed() for PPO(seed=…) to call: torch and numpy seeded
     # here; the training episodes follow the scenario's seeds)
     set_random_seed(args.seed)
-    model = PPO("MlpPolicy", train, n_steps=512, batch_size=1024, learning_rate=3e-4,
-                gamma=0.99, verbose=0)  # fmt: skip
+    # a small initial action spread: ν of ±1 m/s² at random throws a team far off its slots
+    model = PPO("MlpPolicy", train, n_steps=1024, batch_size=2048, learning_rate=3e-4,
+                gamma=0.98, policy_kwargs={"log_std_init": -1.5}, verbose=0)  # fmt: skip
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.steps)
     wall = time.perf_counter() - t0
