@@ -116,6 +116,7 @@ nav:
       - Control laws: laws.md
       - Robot models: models.md
       - Formation shapes: formations.md
+      - Planning from a goal: planning.md
       - Behaviours: behaviours.md
       - Live dashboard: dashboard.md
       - Why a setting oscillates: analysis.md
@@ -148,6 +149,7 @@ nav:
           - formationlab.formations: api/formationlab.formations.md
           - formationlab.comms: api/formationlab.comms.md
           - formationlab.planning: api/formationlab.planning.md
+          - formationlab.autoplan: api/formationlab.autoplan.md
           - formationlab.world: api/formationlab.world.md
       - Control laws:
           - formationlab.laws: api/formationlab.laws.md

@@ -277,6 +277,84 @@ def run(
 
 
 @app.command()
+def plan(
+    scenario: Annotated[str, typer.Argument(help="built-in scenario name or YAML file")],
+    set_: Annotated[list[str] | None, typer.Option("--set", help="override")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="one JSON object: the report")] = False,
+    plot: Annotated[
+        str | None, typer.Option("--plot", help="also draw the route and switches to this PNG")
+    ] = None,
+) -> None:
+    """Print a scenario's route, formation switches and the clearances expected on the
+    reference, without simulating. A scenario with motion kind goal and plan: auto is planned
+    (docs/planning.md); any other has its plan replayed on its reference."""
+    from formationlab.autoplan import review
+
+    try:
+        sc = _load(scenario, set_)
+        report = review(sc)
+        if plot:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            ax = report.plot()
+            ax.figure.savefig(plot, dpi=120, bbox_inches="tight")
+    except FormationLabError as exc:
+        _fail(exc)
+        return
+    except OSError as exc:
+        _fail(ConfigError("--plot", plot, "a writable PNG path", exc.strerror or str(exc)))
+        return
+    if as_json:
+        sys.stdout.write(json.dumps({"scenario": sc.name, **report.to_dict()}, indent=2) + "\n")
+        return
+    exp = report.expected
+    auto = sc.motion.autoplan is not None
+    _out.print(
+        f"{sc.name}: {'planned automatically' if auto else 'hand-made plan'}, path "
+        f"{exp['path_length_m']:.1f} m in {exp['path_duration_s']:.1f} s",
+        highlight=False,
+    )
+    if report.route:
+        points = " → ".join(f"({x:.1f}, {y:.1f})" for x, y in [report.start[:2], *report.route])
+        _out.print(f"route: {points}, corner ramps {report.corner_length:.2f} m",
+                   highlight=False, soft_wrap=True)  # fmt: skip
+    table = Table(title="switches", header_style="bold")
+    for col in ("#", "trigger", "formation", "morph [s]", "fires at [s]"):
+        table.add_column(col)
+    for k, sw in enumerate(report.switches):
+        trig = sw["trigger"]
+        when = (f"t ≥ {trig['at']:g} s" if trig["kind"] == "time" else
+                f"{trig['kind']} {trig['feature']} {trig['distance']:g} m, robots "
+                f"{','.join(map(str, trig['robots']))}")  # fmt: skip
+        form = {k2: v for k2, v in sw["formation"].items() if k2 != "offsets"}
+        if "offsets" in sw["formation"]:
+            form["offsets"] = "…"
+        fired = exp["fired_at_s"][k] if k < len(exp["fired_at_s"]) else None
+        table.add_row(str(k + 1), when, _cell(form), f"{sw['transition']:g}",
+                      "never" if fired is None else f"{fired:g}")  # fmt: skip
+    _out.print(table)
+    if report.decisions:
+        why = Table(title="why", header_style="bold")
+        for col in ("feature", "decision", "reason"):
+            why.add_column(col)
+        for d in report.decisions:
+            why.add_row(d["feature"], d["decision"], d["reason"])
+        _out.print(why)
+    clear = Table(title="expected clearances (reference, perfect tracking)", header_style="bold")
+    clear.add_column("of")
+    clear.add_column("metres", justify="right")
+    clear.add_row("least, to the world", _cell(exp["min_clearance_m"]))
+    clear.add_row("least, between robots' discs", _cell(exp["min_separation_m"]))
+    for name, value in exp["per_feature_m"].items():
+        clear.add_row(f"  {name}", _cell(value))
+    clear.add_row("time in a deformed shape [s]", _cell(exp["deformed_s"]))
+    _out.print(clear)
+    if plot:
+        _out.print(f"wrote {plot}", highlight=False)
+
+
+@app.command()
 def export(
     run_dir: Annotated[str, typer.Argument(help="a run folder (formationlab run --out)")],
     to: Annotated[str, typer.Option("--to", help="the format: mcap (Foxglove)")] = "mcap",

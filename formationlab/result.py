@@ -32,6 +32,8 @@ Files written by ``save(DIR)`` (names and columns are a public interface):
     ``yaml.safe_dump(scenario, sort_keys=False)``.
 ``world.json``
     The world and plan (``world``), only when it is not None; indent 2, non-finite as ``null``.
+    An auto-planned run (``motion.autoplan``) adds ``autoplan``: the planner's route, switches,
+    reasons and expected clearances (:class:`formationlab.autoplan.PlanReport`).
 
 The folder is written as one transaction (:class:`formationlab.rundir.RunDir`): checked and
 locked first, staged inside the folder, swapped in at the end; a failure leaves the previous
@@ -297,6 +299,10 @@ class SimulationResult:
             if not isinstance(self.world, dict):
                 raise ConfigError("world", type(self.world).__name__, "a dict of plain data")
             self.world = _to_json(self.world)
+            report = (self.scenario.get("motion") or {}).get("autoplan")
+            if report is not None and "autoplan" not in self.world:
+                # an auto-planned run: the planner's report next to the plan (docs/planning.md)
+                self.world["autoplan"] = _to_json(report)
 
     @staticmethod
     def _checked_edges(edges: Any, n: int) -> np.ndarray:

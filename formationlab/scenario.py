@@ -30,6 +30,7 @@ from pydantic import (
 from formationlab._jsonschema import GainsSchema, ModelParamsSchema, TeamOrListSchema
 from formationlab._schema import Finite, NonNegFloat, PosFloat, StrictBool, StrictInt
 from formationlab._schema import Strict as _Strict
+from formationlab.autoplan import AutoOptions
 from formationlab.errors import ConfigError, did_you_mean_hint
 from formationlab.laws import get_law
 from formationlab.models import get_model
@@ -251,9 +252,12 @@ class Motion(_Strict):
 
     ``static``: it stays at ``start``. ``constant_velocity``: it moves at ``velocity`` forever.
     ``path``: it follows ``path`` (a list of primitives, each with a smooth start and stop).
+    ``goal``: the route to ``goal`` through the world is planned (:mod:`formationlab.autoplan`,
+    docs/planning.md) and the scenario holds it as a ``path`` with one ``waypoints`` primitive,
+    the goal kept in ``goal`` and the planner's report in ``autoplan``.
     """
 
-    kind: Literal["static", "constant_velocity", "path"] = Field(
+    kind: Literal["static", "constant_velocity", "path", "goal"] = Field(
         "static", description="how the formation frame moves"
     )
     start: tuple[Finite, Finite, Finite] = Field((0.0, 0.0, 0.0), description="x, y [m], ψ [rad]")
@@ -262,6 +266,14 @@ class Motion(_Strict):
     max_accel: PosFloat = Field(0.25, description="for path [m/s²]")
     path: list[PathItem] = Field(
         default_factory=list, description="path primitives, driven in order (see Path primitives)"
+    )
+    goal: tuple[Finite, Finite] | None = Field(
+        None, description="for goal: where the formation frame ends [m] (the route is planned)"
+    )
+    autoplan: dict[str, Any] | None = Field(
+        None,
+        description="the planner's report when the path and plan were planned (route, "
+        "switches, reasons, expected clearances); written by the planner, not read by the engine",
     )
 
     @field_validator("path")
@@ -317,6 +329,12 @@ class Metrics(_Strict):
     )
 
 
+class AutoPlan(_Strict):
+    """``plan: {auto: {...}}``: plan the switches with these options (see AutoOptions)."""
+
+    auto: AutoOptions | None = Field(None, description="the planner's options")
+
+
 class Scenario(_Strict):
     """A complete simulation description. Everything has a default.
 
@@ -350,12 +368,32 @@ class Scenario(_Strict):
     noise: Noise = Field(default_factory=Noise, description="sensor noise")
     integration: Integration = Field(default_factory=Integration, description="time grid")
     world: World = Field(default_factory=World, description="walls, doors, obstacles")
-    plan: list[Switch] = Field(default_factory=list, description="formation switches")
+    plan: list[Switch] | Literal["auto"] | AutoPlan = Field(
+        default_factory=list,
+        description="formation switches, or auto / {auto: {...}} to plan them (docs/planning.md)",
+    )
     events: list[Event] = Field(
         default_factory=list, description="timed changes of run-time fields (parameters)"
     )
     metrics: Metrics = Field(default_factory=Metrics, description="thresholds")
     seed: StrictInt = Field(0, ge=0, description="seed of every random draw")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _expand_plan(cls, data: Any) -> Any:
+        # motion.kind: goal / plan: auto → the concrete path and switches (formationlab.autoplan)
+        from formationlab.autoplan import expand, is_auto
+
+        return expand(data) if is_auto(data) else data
+
+    @model_validator(mode="after")
+    def _concrete(self) -> Scenario:
+        # planning happens on the data (``_expand_plan``); a model built field by field is not
+        if not isinstance(self.plan, list):
+            raise ValueError("plan: got auto, expected switches planned by parse_scenario")
+        if self.motion.kind == "goal":
+            raise ValueError("motion.kind: got 'goal', expected a route planned by parse_scenario")
+        return self
 
     @model_validator(mode="before")
     @classmethod

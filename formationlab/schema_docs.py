@@ -68,6 +68,8 @@ def _rows(model: type[BaseModel], prefix: str, out: list[str], seen: set[str]) -
         kind = sub.__name__ if sub else _type_name(field.annotation)
         if sub and typing.get_origin(field.annotation) is list:
             kind = f"list of {sub.__name__}"
+        elif sub and typing.get_origin(field.annotation) in (typing.Union, types.UnionType):
+            kind = _type_name(field.annotation)  # e.g. plan: list of Switch or `auto` or …
         meaning = (field.description or "").replace("|", "/")
         out.append(f"| `{path}` | {kind} | {_default(field)} | {meaning} |")
         if sub is not None and sub.__name__ not in seen:
