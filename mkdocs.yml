@@ -120,6 +120,7 @@ nav:
       - Live dashboard: dashboard.md
       - Why a setting oscillates: analysis.md
       - Sweeps and Monte Carlo: sweeps.md
+      - Robot failures and joins: failures.md
       - Foxglove and MCAP: foxglove.md
       - Reinforcement learning envs: envs.md
   - Reference:
@@ -149,6 +150,7 @@ nav:
           - formationlab.comms: api/formationlab.comms.md
           - formationlab.planning: api/formationlab.planning.md
           - formationlab.world: api/formationlab.world.md
+          - formationlab.failures: api/formationlab.failures.md
       - Control laws:
           - formationlab.laws: api/formationlab.laws.md
           - formationlab.laws.base: api/formationlab.laws.base.md

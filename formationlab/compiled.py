@@ -41,17 +41,24 @@ from formationlab.formations import shape_offsets
 from formationlab.laws import Law, get_law
 from formationlab.layout import (
     FR_PSI,
+    MAX_STATE,
     N_FRAME,
     N_LOG,
     N_TEAM_FLOAT,
     N_TEAM_INT,
+    TF_AVOID_ACCEL,
+    TF_AVOID_DIST,
     TF_DIVERGENCE,
     TF_LOSS,
     TF_NOISE,
+    TF_REFORM,
+    TF_REST,
     TI_FEEDFORWARD,
     TI_LAT_NBR,
     TI_LAT_OWN,
+    TI_N_STAGES,
     TI_N_SWITCH,
+    TI_RESILIENT,
     TI_SEED,
     TI_SEQUENTIAL,
 )
@@ -60,6 +67,7 @@ from formationlab.planning import PlanArrays, compile_plan, lateral_width, trave
 from formationlab.world import WorldGeometry, check_start_clear, compile_world
 
 if TYPE_CHECKING:
+    from formationlab.failures import FailurePlan
     from formationlab.reference import Motion
     from formationlab.scenario import Scenario
 
@@ -263,6 +271,8 @@ class CompiledScenario:
     law_state0: np.ndarray  # (N, max(1, law state size)) initial law states
     team_int: np.ndarray  # (N_TEAM_INT,)
     team_float: np.ndarray  # (N_TEAM_FLOAT,)
+    #: robots that fail or join and how the team finds out (formationlab.failures); None
+    failures: FailurePlan | None
     #: the scenario's timed events: (at [s], the compiled scenario in force from then on)
     segments: tuple[tuple[float, CompiledScenario], ...]
     keys: Mapping[str, Any] = field(repr=False)
@@ -336,9 +346,27 @@ def _timing_piece(sc: Scenario) -> dict[str, Any]:
     return {"timing": timing, "grid": (timing.dt, timing.n_steps)}
 
 
-def _shapes_piece(sc: Scenario) -> dict[str, Any]:
+def _shapes_piece(sc: Scenario, frame, model, robot_par) -> dict[str, Any]:
+    """Each stage's slots for the robots present at the start; a robot that joins later holds,
+    in its row, its hand point where it appears, in the formation frame of that moment (what
+    it morphs from to its slot, formationlab.failures)."""
+    from formationlab.failures import join_states, robot_events
+
+    joins = [e for e in robot_events(sc) if e.kind == "joins"]
+    absent = {e.robot for e in joins}
+    present = [i for i in range(sc.n_robots) if i not in absent]
+    placeholder = np.zeros((sc.n_robots, 2))
+    if joins:
+        states = join_states(sc, frame, model)
+        hands = model.hand(robot_par, np.nan_to_num(states))[:, :2]
+        for e in joins:
+            row = frame[min(e.tick * round(sc.integration.control_period / sc.integration.dt),
+                            frame.shape[0] - 1)]  # fmt: skip
+            c, sn = math.cos(row[FR_PSI]), math.sin(row[FR_PSI])
+            dx, dy = hands[e.robot] - row[:2]
+            placeholder[e.robot] = (c * dx + sn * dy, -sn * dx + c * dy)
     shapes = []
-    n = sc.n_robots
+    n = len(present)
     for k, f in enumerate(sc.formations()):
         prefix = "formation" if k == 0 else f"plan[{k}].formation"
         try:
@@ -349,6 +377,10 @@ def _shapes_piece(sc: Scenario) -> dict[str, Any]:
         except ConfigError as exc:
             field_name = exc.field.replace("formation", prefix, 1)
             raise ConfigError(field_name, exc.value, exc.expected, exc.hint) from None
+        if joins:
+            full = placeholder.copy()
+            full[present] = offsets
+            offsets = full
         offsets.setflags(write=False)
         shapes.append(offsets)
     return {"shapes": tuple(shapes)}
@@ -422,6 +454,13 @@ def _initial_piece(sc: Scenario, model, robot_par, shapes, frame, draws) -> dict
         heading = frame[0, FR_PSI] + ini.heading_noise * heading_noise
         velocity = target[:, 2:4] if ini.match_velocity else None
         state = model.from_hand(robot_par, hand, velocity, heading)
+    if any(ev.joins is not None for ev in sc.events):
+        from formationlab.failures import join_states
+
+        joining = join_states(sc, frame, model)
+        rows = ~np.isnan(joining[:, 0])
+        state = np.array(state, dtype=float)
+        state[rows] = joining[rows]  # absent until then, at rest where it will appear
     state.setflags(write=False)
     return {"state0": state}
 
@@ -448,7 +487,17 @@ def _team_piece(sc: Scenario, model, timing: Timing, draws) -> dict[str, Any]:
     team_float = np.zeros(N_TEAM_FLOAT)
     team_float[TF_LOSS] = sc.comms.loss
     team_float[TF_DIVERGENCE] = sc.metrics.divergence_threshold
-    team_float[TF_NOISE:] = model.noise_vector(sc.noise)
+    team_float[TF_NOISE : TF_NOISE + MAX_STATE] = model.noise_vector(sc.noise)
+    resilient = any(ev.kind != "set" for ev in sc.events)
+    team_int[TI_RESILIENT] = int(resilient)
+    team_int[TI_N_STAGES] = len(sc.plan) + 1
+    team_float[TF_REST : TF_REST + MAX_STATE] = 1.0
+    for c, kind in enumerate(model.state_noise):
+        if kind in ("speed", "turn_rate"):  # velocities: zero when a robot stops dead
+            team_float[TF_REST + c] = 0.0
+    team_float[TF_REFORM] = sc.recovery.transition
+    team_float[TF_AVOID_DIST] = sc.recovery.avoid_distance
+    team_float[TF_AVOID_ACCEL] = sc.recovery.avoid_accel
     team_int.setflags(write=False)
     team_float.setflags(write=False)
     m = sc.metrics
@@ -548,18 +597,20 @@ def event_field_error(path: str, k: int) -> ConfigError | None:
 
 def _events_piece(sc: Scenario) -> dict[str, Any]:
     """The scenario in force after each event (events in time order, ties in list order)."""
-    if not sc.events:
+    if not any(ev.kind == "set" for ev in sc.events):
         return {"segments": ()}
     from formationlab.scenario import parse_scenario
 
-    order = sorted(range(len(sc.events)), key=lambda k: (sc.events[k].at, k))
+    order = [k for k in sorted(range(len(sc.events)), key=lambda k: (sc.events[k].at, k))
+             if sc.events[k].kind == "set"]  # fmt: skip
     for k in order:
         for path in sc.events[k].set:
             error = event_field_error(path, k + 1)
             if error is not None:
                 raise error
     data = sc.resolved()
-    data["events"] = []
+    # failures and joins stay in every segment: each compiles the same failure plan
+    data["events"] = [e for e in data["events"] if e.get("set") is None]
     data["law"].pop("P", None)
     base = parse_scenario(data)
     changes: dict[str, Any] = {}
@@ -579,6 +630,13 @@ def _events_piece(sc: Scenario) -> dict[str, Any]:
     return {"segments": tuple(segments)}
 
 
+def _failures_piece(sc: Scenario, timing, topology, shapes, frame, model, robot_par, draws):
+    from formationlab.failures import failure_plan
+
+    plan = failure_plan(sc, timing, topology, shapes, frame, model, robot_par, draws[2])
+    return {"failures": plan}
+
+
 def _topology_piece(sc: Scenario) -> dict[str, Any]:
     return {"topology": build_topology(sc.topology, sc.n_robots)}
 
@@ -592,20 +650,25 @@ _PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, 
     (_timing_piece, ("integration", "comms", "robots"), ()),
     (_law_params_piece, (), ("law", "gains", "timing")),
     (_topology_piece, ("topology", "robots"), ()),
-    (_shapes_piece, ("formation", "plan", "robots"), ()),
-    (_check_shapes, (), ("model", "robot_par", "shapes", "radius")),
     (_motion_piece, ("motion",), ("grid",)),
+    (_shapes_piece, ("formation", "plan", "robots", "events"), ("frame", "model", "robot_par")),
+    (_check_shapes, (), ("model", "robot_par", "shapes", "radius")),
     (_world_piece, ("world",), ()),
     (_plan_piece, ("plan", "motion"), ("shapes", "geometry", "frame")),
     (_check_doors, ("plan", "world"), ("shapes", "radius")),
     (_draws_piece, ("seed", "robots", "initial"), ()),
-    (_initial_piece, ("initial",), ("model", "robot_par", "shapes", "frame", "draws")),
+    (_initial_piece, ("initial", "events"), ("model", "robot_par", "shapes", "frame", "draws")),
     (_check_start, (), ("geometry", "state0", "radius")),
     (_law_state_piece, (), ("law", "gains", "model", "robot_par", "state0", "frame", "shapes")),
     (
         _team_piece,
-        ("law.feedforward", "comms", "plan", "noise", "metrics"),
+        ("law.feedforward", "comms", "plan", "noise", "metrics", "events", "recovery"),
         ("model", "timing", "draws"),
+    ),
+    (
+        _failures_piece,
+        ("events", "recovery", "comms", "topology", "formation", "plan", "integration"),
+        ("timing", "topology", "shapes", "frame", "model", "robot_par", "draws"),
     ),
     (_events_piece, ("events",), ()),
 )

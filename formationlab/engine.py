@@ -52,9 +52,14 @@ from formationlab.layout import (
     LOG_NU,
     LOG_TAU,
     MAX_STATE,
+    MODE_STOP,
+    MODE_VANISH,
     N_LOG,
     N_STATUS,
     N_U,
+    RO_APPEAR,
+    RO_FAIL,
+    RO_MODE,
     SF_DURATION,
     SF_NX,
     SF_NY,
@@ -71,14 +76,20 @@ from formationlab.layout import (
     ST_TICKS,
     SW_NEAR,
     SW_TIME,
+    TF_AVOID_ACCEL,
+    TF_AVOID_DIST,
     TF_DIVERGENCE,
     TF_LOSS,
     TF_NOISE,
+    TF_REFORM,
+    TF_REST,
     TI_FEEDFORWARD,
     TI_FRAME,
     TI_LAT_NBR,
     TI_LAT_OWN,
+    TI_N_STAGES,
     TI_N_SWITCH,
+    TI_RESILIENT,
     TI_SEED,
     TI_SEQUENTIAL,
     U_F,
@@ -146,6 +157,14 @@ KERNEL_SIGNATURE = types.void(
     _f8_3,  # carried: received velocity errors (B, E, 2)
     _f8_2,  # carried: status (B, N_STATUS)
     _f8_2,  # carried: fire_time (B, S), NaN for a switch that has not fired
+    _i8_3,  # view_tick (B, N, M): the ticks each robot's view of the team changes at
+    _i8_3,  # view_id (B, N, M): the view from then on
+    _i8_3,  # view_ptr (B, V, N + 1): each view's neighbour lists (CSR) …
+    _i8_3,  # view_idx (B, V, E_max)
+    _i8_3,  # view_edge (B, V, E_max): … and the edge of nbr_idx each is received over
+    _i8_2,  # view_mask (B, V): the robots each view holds in the team (bit r: robot r)
+    _i8_3,  # roster (B, N, 3): step a robot appears at, step it fails at, how it fails
+    _f8_3,  # radius (B, N, 2): disc radius, and it plus the hand's offset from the body
 )
 
 
@@ -377,12 +396,313 @@ def _actuate(i0, i1, nu, ref_now, own_meas, rp, u, feedforward, actuate):
     actuate(rp, own_meas, nu, u, i0, i1)
 
 
+# --------------------------------------------------------------------------- failures and joins
+# (formationlab.failures): each robot follows its own view of the team — its slot in that
+# view's formation, its neighbours in that view's topology — from the tick the membership
+# protocol says its view changed; a robot that has failed or not yet joined is not driven.
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _view_offset(t, j, m, vt, vi, n_stages, reform, period, shapes_b, swi, swf, fire_b,
+                 n_fired, out, tmp):  # fmt: skip
+    """Robot j's slot offset and derivatives at t in its view entry m, morphing (quintic,
+    over ``reform`` seconds) from the previous view's slot after a change."""
+    v = vi[j, m]
+    _offset_at(t, j, shapes_b[v * n_stages : (v + 1) * n_stages], swi, swf, fire_b, n_fired,
+               out)  # fmt: skip
+    if m == 0:
+        return
+    u = (t - vt[j, m] * period) / reform
+    if u >= 1.0:
+        return
+    pv = vi[j, m - 1]
+    _offset_at(t, j, shapes_b[pv * n_stages : (pv + 1) * n_stages], swi, swf, fire_b, n_fired,
+               tmp)  # fmt: skip
+    sig, dsig, ddsig = _quintic(u)
+    for a in range(2):
+        d0 = out[a] - tmp[a]
+        d1 = out[2 + a] - tmp[2 + a]
+        d2 = out[4 + a] - tmp[4 + a]
+        out[a] = tmp[a] + sig * d0
+        out[2 + a] = tmp[2 + a] + dsig / reform * d0 + sig * d1
+        out[4 + a] = (
+            tmp[4 + a] + ddsig / (reform * reform) * d0 + 2.0 * dsig / reform * d1 + sig * d2
+        )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _view_sample(
+    j, at, now, m_now, noisy, feedforward, hist, depth, rp, hand, st, hand_now, ref_now,
+    frames, frame_id, n_frame_steps, dt, steps_per_tick, shapes_b, swi, swf, fire_b, n_fired,
+    vt, vi, n_stages, reform, off, tmp, ref, hv_all, hv, err, meas,
+):  # fmt: skip
+    """:func:`_sample` for a robot following its own view: the reference of a delayed sample
+    is its slot in the view it held then."""
+    if at == now and not noisy:
+        for c in range(st.shape[1]):
+            meas[j, c] = st[j, c]
+        for q in range(4):
+            hv[q] = hand_now[j, q]
+    else:
+        slot = at % depth
+        for c in range(st.shape[1]):
+            meas[j, c] = hist[slot, j, c]
+        hand(rp, meas, j, j + 1, hv_all)
+        for q in range(4):
+            hv[q] = hv_all[j, q]
+    if at == now:
+        for q in range(4):
+            ref[q] = ref_now[j, q]
+    else:
+        m = m_now
+        while m > 0 and vt[j, m] * steps_per_tick > at:
+            m -= 1
+        row = frames[frame_id, min(at, n_frame_steps)]
+        _view_offset(at * dt, j, m, vt, vi, n_stages, reform, dt * steps_per_tick, shapes_b,
+                     swi, swf, fire_b, n_fired, off, tmp)  # fmt: skip
+        _desired(row, math.cos(row[FR_PSI]), math.sin(row[FR_PSI]), off, ref)
+    err[j, 0] = hv[0] - ref[0]
+    err[j, 1] = hv[1] - ref[1]
+    if feedforward:
+        err[j, 2] = hv[2] - ref[2]
+        err[j, 3] = hv[3] - ref[3]
+    else:
+        err[j, 2] = hv[2]
+        err[j, 3] = hv[3]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _trigger_met_working(s, t, pos, working, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
+    """:func:`_trigger_met` over the listed robots that still work; over every working robot
+    when none of the listed ones does (a failed robot never reaches the door)."""
+    listed = 0
+    for k in range(pos.shape[0]):
+        if sw_robots_b[s, k] != 0 and working[k]:
+            listed += 1
+    kind = sw_int_b[s, SI_KIND]
+    if kind == SW_TIME:
+        return t >= sw_float_b[s, SF_TIME]
+    radius = sw_float_b[s, SF_RADIUS]
+    for k in range(pos.shape[0]):
+        if not working[k] or (listed > 0 and sw_robots_b[s, k] == 0):
+            continue
+        if kind == SW_NEAR:
+            d = _point_segments_distance(pos[k, 0], pos[k, 1], sw_geom_b[s], sw_int_b[s, SI_NGEOM])
+            if not d <= radius:
+                return False
+        else:
+            along = (pos[k, 0] - sw_float_b[s, SF_PX]) * sw_float_b[s, SF_NX] + (
+                pos[k, 1] - sw_float_b[s, SF_PY]
+            ) * sw_float_b[s, SF_NY]
+            if not along >= radius:
+                return False
+    return True
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _avoid(i, n, st, own_err, ref_now, feedforward, ro, step, mask, radius, reach, accel, nu):
+    """Keep robot i clear of every stopped robot its view leaves out.
+
+    A safety filter on the hand point (its disc, grown by the hand's offset from the body,
+    ``radius[i, 1]``, must stay off the stopped robot's disc): with h the gap and ḣ its rate,
+    the smallest change of ν that gives ḧ ≥ −2λḣ − λ²h (a second-order control barrier
+    function, λ² = 2·accel/reach), so the gap cannot close; and, inside ``reach``, a push of
+    at most ``accel`` along the obstacle, the way robot i wants to go, so it goes round.
+    """
+    lam = math.sqrt(2.0 * accel / reach)
+    hx = own_err[i, 0] + ref_now[i, 0]
+    hy = own_err[i, 1] + ref_now[i, 1]
+    hvx = own_err[i, 2] + (ref_now[i, 2] if feedforward else 0.0)
+    hvy = own_err[i, 3] + (ref_now[i, 3] if feedforward else 0.0)
+    for f in range(n):
+        if f == i or ro[f, RO_MODE] != MODE_STOP or step < ro[f, RO_FAIL] or (mask >> f) & 1:
+            continue
+        dx = hx - st[f, 0]
+        dy = hy - st[f, 1]
+        dist = math.sqrt(dx * dx + dy * dy)
+        if not dist > 0.0:
+            continue
+        nx = dx / dist
+        ny = dy / dist
+        gap = dist - radius[i, 1] - radius[f, 0]
+        rate = hvx * nx + hvy * ny
+        total = (nu[i, 0] + ref_now[i, 4]) * nx + (nu[i, 1] + ref_now[i, 5]) * ny
+        bound = -2.0 * lam * rate - lam * lam * gap
+        if total < bound:
+            nu[i, 0] += (bound - total) * nx
+            nu[i, 1] += (bound - total) * ny
+        if gap < reach:
+            s = min(1.0, 1.0 - gap / reach)
+            tx = -ny
+            ty = nx
+            wx = ref_now[i, 0] - hx  # towards its slot, else along its desired velocity
+            wy = ref_now[i, 1] - hy
+            side = tx * wx + ty * wy
+            if abs(side) < 1e-3:
+                side = tx * ref_now[i, 2] + ty * ref_now[i, 3]
+            if side < 0.0:
+                tx = -tx
+                ty = -ty
+            nu[i, 0] += accel * s * s * tx
+            nu[i, 1] += accel * s * s * ty
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _resilient_tick(
+    b, k, step, t, row, c_psi, s_psi, n_fired, n_switch, st, rp, hand, actuate, advance, view,
+    law, params, ls, nbr_ptr, nbr_idx, frames, frame_id, n_frame_steps, shapes_b, swi, swf,
+    swg, swr, fire_b, dt, steps_per_tick, n_ticks, log_every, r0, log, hist, depth, buffered,
+    trace, recv_h, recv_v, status, threshold, lat_own, lat_nbr, loss, noise, noisy, seed,
+    feedforward, vt, vi, vp, vx, ve, vm, ro, radius, n_stages, reform, reach, accel, rest,
+    mcur, working, act_ptr, act_idx, act_h, act_v, ref_now, hand_now, off, tmp, ref, hv,
+    hv_all, body, pos, own_err, own_meas, nb_err, nb_meas, eh, ev, nu, u,
+):  # fmt: skip
+    """One control tick of a team whose robots fail or join; returns (switches fired,
+    diverged)."""
+    n = st.shape[0]
+    n_state = st.shape[1]
+    n_rows = log.shape[1]
+    nan = np.nan
+    for i in range(n):
+        while mcur[i] + 1 < vt.shape[1] and vt[i, mcur[i] + 1] <= k:
+            mcur[i] += 1
+        if ro[i, RO_FAIL] == step:  # stops dead
+            for c in range(n_state):
+                st[i, c] *= rest[c]
+        working[i] = ro[i, RO_APPEAR] <= step < ro[i, RO_FAIL]
+
+    # 1. formation planning, on the robots that still work
+    if n_fired < n_switch:
+        armed = n_fired == 0 or t >= fire_b[n_fired - 1] + swf[n_fired - 1, SF_DURATION] - 0.5 * dt
+        if armed:
+            for i in range(n):
+                pos[i, 0] = st[i, 0]
+                pos[i, 1] = st[i, 1]
+            if _trigger_met_working(n_fired, t, pos, working, swi, swf, swg, swr):
+                fire_b[n_fired] = t
+                n_fired += 1
+
+    # 2. references of the working robots, the log, divergence over them
+    err2 = 0.0
+    n_in = 0
+    r = k // log_every - r0
+    logging = k % log_every == 0 and 0 <= r < n_rows
+    period = dt * steps_per_tick
+    hand(rp, st, 0, n, hand_now)
+    if logging:
+        view(rp, st, 0, n, body)
+    at_nbr = max(step - lat_nbr, 0)
+    for i in range(n):
+        if working[i]:
+            _view_offset(t, i, mcur[i], vt, vi, n_stages, reform, period, shapes_b, swi, swf,
+                         fire_b, n_fired, off, tmp)  # fmt: skip
+            _desired(row, c_psi, s_psi, off, ref)
+            for q in range(6):
+                ref_now[i, q] = ref[q]
+            ex = hand_now[i, 0] - ref[0]
+            ey = hand_now[i, 1] - ref[1]
+            err2 += ex * ex + ey * ey
+            n_in += 1
+        else:
+            for q in range(6):
+                ref_now[i, q] = nan
+        if logging:
+            shown = ro[i, RO_APPEAR] <= step and not (
+                step >= ro[i, RO_FAIL] and ro[i, RO_MODE] == MODE_VANISH
+            )
+            for q in range(5):
+                log[b, r, i, LOG_BODY + q] = body[i, q] if shown else nan
+            for q in range(4):
+                log[b, r, i, LOG_HAND + q] = hand_now[i, q] if shown else nan
+            for q in range(6):
+                log[b, r, i, LOG_DESIRED + q] = ref_now[i, q]
+        if working[i]:
+            _view_sample(
+                i, max(step - lat_own, 0), step, mcur[i], noisy, feedforward, hist, depth, rp,
+                hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                steps_per_tick, shapes_b, swi, swf, fire_b, n_fired, vt, vi, n_stages, reform,
+                off, tmp, ref, hv_all, hv, own_err, own_meas,
+            )  # fmt: skip
+        if ro[i, RO_APPEAR] <= at_nbr < ro[i, RO_FAIL]:  # what it sends (sent before it failed)
+            if lat_nbr == lat_own and working[i]:
+                for q in range(4):
+                    nb_err[i, q] = own_err[i, q]
+            else:
+                _view_sample(
+                    i, at_nbr, step, mcur[i], noisy, feedforward, hist, depth, rp, hand, st,
+                    hand_now, ref_now, frames, frame_id, n_frame_steps, dt, steps_per_tick,
+                    shapes_b, swi, swf, fire_b, n_fired, vt, vi, n_stages, reform, off, tmp, ref,
+                    hv_all, hv, nb_err, nb_meas,
+                )  # fmt: skip
+    if logging:
+        status[b, ST_ROWS] = r0 + r + 1
+    e = math.sqrt(err2 / n_in) if n_in > 0 else 0.0
+    if not e <= threshold:
+        status[b, ST_DIVERGED] = 1.0
+        status[b, ST_DIVERGED_AT] = t
+        return n_fired, True
+
+    # 3. messages (every working robot hears every robot that sent), each robot's neighbours
+    # in its own view, the law, steering round stopped robots, linearization, integration
+    c = 0
+    for i in range(n):
+        act_ptr[i] = c
+        if not working[i]:
+            eh[i, 0] = eh[i, 1] = ev[i, 0] = ev[i, 1] = 0.0
+            continue
+        for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[edge]
+            if ro[j, RO_APPEAR] <= at_nbr < ro[j, RO_FAIL]:
+                _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed)
+        v = vi[i, mcur[i]]
+        for q in range(vp[v, i], vp[v, i + 1]):
+            act_idx[c] = vx[v, q]
+            edge = ve[v, q]
+            act_h[c, 0] = recv_h[edge, 0]
+            act_h[c, 1] = recv_h[edge, 1]
+            act_v[c, 0] = recv_v[edge, 0]
+            act_v[c, 1] = recv_v[edge, 1]
+            c += 1
+        _own_errors(i, own_err, eh, ev)
+    act_ptr[n] = c
+    law(params, eh, ev, act_ptr, act_idx, act_h, act_v, ls, nu, 0, n)
+    for i in range(n):
+        if working[i]:
+            _avoid(i, n, st, own_err, ref_now, feedforward, ro, step, vm[vi[i, mcur[i]]],
+                   radius, reach, accel, nu)  # fmt: skip
+        else:
+            nu[i, 0] = nu[i, 1] = 0.0
+            for q in range(6):
+                ref_now[i, q] = 0.0
+            for q in range(n_state):
+                own_meas[i, q] = st[i, q]
+    _actuate(0, n, nu, ref_now, own_meas, rp, u, feedforward, actuate)
+    for i in range(n):
+        if not working[i]:
+            for q in range(u.shape[1]):
+                u[i, q] = 0.0
+    if k < n_ticks:
+        _integrate(0, n, st, rp, u, advance, dt, steps_per_tick, step, hist, depth, trace,
+                   buffered, noise, noisy, seed)  # fmt: skip
+    if logging:
+        # a robot out of the formation has no desired point and zero inputs: that pair tells
+        # it from a diverged one in the log (formationlab.metrics)
+        for i in range(n):
+            log[b, r, i, LOG_F] = u[i, U_F]
+            log[b, r, i, LOG_TAU] = u[i, U_TAU]
+            log[b, r, i, LOG_NU] = nu[i, 0]
+            log[b, r, i, LOG_NU + 1] = nu[i, 1]
+    status[b, ST_TICKS] = k
+    return n_fired, False
+
+
 @nb.njit(KERNEL_SIGNATURE, cache=True, parallel=True, error_model="numpy")
 def _run_teams(
     state, robot_par, hand, actuate, advance, view, law, law_params, law_state, nbr_ptr,
     nbr_idx, frames, shapes, sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
     dt, steps_per_tick, n_ticks, log_every, k0, k1, step0, r0, log, hist_all, recv_h_all,
-    recv_v_all, status, fire_time,
+    recv_v_all, status, fire_time, view_tick, view_id, view_ptr, view_idx, view_edge, view_mask,
+    roster, radius,
 ):  # fmt: skip
     n_teams = state.shape[0]
     n = state.shape[1]
@@ -442,6 +762,15 @@ def _run_teams(
         if k0 == 0:
             for i in range(n):
                 _store_measurement(hist, 0, i, st[i], noise, noisy, seed, 0)
+        resilient = team_int[b, TI_RESILIENT] != 0
+        mcur = np.zeros(n, dtype=np.int64)
+        working = np.ones(n, dtype=np.bool_)
+        e_all = max(1, nbr_idx.shape[0])
+        act_ptr = np.zeros(n + 1, dtype=np.int64)
+        act_idx = np.zeros(e_all, dtype=np.int64)
+        act_h = np.zeros((e_all, 2))
+        act_v = np.zeros((e_all, 2))
+        tmp6 = np.empty(6)
 
         for k in range(k0, k1):
             step = step0 + (k - k0) * steps_per_tick
@@ -449,6 +778,23 @@ def _run_teams(
             row = frames[frame_id, min(step, n_frame_steps)]
             c_psi = math.cos(row[FR_PSI])
             s_psi = math.sin(row[FR_PSI])
+            if resilient:
+                n_fired, stop = _resilient_tick(
+                    b, k, step, t, row, c_psi, s_psi, n_fired, n_switch, st, rp, hand, actuate,
+                    advance, view, law, params, ls, nbr_ptr, nbr_idx, frames, frame_id,
+                    n_frame_steps, shapes_b, swi, swf, sw_geom[b], sw_robots[b], fire_b, dt,
+                    steps_per_tick, n_ticks, log_every, r0, log, hist, depth, buffered, trace,
+                    recv_h, recv_v, status, threshold, lat_own, lat_nbr, loss, noise, noisy,
+                    seed, feedforward, view_tick[b], view_id[b], view_ptr[b], view_idx[b],
+                    view_edge[b], view_mask[b], roster[b], radius[b], team_int[b, TI_N_STAGES],
+                    team_float[b, TF_REFORM], team_float[b, TF_AVOID_DIST],
+                    team_float[b, TF_AVOID_ACCEL], team_float[b, TF_REST : TF_REST + n_state],
+                    mcur, working, act_ptr, act_idx, act_h, act_v, ref_now, hand_now, off, tmp6,
+                    ref, hv, hv_all, body, pos, own_err, own_meas, nb_err, nb_meas, eh, ev, nu, u,
+                )  # fmt: skip
+                if stop:
+                    break
+                continue
 
             # 1. formation planning: the next switch is armed once the previous morph is over
             if n_fired < n_switch:
@@ -632,6 +978,13 @@ class EngineInputs:
     steps_per_tick: int
     n_ticks: int
     log_every: int
+    #: robots that fail or join (formationlab.failures), for teams with ``TI_RESILIENT``:
+    #: ``views`` is ``(view_tick, view_id, view_ptr, view_idx, view_edge, view_mask)``,
+    #: ``roster`` ``(B, N, 3)``, ``radius`` ``(B, N, 2)`` (the disc's, and the disc's plus
+    #: the hand point's offset from the body); None for a batch without any
+    views: tuple[np.ndarray, ...] | None = None
+    roster: np.ndarray | None = None
+    radius: np.ndarray | None = None
 
     @property
     def n_rows(self) -> int:
@@ -837,6 +1190,12 @@ def run_engine(
         log = np.empty((n_teams, r1 - r0, n, N_LOG))
     was_diverged = carry.status[:, ST_DIVERGED] > 0
     model = inp.model
+    views, roster, radius = inp.views, inp.roster, inp.radius
+    if views is None:  # nobody fails or joins: one view each, never read
+        shapes = ((n, 1), (n, 1), (1, n + 1), (1, 1), (1, 1), (1,))
+        views = tuple(np.zeros((n_teams, *shape), dtype=np.int64) for shape in shapes)
+        roster = np.zeros((n_teams, n, 3), dtype=np.int64)
+        radius = np.zeros((n_teams, n, 2))
     # A team runs on one thread: more threads than teams only spin (and cost ~8 ms per call
     # when another process holds the other core).
     threads = nb.get_num_threads()
@@ -876,6 +1235,9 @@ def run_engine(
             carry.recv_v,
             carry.status,
             carry.fire_time,
+            *(_c(a, np.int64) for a in views),
+            _c(roster, np.int64),
+            _c(radius, np.float64),
         )
     finally:
         nb.set_num_threads(threads)

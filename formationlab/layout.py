@@ -76,13 +76,19 @@ TI_SEQUENTIAL = 3
 TI_SEED = 4
 TI_FRAME = 5  # which frame table of the batch this team follows
 TI_N_SWITCH = 6
-N_TEAM_INT = 7
+TI_RESILIENT = 7  # 1: robots fail or join (formationlab.failures); the views below apply
+TI_N_STAGES = 8  # formation stages per view: shapes row of view v, stage s is v * K + s
+N_TEAM_INT = 9
 
 # team_float columns
 TF_LOSS = 0
 TF_DIVERGENCE = 1
 TF_NOISE = 2  # MAX_STATE columns: noise standard deviation per model state column
-N_TEAM_FLOAT = TF_NOISE + MAX_STATE
+TF_REST = TF_NOISE + MAX_STATE  # MAX_STATE columns: 1 kept, 0 zeroed when a robot stops dead
+TF_REFORM = TF_REST + MAX_STATE  # duration of the morph to a new view's slots [s]
+TF_AVOID_DIST = TF_REFORM + 1  # disc gap below which a robot steers round a stopped one [m]
+TF_AVOID_ACCEL = TF_REFORM + 2  # largest acceleration of that steering [m/s²]
+N_TEAM_FLOAT = TF_REFORM + 3
 
 # switch kinds
 SW_TIME = 0
@@ -109,3 +115,13 @@ ST_DIVERGED = 1
 ST_DIVERGED_AT = 2
 ST_TICKS = 3
 N_STATUS = 4
+
+# roster columns (formationlab.failures): the physics step a robot appears at, the step it
+# fails at, and how (RO_MODE: one of the MODE_* below)
+RO_APPEAR = 0
+RO_FAIL = 1
+RO_MODE = 2
+N_ROSTER = 3
+MODE_NONE = 0
+MODE_STOP = 1  # stops dead and stays, an obstacle
+MODE_VANISH = 2  # leaves the world

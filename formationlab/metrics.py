@@ -35,6 +35,7 @@ __all__ = [
     "hand_error",
     "has_nonfinite",
     "heading_error",
+    "in_formation",
     "min_separation",
     "reference_distance",
     "robot_errors",
@@ -221,6 +222,21 @@ def robot_errors(log: np.ndarray) -> np.ndarray:
         return np.hypot(err[..., 0], err[..., 1])
 
 
+def in_formation(log: np.ndarray) -> np.ndarray:
+    """``(rows, N)``: whether each robot holds a slot at each row. A robot that failed or has
+    not joined yet (:mod:`formationlab.failures`) is logged without a desired point and with
+    zero inputs; a robot of a diverged run keeps its desired point.
+
+    Examples
+    --------
+    >>> log = np.zeros((1, 2, 19)); log[0, 1, 13:19] = np.nan   # robot 2: no slot, F = 0
+    >>> in_formation(log).tolist()
+    [[True, False]]
+    """
+    log = _check_log(log)
+    return ~(np.isnan(log[:, :, _HXD]) & (log[:, :, _F] == 0.0))
+
+
 def formation_error(log: np.ndarray) -> np.ndarray:
     """Team formation error ``e(t) = sqrt(mean_i ‖h_i − h_i^d‖²)``.
 
@@ -241,8 +257,13 @@ def formation_error(log: np.ndarray) -> np.ndarray:
     [3.535534]
     """
     err = hand_error(log)
-    with np.errstate(invalid="ignore", over="ignore"):
-        return np.sqrt(np.mean(np.sum(err * err, axis=2), axis=1))
+    member = in_formation(log)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        sq = np.sum(err * err, axis=2)
+        if member.all():
+            return np.sqrt(np.mean(sq, axis=1))
+        # robots without a desired point are out of the formation (formationlab.failures)
+        return np.sqrt(np.sum(np.where(member, sq, 0.0), axis=1) / member.sum(axis=1))
 
 
 def shape_error(log: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -273,9 +294,15 @@ def shape_error(log: np.ndarray, edges: np.ndarray) -> np.ndarray:
     edges = _check_edges(edges, err.shape[1])
     if edges.shape[0] == 0:
         return np.full(err.shape[0], np.nan)
-    with np.errstate(invalid="ignore", over="ignore"):
+    member = in_formation(log)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         diff = err[:, edges[:, 0]] - err[:, edges[:, 1]]
-        return np.sqrt(np.mean(np.sum(diff * diff, axis=2), axis=1))
+        sq = np.sum(diff * diff, axis=2)
+        if member.all():
+            return np.sqrt(np.mean(sq, axis=1))
+        used = member[:, edges[:, 0]] & member[:, edges[:, 1]]  # edges between members
+        total = np.sum(np.where(used, sq, 0.0), axis=1)
+        return np.where(used.any(axis=1), np.sqrt(total / used.sum(axis=1)), np.nan)
 
 
 # --------------------------------------------------------------------------- time metrics
@@ -770,17 +797,24 @@ def _team_kernel(log, t, psi, radius, edges, pairs):
     first_bad = -1
     events = 0
     two_pi = 2.0 * np.pi
+    member = np.ones(n, dtype=np.bool_)
     for k in range(rows):
         swing = np.nan
         dt = t[k + 1] - t[k] if k + 1 < rows else 0.0
+        n_in = 0
         for i in range(n):
+            # a robot without a desired point and with zero inputs is out of the formation (it
+            # failed, or has not joined yet: formationlab.failures); e is over the others
+            member[i] = not (math.isnan(log[k, i, _HXD]) and log[k, i, _F] == 0.0)
             dx = log[k, i, _HX] - log[k, i, _HXD]
             dy = log[k, i, _HY] - log[k, i, _HYD]
             ex[i] = dx
             ey[i] = dy
-            sq[i] = dx * dx + dy * dy
-            wrapped = np.pi - _remainder(np.pi - (log[k, i, _THETA] - psi[k]), two_pi)
-            swing = _fmax(swing, abs(wrapped))
+            if member[i]:
+                sq[n_in] = dx * dx + dy * dy
+                n_in += 1
+                wrapped = np.pi - _remainder(np.pi - (log[k, i, _THETA] - psi[k]), two_pi)
+                swing = _fmax(swing, abs(wrapped))
             f, tau = log[k, i, _F], log[k, i, _TAU]
             peak_f = _fmax(peak_f, abs(f))
             peak_tau = _fmax(peak_tau, abs(tau))
@@ -794,19 +828,29 @@ def _team_kernel(log, t, psi, radius, edges, pairs):
                     turn[i] += dw
         if first_bad < 0:
             bad = 0  # no early exit, so that the loop vectorises
-            for c in range(n * cols):
-                bad |= not math.isfinite(flat[k, c])
+            if n_in == n:
+                for c in range(n * cols):
+                    bad |= not math.isfinite(flat[k, c])
+            else:
+                for i in range(n):
+                    if member[i]:
+                        for c in range(cols):
+                            bad |= not math.isfinite(log[k, i, c])
             if bad:
                 first_bad = k
-        e[k] = math.sqrt(_pairwise_sum(sq, n) / n)
+        e[k] = math.sqrt(_pairwise_sum(sq, n_in) / n_in) if n_in > 0 else np.nan
         heading[k] = swing
         if n_edges > 0:
+            used = 0
             for m in range(n_edges):
                 a, b = edges[m, 0], edges[m, 1]
-                dx = ex[a] - ex[b]
-                dy = ey[a] - ey[b]
-                sq_edges[m] = dx * dx + dy * dy
-            shape[k] = math.sqrt(_pairwise_sum(sq_edges, n_edges) / n_edges)
+                if member[a] and member[b]:
+                    dx = ex[a] - ex[b]
+                    dy = ey[a] - ey[b]
+                    sq_edges[used] = dx * dx + dy * dy
+                    used += 1
+            if used > 0:
+                shape[k] = math.sqrt(_pairwise_sum(sq_edges, used) / used)
         if pairs:
             gaps[k], starts = _row_pairs(log, k, _X, _Y, radius, touching, closest)
             events += starts

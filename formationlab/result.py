@@ -412,7 +412,8 @@ class SimulationResult:
         dict
             ``{"team": team_metrics(...), "robots": robot_metrics(...)}``, each with
             ``saturated_fraction``: the share of logged ticks whose command an actuator limit
-            cut (None when the robot model cannot tell).
+            cut (None when the robot model cannot tell); with robot failures or joins also
+            ``"failures"``: :func:`formationlab.failures.failure_report`.
         """
         own = self.thresholds
         band = own.settle_band if band is None else band
@@ -426,6 +427,10 @@ class SimulationResult:
                     None if saturated is None else float(saturated[:, k].mean())
                 )
             self._metrics[key] = {"team": self.team_metrics(band, threshold), "robots": robots}
+            if any(ev.get("set") is None for ev in self.scenario.get("events") or []):
+                from formationlab.failures import failure_report
+
+                self._metrics[key]["failures"] = failure_report(self)
         return copy.deepcopy(self._metrics[key])
 
     def team_metrics(

@@ -292,19 +292,67 @@ class Initial(_Strict):
 
 
 class Event(_Strict):
-    """A change of the running simulation: at the first control tick with ``t ≥ at``, set the
-    fields of ``set`` (dotted paths, as ``--set`` takes them) to the values given.
+    """A timed event (DESIGN §9): at the first control tick with ``t ≥ at``, either set the
+    fields of ``set`` (dotted paths, as ``--set`` takes them) to the values given, or a robot
+    fails (``robot`` + ``fails``) or joins (``robot`` + ``joins``; docs/failures.md).
 
-    Run-time fields only: the law's gains and ``law.feedforward``, ``comms.*``, ``noise.*``,
-    ``limits.*``, the robots' ``m, J, L``, the robot model's parameters, ``formation.*`` (the
-    slots change at once) and ``integration.control_period`` and
+    Run-time fields only in ``set``: the law's gains and ``law.feedforward``, ``comms.*``,
+    ``noise.*``, ``limits.*``, the robots' ``m, J, L``, the robot model's parameters,
+    ``formation.*`` (the slots change at once) and ``integration.control_period`` and
     ``metrics.divergence_threshold``. A field that would change array shapes or the time grid
     (the number of robots, the topology, ``dt``), the law or model itself, or what is fixed at
     the start (motion, world, plan, initial state, seed) is refused.
+
+    ``fails: stop`` — the robot stops dead where it is, stays there as an obstacle and sends
+    nothing more; ``fails: vanish`` — it leaves the world too. ``joins: [x, y]`` — the robot
+    (listed in ``robots``, absent until now) appears at rest at that point, heading along the
+    formation, and asks to join.
     """
 
-    at: NonNegFloat = Field(description="time [s]; the change acts at the first tick with t ≥ at")
-    set: dict[str, Any] = Field(description="dotted path → value, e.g. {law.kf: 2.0}")
+    at: NonNegFloat = Field(description="time [s]; the event acts at the first tick with t ≥ at")
+    set: dict[str, Any] | None = Field(None, description="dotted path → value, e.g. {law.kf: 2.0}")
+    robot: Annotated[int, Field(strict=True, ge=1)] | None = Field(
+        None, description="for fails/joins: the robot number"
+    )
+    fails: Literal["stop", "vanish"] | None = Field(
+        None, description="the robot fails: stops dead (an obstacle) or vanishes"
+    )
+    joins: tuple[Finite, Finite] | None = Field(
+        None, description="the robot appears at this point [m] and joins the team"
+    )
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> Event:
+        kinds = [k for k in ("set", "fails", "joins") if getattr(self, k) is not None]
+        if len(kinds) != 1:
+            raise ValueError(
+                f"event: got {kinds or 'none of set, fails, joins'}, expected exactly one of "
+                "set, fails, joins"
+            )
+        if kinds[0] == "set" and self.robot is not None:
+            raise ValueError(f"robot: got {self.robot}, expected no robot with set")
+        if kinds[0] != "set" and self.robot is None:
+            raise ValueError(f"robot: got None, expected the robot that {kinds[0][:-1]}s")
+        return self
+
+    @property
+    def kind(self) -> str:
+        """``set``, ``fails`` or ``joins``."""
+        return "set" if self.set is not None else "fails" if self.fails is not None else "joins"
+
+
+class Recovery(_Strict):
+    """How the team notices a lost robot and closes ranks (docs/failures.md). Used only when
+    an event makes a robot fail or join."""
+
+    timeout: PosFloat = Field(
+        0.5, description="silence after which a robot declares a neighbour failed [s]"
+    )
+    transition: PosFloat = Field(5.0, description="duration of the morph to the new slots [s]")
+    avoid_distance: PosFloat = Field(
+        1.0, description="gap between discs below which a robot steers round a stopped one [m]"
+    )
+    avoid_accel: PosFloat = Field(1.5, description="largest acceleration of that steering [m/s²]")
 
 
 class Metrics(_Strict):
@@ -352,7 +400,11 @@ class Scenario(_Strict):
     world: World = Field(default_factory=World, description="walls, doors, obstacles")
     plan: list[Switch] = Field(default_factory=list, description="formation switches")
     events: list[Event] = Field(
-        default_factory=list, description="timed changes of run-time fields (parameters)"
+        default_factory=list,
+        description="timed changes: run-time fields (parameters), robot failures and joins",
+    )
+    recovery: Recovery = Field(
+        default_factory=Recovery, description="failure detection and re-forming"
     )
     metrics: Metrics = Field(default_factory=Metrics, description="thresholds")
     seed: StrictInt = Field(0, ge=0, description="seed of every random draw")
@@ -607,6 +659,10 @@ def _convert(err: dict, model: type[BaseModel], prefix: tuple = ()) -> ConfigErr
         if ": got " in message and ", expected " in message:
             field, rest = message.split(": got ", 1)
             got, expected = rest.split(", expected ", 1)
+            # a model's own check names its field (or the model); say where the model is
+            where = _model_at(model, loc[len(prefix) :]) if loc else None
+            if where is not None and "." not in field:
+                field = _loc_text(loc) + (f".{field}" if field in where.model_fields else "")
             return ConfigError(field, _Raw(got), expected)
         if message.startswith(("robots: expected", "initial.states: expected")):
             field, expected = message.split(": expected ", 1)

@@ -117,6 +117,21 @@ def engine_inputs(
         sw_float[k, : len(p.sw_float)] = p.sw_float
         sw_geom[k, : len(p.sw_geom), : p.sw_geom.shape[1]] = p.sw_geom
         sw_robots[k, : len(p.sw_robots)] = p.sw_robots
+    views = roster = radius = None
+    nbr_ptr, nbr_idx = first.topology.ptr, first.topology.idx
+    if first.failures is not None:
+        if b != 1:
+            raise ValueError("a team whose robots fail or join runs alone (simulate_batch does)")
+        fp = first.failures
+        shapes = np.array(fp.shapes[None])
+        views = tuple(np.array(a[None]) for a in (fp.view_tick, fp.view_id, fp.view_ptr,
+                                                  fp.view_idx, fp.view_edge, fp.views))  # fmt: skip
+        roster = np.array(fp.roster[None])
+        hand = first.model.hand(first.robot_par, first.state0)[:, :2]
+        offset = np.hypot(*(hand - first.state0[:, :2]).T)
+        radius = np.stack([first.radius, first.radius + offset], axis=1)[None]
+        # every robot hears every robot that sends
+        nbr_ptr, nbr_idx = np.array(fp.sup_ptr), np.array(fp.sup_idx)
     return EngineInputs(
         state=np.stack([t.state0 for t in teams]),
         robot_par=np.stack([t.robot_par for t in teams]),
@@ -124,8 +139,8 @@ def engine_inputs(
         law=first.law.kernel,
         law_params=np.stack([t.law_params for t in teams]),
         law_state=np.stack([t.law_state0 for t in teams]),
-        nbr_ptr=first.topology.ptr,
-        nbr_idx=first.topology.idx,
+        nbr_ptr=nbr_ptr,
+        nbr_idx=nbr_idx,
         frames=frames,
         shapes=shapes,
         sw_int=sw_int,
@@ -138,6 +153,9 @@ def engine_inputs(
         steps_per_tick=g.steps_per_tick,
         n_ticks=g.n_ticks,
         log_every=g.log_every,
+        views=views,
+        roster=roster,
+        radius=radius,
     )
 
 
@@ -326,7 +344,19 @@ def _run_with_events(team: CompiledScenario) -> SimulationResult:
             s0 + (np.arange(r0, r1) * g.log_every - k0) * current.timing.steps_per_tick
         )
     stopped = float(out.diverged_at[0]) if out.diverged[0] else math.inf
-    event_times = [s * dt if k <= n_ticks and s * dt <= stopped else None for k, s in starts[1:]]
+    acted = iter([s * dt if k <= n_ticks and s * dt <= stopped else None for k, s in starts[1:]])
+    events = team.scenario.events
+    period = dt * g.steps_per_tick
+    event_times = []  # every event's, in time order (ties in list order)
+    for k in sorted(range(len(events)), key=lambda k: (events[k].at, k)):
+        if events[k].kind == "set":
+            event_times.append(next(acted))
+        else:
+            from formationlab.failures import event_tick
+
+            tick = event_tick(events[k].at, period)
+            event_times.append(tick * period if tick <= n_ticks and tick * period <= stopped
+                               else None)  # fmt: skip
     return _result(
         team, np.concatenate(logs, axis=0), base.frames[0], np.concatenate(row_steps), out, 0,
         event_times,
@@ -401,13 +431,13 @@ def simulate_batch(
     results: list[SimulationResult | None] = [None] * total
     done = 0
     for k, team in enumerate(teams):
-        if team.segments:  # timed events: a run of its own, in chunks
+        if team.segments or team.failures is not None:  # timed events: a run of its own
             results[k] = _run_with_events(team)
             done += 1
             if progress is not None:
                 progress(done, total)
     for members in groups.values():
-        members = [k for k in members if not teams[k].segments]
+        members = [k for k in members if not teams[k].segments and teams[k].failures is None]
         if not members:
             continue
         first = teams[members[0]]

@@ -73,7 +73,7 @@ class Wall(Strict):
     def _doors_fit(self) -> Wall:
         length = float(np.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1]))
         if length <= 0:
-            raise ValueError(f"wall end: got {list(self.end)}, expected a point ≠ start")
+            raise ValueError(f"end: got {list(self.end)}, expected a point ≠ start")
         spans = sorted((d.at - d.width / 2, d.at + d.width / 2) for d in self.doors)
         for k, (lo, hi) in enumerate(spans):
             if lo < 0 or hi > length:

@@ -539,3 +539,25 @@ def draw_contacts(ax: Axes, result: SimulationResult) -> None:
         ax.plot(pts["world"][:, 0], pts["world"][:, 1], ls="", marker="+", ms=6, mew=1.2,
                 color=DIVERGED_COLOR, zorder=8, gid="world-contact",
                 label="robot–world contact")  # fmt: skip
+
+
+def draw_robot_events(ax: Axes, result: SimulationResult) -> None:
+    """Where robots failed (a black cross on the spot, labelled ``robot i fails at t``) and
+    joined (a black plus), from the scenario's ``events`` (:mod:`formationlab.failures`)."""
+    events = [e for e in result.scenario.get("events") or [] if e.get("set") is None]
+    t = result.t
+    for e in events:
+        i = int(e["robot"]) - 1
+        k = min(int(np.searchsorted(t, float(e["at"]) - 1e-9)), len(t) - 1)
+        if e.get("fails"):
+            row = result.log[max(k - 1, 0), i]
+            marker, text = "X", f"{e['robot']} {e['fails']}s, t = {float(e['at']):g} s"
+        else:
+            row = result.log[k, i]
+            marker, text = "P", f"{e['robot']} joins, t = {float(e['at']):g} s"
+        if not np.isfinite(row[:2]).all():
+            continue
+        ax.plot([row[0]], [row[1]], ls="", marker=marker, ms=9, mfc="white", mec="black",
+                mew=1.4, zorder=9, gid="robot-event")  # fmt: skip
+        ax.annotate(text, (row[0], row[1]), xytext=(6, -12), textcoords="offset points",
+                    fontsize=8, zorder=9)  # fmt: skip

@@ -51,6 +51,7 @@ from formationlab.viz._common import (
     check_results,
     draw_contacts,
     draw_formation,
+    draw_robot_events,
     draw_world,
     figure_size,
     formation_moments,
@@ -218,6 +219,7 @@ def plot_trajectories(
         robot_discs(ax, xs, ys, th, radius, filled=filled, gid=f"robots-{gid}")
         robot_numbers(ax, xs, ys, radius, skip=stayed if row == 0 else None)
     draw_contacts(ax, result)
+    draw_robot_events(ax, result)
     if formations:
         for k, (row, text) in enumerate(formation_moments(result)):
             draw_formation(ax, result, row, text=text, below=k % 2 == 1)
