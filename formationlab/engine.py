@@ -165,6 +165,7 @@ KERNEL_SIGNATURE = types.void(
     _i8_2,  # view_mask (B, V): the robots each view holds in the team (bit r: robot r)
     _i8_3,  # roster (B, N, 3): step a robot appears at, step it fails at, how it fails
     _f8_3,  # radius (B, N, 2): disc radius, and it plus the hand's offset from the body
+    _i8_2,  # edge_draw (B, E): the number each edge of nbr_idx draws its losses under
 )
 
 
@@ -379,6 +380,17 @@ def _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _receive_drawn(edge, draw, j, k, loss, nb_err, recv_h, recv_v, seed):
+    """:func:`_receive`, its loss drawn under the number ``draw`` (a team with failures
+    receives over the complete graph; each edge of its topology keeps the plain run's draws)."""
+    if k == 0 or loss <= 0.0 or uniform(seed, LOSS, k, draw) >= loss:
+        recv_h[edge, 0] = nb_err[j, 0]
+        recv_h[edge, 1] = nb_err[j, 1]
+        recv_v[edge, 0] = nb_err[j, 2]
+        recv_v[edge, 1] = nb_err[j, 3]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _own_errors(i, own_err, eh, ev):
     eh[i, 0] = own_err[i, 0]
     eh[i, 1] = own_err[i, 1]
@@ -553,7 +565,7 @@ def _resilient_tick(
     law, params, ls, nbr_ptr, nbr_idx, frames, frame_id, n_frame_steps, shapes_b, swi, swf,
     swg, swr, fire_b, dt, steps_per_tick, n_ticks, log_every, r0, log, hist, depth, buffered,
     trace, recv_h, recv_v, status, threshold, lat_own, lat_nbr, loss, noise, noisy, seed,
-    feedforward, vt, vi, vp, vx, ve, vm, ro, radius, n_stages, reform, reach, accel, rest,
+    feedforward, vt, vi, vp, vx, ve, vm, ro, radius, draws, n_stages, reform, reach, accel, rest,
     mcur, working, act_ptr, act_idx, act_h, act_v, ref_now, hand_now, off, tmp, ref, hv,
     hv_all, body, pos, own_err, own_meas, nb_err, nb_meas, eh, ev, nu, u,
 ):  # fmt: skip
@@ -653,7 +665,7 @@ def _resilient_tick(
         for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[edge]
             if ro[j, RO_APPEAR] <= at_nbr < ro[j, RO_FAIL]:
-                _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed)
+                _receive_drawn(edge, draws[edge], j, k, loss, nb_err, recv_h, recv_v, seed)
         v = vi[i, mcur[i]]
         for q in range(vp[v, i], vp[v, i + 1]):
             act_idx[c] = vx[v, q]
@@ -702,7 +714,7 @@ def _run_teams(
     nbr_idx, frames, shapes, sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
     dt, steps_per_tick, n_ticks, log_every, k0, k1, step0, r0, log, hist_all, recv_h_all,
     recv_v_all, status, fire_time, view_tick, view_id, view_ptr, view_idx, view_edge, view_mask,
-    roster, radius,
+    roster, radius, edge_draw,
 ):  # fmt: skip
     n_teams = state.shape[0]
     n = state.shape[1]
@@ -786,7 +798,8 @@ def _run_teams(
                     steps_per_tick, n_ticks, log_every, r0, log, hist, depth, buffered, trace,
                     recv_h, recv_v, status, threshold, lat_own, lat_nbr, loss, noise, noisy,
                     seed, feedforward, view_tick[b], view_id[b], view_ptr[b], view_idx[b],
-                    view_edge[b], view_mask[b], roster[b], radius[b], team_int[b, TI_N_STAGES],
+                    view_edge[b], view_mask[b], roster[b], radius[b], edge_draw[b],
+                    team_int[b, TI_N_STAGES],
                     team_float[b, TF_REFORM], team_float[b, TF_AVOID_DIST],
                     team_float[b, TF_AVOID_ACCEL], team_float[b, TF_REST : TF_REST + n_state],
                     mcur, working, act_ptr, act_idx, act_h, act_v, ref_now, hand_now, off, tmp6,
@@ -985,6 +998,7 @@ class EngineInputs:
     views: tuple[np.ndarray, ...] | None = None
     roster: np.ndarray | None = None
     radius: np.ndarray | None = None
+    edge_draw: np.ndarray | None = None  # (B, E): the number each edge draws losses under
 
     @property
     def n_rows(self) -> int:
@@ -1196,6 +1210,9 @@ def run_engine(
         views = tuple(np.zeros((n_teams, *shape), dtype=np.int64) for shape in shapes)
         roster = np.zeros((n_teams, n, 3), dtype=np.int64)
         radius = np.zeros((n_teams, n, 2))
+    draws = inp.edge_draw
+    if draws is None:
+        draws = np.zeros((n_teams, max(1, len(inp.nbr_idx))), dtype=np.int64)
     # A team runs on one thread: more threads than teams only spin (and cost ~8 ms per call
     # when another process holds the other core).
     threads = nb.get_num_threads()
@@ -1238,6 +1255,7 @@ def run_engine(
             *(_c(a, np.int64) for a in views),
             _c(roster, np.int64),
             _c(radius, np.float64),
+            _c(draws, np.int64),
         )
     finally:
         nb.set_num_threads(threads)

@@ -194,10 +194,11 @@ def join_states(sc: Scenario, frame: np.ndarray, model: Any) -> np.ndarray:
 
 
 @nb.njit(cache=True, error_model="numpy")
-def view_neighbours(kind, i, members, adjacency, out):
+def view_neighbours(kind, i, members, base_ptr, base_idx, out):
     """Robot i's neighbours in the topology laid over ``members`` (bool per robot) → ``out``;
-    returns how many. ``kind``: 0 ring, 1 chain, 2 complete, 3 explicit (``adjacency[i, j]``:
-    j is one of i's listed neighbours; an explicit topology is not healed, only thinned).
+    returns how many. ``kind``: 0 ring, 1 chain, 2 complete, 3 explicit (the lists
+    ``base_idx[base_ptr[i]:base_ptr[i + 1]]``, in their order; an explicit topology is not
+    healed, only thinned).
 
     With every robot a member this is :func:`formationlab.comms.build_topology`'s list, in
     its order (a ring of two lists its one neighbour twice).
@@ -206,7 +207,8 @@ def view_neighbours(kind, i, members, adjacency, out):
     --------
     >>> out = np.empty(5, dtype=np.int64)
     >>> members = np.array([True, True, False, True, True])
-    >>> c = view_neighbours(0, 1, members, np.zeros((5, 5), dtype=np.bool_), out)
+    >>> none = np.zeros(6, dtype=np.int64)
+    >>> c = view_neighbours(0, 1, members, none, none, out)
     >>> out[:c].tolist()  # robot 2's ring closes over robot 3: robots 1 and 4
     [0, 3]
     """
@@ -240,8 +242,15 @@ def view_neighbours(kind, i, members, adjacency, out):
             out[count] = nxt
             count += 1
         return count
-    for j in range(n):
-        if j != i and members[j] and (kind == 2 or adjacency[i, j]):
+    if kind == 2:
+        for j in range(n):
+            if j != i and members[j]:
+                out[count] = j
+                count += 1
+        return count
+    for q in range(base_ptr[i], base_ptr[i + 1]):
+        j = base_idx[q]
+        if members[j]:
             out[count] = j
             count += 1
     return count
@@ -261,14 +270,16 @@ def _members_of(counters, i, members):
 
 @nb.njit(cache=True, error_model="numpy")
 def membership(
-    kind, adjacency, roster, initial, sup_ptr, sup_idx, n_ticks, steps_per_tick, lat_nbr, loss,
-    seed, timeout_ticks,
+    kind, base_ptr, base_idx, roster, initial, sup_ptr, sup_idx, sup_draw, n_ticks,
+    steps_per_tick, lat_nbr, loss, seed, timeout_ticks,
 ):  # fmt: skip
     """Run the membership protocol (module docstring) over ticks ``0 … n_ticks``.
 
     ``roster (N, 3)``: appear step, fail step, mode; ``initial (N,)`` the counters at the
-    start (0: in the team, 1: not yet joined); ``sup_ptr``, ``sup_idx``: the complete graph's
-    CSR, whose edge numbers are the ones the engine draws losses for.
+    start (0: in the team, 1: not yet joined); ``base_ptr``, ``base_idx``: the topology's CSR;
+    ``sup_ptr``, ``sup_idx``: the complete graph's CSR, every edge of which draws its losses
+    under the number ``sup_draw`` gives it (an edge of the topology under its own number
+    there, so that the draws are the plain run's).
 
     Returns ``(ticks, robots, masks, declared)``: one row per change of a robot's view — the
     tick it acts from, the robot and its view as a bit set (bit r: robot r + 1 is in), the
@@ -284,9 +295,10 @@ def membership(
     >>> roster[0, 1] = 10 * 10  # the physics step it fails at (10 steps a tick)
     >>> ptr = np.arange(n + 1) * (n - 1)
     >>> idx = np.array([j for i in range(n) for j in range(n) if j != i])
+    >>> none = np.zeros(n + 1, dtype=np.int64)  # a ring needs no lists
     >>> ticks, robots, masks, declared = membership(
-    ...     0, np.zeros((n, n), bool), roster, np.zeros(n, np.int64), ptr, idx, 40, 10, 0, 0.0,
-    ...     np.uint64(1), 5)
+    ...     0, none, none, roster, np.zeros(n, np.int64), ptr, idx, np.arange(len(idx)), 40, 10,
+    ...     0, 0.0, np.uint64(1), 5)
     >>> [(int(k), int(i) + 1, bin(int(m))) for k, i, m in zip(ticks, robots, masks) if k]
     [(14, 2, '0b1110'), (14, 4, '0b1110'), (15, 3, '0b1110')]
     >>> declared[:, 0].tolist()  # robots 2 and 4 (its neighbours) declared it; 3 was told
@@ -313,7 +325,7 @@ def membership(
     out_mask = []
     for i in range(n):  # who each robot listens to at the start
         _members_of(counters, i, members)
-        c = view_neighbours(kind, i, members, adjacency, nbrs)
+        c = view_neighbours(kind, i, members, base_ptr, base_idx, nbrs)
         for q in range(c):
             was_nbr[i, nbrs[q]] = True
     for k in range(n_ticks + 1):
@@ -327,7 +339,7 @@ def membership(
                 for j in range(n):
                     heard[i, j] = k
             _members_of(counters, i, members)
-            c = view_neighbours(kind, i, members, adjacency, nbrs)
+            c = view_neighbours(kind, i, members, base_ptr, base_idx, nbrs)
             is_nbr[:] = False
             for q in range(c):
                 is_nbr[nbrs[q]] = True
@@ -341,7 +353,7 @@ def membership(
                 j = sup_idx[e]
                 if not (roster[j, RO_APPEAR] <= at < roster[j, RO_FAIL]):
                     continue
-                if k > 0 and loss > 0.0 and uniform(seed, LOSS, k, e) < loss:
+                if k > 0 and loss > 0.0 and uniform(seed, LOSS, k, sup_draw[e]) < loss:
                     continue
                 theirs = hist[sent % depth, j]
                 accept = is_nbr[j]
@@ -350,7 +362,7 @@ def membership(
                     for r in range(n):
                         trial[r] = members[r]
                     trial[j] = True
-                    c2 = view_neighbours(kind, j, trial, adjacency, other)
+                    c2 = view_neighbours(kind, j, trial, base_ptr, base_idx, other)
                     for q in range(c2):
                         if other[q] == i:
                             accept = True
@@ -421,6 +433,7 @@ class FailurePlan:
     view_edge: np.ndarray  # (V, E_max): the complete graph's edge of each
     sup_ptr: np.ndarray  # (N + 1,) the complete graph
     sup_idx: np.ndarray
+    sup_draw: np.ndarray  # (E,) the number each complete-graph edge draws its losses under
     declared: np.ndarray  # (N, N) first tick i declared j failed, -1 never
     changes: tuple[tuple[int, int, int], ...] = field(default=())  # (tick, robot, view)
 
@@ -526,14 +539,20 @@ def failure_plan(sc: Scenario, timing: Any, topology: Any, base_shapes: tuple, f
             roster[e.robot, RO_FAIL] = e.tick * p
             roster[e.robot, RO_MODE] = MODE_STOP if e.mode == "stop" else MODE_VANISH
     kind = _TOPOLOGY_KIND.get(sc.topology, _EXPLICIT) if isinstance(sc.topology, str) else _EXPLICIT
-    adjacency = np.zeros((n, n), dtype=np.bool_)
-    for i in range(n):
-        adjacency[i, topology.idx[topology.ptr[i] : topology.ptr[i + 1]]] = True
+    base_ptr = np.ascontiguousarray(topology.ptr, dtype=np.int64)
+    base_idx = np.ascontiguousarray(topology.idx, dtype=np.int64)
     sup_ptr = np.arange(n + 1, dtype=np.int64) * (n - 1)
     sup_idx = np.array([j for i in range(n) for j in range(n) if j != i], dtype=np.int64)
+    # each edge of the complete graph draws its losses under the topology's number for it
+    # (the first, for a pair listed twice), the others under numbers of their own
+    sup_draw = len(base_idx) + np.arange(len(sup_idx), dtype=np.int64)
+    for i in range(n):
+        for q in range(base_ptr[i + 1] - 1, base_ptr[i] - 1, -1):
+            j = int(base_idx[q])
+            sup_draw[sup_ptr[i] + (j if j < i else j - 1)] = q
     timeout_ticks = max(1, round(sc.recovery.timeout / sc.integration.control_period))
     ticks, robots, masks, declared = membership(
-        kind, adjacency, roster, initial, sup_ptr, sup_idx, timing.n_ticks, p,
+        kind, base_ptr, base_idx, roster, initial, sup_ptr, sup_idx, sup_draw, timing.n_ticks, p,
         timing.latency_neighbour_steps, float(sc.comms.loss), np.uint64(seed), timeout_ticks,
     )  # fmt: skip
 
@@ -593,7 +612,7 @@ def failure_plan(sc: Scenario, timing: Any, topology: Any, base_shapes: tuple, f
     lists = []
     for mask in views.tolist():
         members[:] = [bool(mask >> r & 1) for r in range(n)]
-        lists.append([out[: view_neighbours(kind, i, members, adjacency, out)].tolist()
+        lists.append([out[: view_neighbours(kind, i, members, base_ptr, base_idx, out)].tolist()
                       if members[i] else [] for i in range(n)])  # fmt: skip
     e_max = max(1, max(sum(len(x) for x in rows) for rows in lists))
     view_ptr = np.zeros((len(views), n + 1), dtype=np.int64)
@@ -609,12 +628,13 @@ def failure_plan(sc: Scenario, timing: Any, topology: Any, base_shapes: tuple, f
                 c += 1
         view_ptr[v, n] = c
     for arr in (roster, views, view_tick, view_id, shapes, view_ptr, view_idx, view_edge,
-                sup_ptr, sup_idx, declared):  # fmt: skip
+                sup_ptr, sup_idx, sup_draw, declared):  # fmt: skip
         arr.setflags(write=False)
     return FailurePlan(
         events=tuple(events), roster=roster, views=views, view_tick=view_tick, view_id=view_id,
         shapes=shapes, view_ptr=view_ptr, view_idx=view_idx, view_edge=view_edge,
-        sup_ptr=sup_ptr, sup_idx=sup_idx, declared=declared, changes=tuple(changes),
+        sup_ptr=sup_ptr, sup_idx=sup_idx, sup_draw=sup_draw, declared=declared,
+        changes=tuple(changes),
     )  # fmt: skip
 
 

@@ -117,7 +117,7 @@ def engine_inputs(
         sw_float[k, : len(p.sw_float)] = p.sw_float
         sw_geom[k, : len(p.sw_geom), : p.sw_geom.shape[1]] = p.sw_geom
         sw_robots[k, : len(p.sw_robots)] = p.sw_robots
-    views = roster = radius = None
+    views = roster = radius = edge_draw = None
     nbr_ptr, nbr_idx = first.topology.ptr, first.topology.idx
     if first.failures is not None:
         if b != 1:
@@ -132,6 +132,7 @@ def engine_inputs(
         radius = np.stack([first.radius, first.radius + offset], axis=1)[None]
         # every robot hears every robot that sends
         nbr_ptr, nbr_idx = np.array(fp.sup_ptr), np.array(fp.sup_idx)
+        edge_draw = np.array(fp.sup_draw[None])
     return EngineInputs(
         state=np.stack([t.state0 for t in teams]),
         robot_par=np.stack([t.robot_par for t in teams]),
@@ -156,6 +157,7 @@ def engine_inputs(
         views=views,
         roster=roster,
         radius=radius,
+        edge_draw=edge_draw,
     )
 
 

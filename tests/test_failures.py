@@ -88,10 +88,11 @@ def test_a_robot_without_a_link_to_the_failed_one_learns_only_through_its_neighb
 def test_the_ring_closes_over_the_gap():
     members = np.array([True, True, False, True, True])
     out = np.empty(5, dtype=np.int64)
-    lists = [sorted(out[: view_neighbours(0, i, members, np.zeros((5, 5), bool), out)])
+    none = np.zeros(6, dtype=np.int64)
+    lists = [sorted(out[: view_neighbours(0, i, members, none, none, out)])
              for i in range(5) if members[i]]  # fmt: skip
     assert lists == [[1, 4], [0, 3], [1, 4], [0, 3]]
-    chain = [sorted(out[: view_neighbours(1, i, members, np.zeros((5, 5), bool), out)])
+    chain = [sorted(out[: view_neighbours(1, i, members, none, none, out)])
              for i in range(5) if members[i]]  # fmt: skip
     assert chain == [[1], [0, 3], [1, 4], [3]]
     plan = _scenario(events=[{"at": 5.0, "robot": 3, "fails": "stop"}]).compile().failures
@@ -119,16 +120,22 @@ def test_the_new_slots_move_the_team_least():
 # --------------------------------------------------------------------------- the engine
 
 
-def test_a_run_where_nobody_fails_in_time_equals_the_plain_run_bit_for_bit():
-    plain = fl.simulate(_scenario(noise={"position": 0.01}))
-    late = fl.simulate(_scenario(events=[{"at": 999.0, "robot": 2, "fails": "stop"}],
-                                 noise={"position": 0.01}))  # fmt: skip
+@pytest.mark.parametrize(
+    "topology", ["ring", "chain", "complete", [[3, 2], [1], [5, 1], [3], [4, 1]]]
+)
+def test_a_run_where_nobody_fails_in_time_equals_the_plain_run_bit_for_bit(topology):
+    """With noise, 30 % loss and latency: every topology edge keeps its loss draws."""
+    noisy = {"noise": {"position": 0.01}, "comms": {"loss": 0.3, "latency_neighbour": 0.02},
+             "topology": topology}  # fmt: skip
+    plain = fl.simulate(_scenario(**noisy))
+    late = fl.simulate(_scenario(events=[{"at": 999.0, "robot": 2, "fails": "stop"}], **noisy))
     assert np.array_equal(plain.log, late.log)
 
 
 def test_until_the_failure_the_run_is_the_plain_run():
-    plain = fl.simulate(_scenario())
-    failed = fl.simulate(_scenario(events=[{"at": 20.0, "robot": 4, "fails": "stop"}]))
+    plain = fl.simulate(_scenario(comms={"loss": 0.2}))
+    failed = fl.simulate(_scenario(events=[{"at": 20.0, "robot": 4, "fails": "stop"}],
+                                   comms={"loss": 0.2}))  # fmt: skip
     assert np.array_equal(plain.log[:2000], failed.log[:2000])
     assert not np.array_equal(plain.log[2001:2100], failed.log[2001:2100])
 
