@@ -24,6 +24,7 @@ from pydantic import (
     PrivateAttr,
     ValidationError,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -334,6 +335,11 @@ class Event(_Strict):
         if kinds[0] != "set" and self.robot is None:
             raise ValueError(f"robot: got None, expected the robot that {kinds[0][:-1]}s")
         return self
+
+    @model_serializer(mode="wrap")
+    def _only_given(self, handler: Any) -> dict[str, Any]:
+        # an event is written with its own keys: {at, set} or {at, robot, fails|joins}
+        return {k: v for k, v in handler(self).items() if v is not None}
 
     @property
     def kind(self) -> str:

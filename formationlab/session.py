@@ -139,9 +139,10 @@ class Session:
     def _load(self, scenario: Scenario) -> None:
         from formationlab.simulation import engine_inputs
 
-        if scenario.events:  # the session records its own
+        if any(e.kind == "set" for e in scenario.events):  # the session records its own
             data = scenario.resolved()
-            data["events"] = []
+            # robot failures and joins stay: they are the run's, not changes of parameters
+            data["events"] = [e for e in data["events"] if e.get("set") is None]
             data["law"].pop("P", None)
             scenario = parse_scenario(data, previous=scenario.compile())
         self._base: CompiledScenario = scenario.compile()
@@ -285,6 +286,63 @@ class Session:
             self._events.append({"at": at, "set": {norm: value}})
         return Change(norm, value, at, False)
 
+    def fail(self, robot: int, how: str = "stop") -> Change:
+        """Make ``robot`` (1-based) fail at the next control tick: ``stop`` (it stops dead and
+        stays, an obstacle) or ``vanish`` (docs/failures.md). The others find out from the
+        messages that stop arriving and close ranks.
+
+        The failure is recorded as a timed event like a change. A team whose robots can fail
+        hears over the complete graph, so the session runs again from t = 0 with the failure
+        in its scenario and every change so far at its tick, up to now: the same rows as
+        before (bit for bit; a run with failures equals the plain run until the first), then
+        the failure. A bad robot number raises the scenario's ConfigError and changes
+        nothing.
+
+        Examples
+        --------
+        >>> s = Session("wedge-forward")
+        >>> _ = s.advance(500)
+        >>> before = s.logged().log.copy()
+        >>> s.fail(3).at, s.tick
+        (5.0, 500)
+        >>> bool(np.array_equal(s.logged().log, before))  # what ran stays what it was
+        True
+        >>> _ = s.advance(200)
+        >>> [e for e in s.scenario_data()["events"] if "fails" in e]
+        [{'at': 5.0, 'robot': 3, 'fails': 'stop'}]
+        """
+        if self.finished:
+            raise ConfigError("robot", robot, "a session still running (reset to start again)")
+        at, tick = self.time, self.tick
+        base = self._base.scenario.resolved()
+        base["law"].pop("P", None)
+        base["events"] = [*base["events"], {"at": at, "robot": robot, "fails": how}]
+        loaded = parse_scenario(base)  # the robot, the mode, the team left: checked here
+        changes = [dict(e) for e in self._events]
+        if changes:  # the same changes on the new team (comms.* cannot change with failures)
+            data = loaded.resolved()
+            data["law"].pop("P", None)
+            data["events"] = [*data["events"], *changes]
+            parse_scenario(data).compile()
+        pins = self.pins
+        self._load(loaded)
+        self.pins = pins
+        for change in changes:
+            ahead = self._ticks_to(change["at"])
+            if ahead > 0:
+                self.advance(ahead)
+            for path, value in change["set"].items():
+                self.set(path, value)
+        if tick > self.tick:
+            self.advance(tick - self.tick)
+        return Change(f"robots[{robot}]", f"fails: {how}", at, False)
+
+    def _ticks_to(self, at: float) -> int:
+        """Control ticks from now to the one at time ``at`` (the period in force holds until
+        the next change)."""
+        g = self._current.timing
+        return max(0, round((at - self.time) / (g.dt * g.steps_per_tick)))
+
     def verdict(self) -> Any:
         """The linear model's prediction for the setting in force
         (:func:`formationlab.analysis.predict`: verdict, decay rate, which factor is to blame)."""
@@ -303,7 +361,7 @@ class Session:
         log = np.concatenate(self._logs, axis=0)
         steps = np.concatenate(self._row_steps)
         team = parse_scenario(self.scenario_data(), previous=self._base).compile()
-        times = [e["at"] for e in self._events]
+        times = [e["at"] for e in self.scenario_data()["events"]]
         return _result(team, log, self._frames[0], steps, self._out, 0, times)
 
     def scenario_data(self) -> dict[str, Any]:
@@ -311,7 +369,9 @@ class Session:
         (``formationlab run`` of it reproduces the session's trajectory)."""
         data = self._base.scenario.resolved()
         data["law"].pop("P", None)
+        failures = [e for e in data["events"] if e.get("set") is None]
         data["events"] = [{"at": e["at"], "set": dict(e["set"])} for e in self._events]
+        data["events"] = sorted([*failures, *data["events"]], key=lambda e: e["at"])
         return data
 
     def pin(self, label: str | None = None) -> Pin:

@@ -439,3 +439,20 @@ def test_the_predictor_process_ends_with_the_server(tmp_path, how):
         getattr(proc, how)()
         proc.wait(20)
     _wait(lambda: not any(Path(f"/proc/{c}").exists() for c in children), timeout=10, every=0.1)
+
+
+def test_a_robot_knocked_out_on_the_page_stops_and_the_team_goes_on(server, page):
+    _open(page, server["url"])
+    _set(page, "fl-speed", "10×")
+    _click(page, "fl-play")
+    _wait(lambda: _sim_time(page) > 2.0)
+    _click(page, "fl-fail-stop")  # the last robot (5) by default
+    _wait(lambda: "robot 5 stops at t = " in _text(page, "fl-message"))
+    stopped = _sim_time(page)
+    _wait(lambda: _sim_time(page) > stopped + 3.0)
+    # the frames drawn now come after the failure (their "gen" column counts it)
+    slots = "for (const d of Bokeh.documents) for (const m of d.all_models) if (m.type === "
+    _wait(lambda: page.execute_script(slots + "'ColumnDataSource' && m.data && 'gen' in m.data)"
+                                      " return m.data.gen[0] >= 1; return false;"))  # fmt: skip
+    assert "diverged" not in _text(page, "fl-status")
+    assert _severe(page) == []

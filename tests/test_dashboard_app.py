@@ -154,3 +154,21 @@ def test_a_diverged_run_shows_where_it_stopped_and_a_change_then_runs_it_again(t
     app.change("law.kf", 1.0)
     assert "the run had ended: restarted at t = 0 with law.kf = 1.0" in app.message.object
     assert app.session.tick == 0 and app.session.scenario.comms.latency_own == 0.25
+
+
+def test_knocking_out_a_robot_keeps_what_ran_and_the_others_close_ranks(tmp_path):
+    app = DashboardApp("wedge-forward", workdir=tmp_path)
+    assert app.victim.options == [1, 2, 3, 4, 5] and app.victim.value == 5
+    app._take(app.session.advance(1000))
+    shown = app.session.logged().log.copy()
+    app.fail(3, "stop")
+    assert "robot 3 stops at t = 10 s: the others find out from its silence" in app.message.object
+    assert np.array_equal(app.session.logged().log, shown)
+    app.step()
+    assert app.robot_src.data["gen"][0] == 1  # the frame after it knows of the failure
+    app._take(app.session.advance(1500))
+    (row,) = app.session.result().metrics()["failures"]
+    assert row["robot"] == 3 and row["time_to_reform_s"] < 9.0 and row["min_separation_m"] > 0
+    app.fail(3, "vanish")  # a robot fails once: said on the page, nothing changes
+    assert "error: events[2].robot" in app.message.object
+    assert len(app.session.scenario_data()["events"]) == 1

@@ -279,3 +279,30 @@ def test_the_cli_refuses_a_bad_failure_in_one_line_and_writes_nothing(tmp_path):
     lines = [x for x in proc.stderr.strip().splitlines() if x.strip()]
     assert len(lines) == 1 and "events[1].robot" in lines[0] and "7" in lines[0]
     assert not out.exists()
+
+
+# --------------------------------------------------------------------------- the live session
+
+
+def test_a_robot_knocked_out_in_a_session_reruns_bit_for_bit_from_the_saved_scenario(tmp_path):
+    from formationlab.session import Session
+
+    s = Session(_scenario(comms={"loss": 0.1}))
+    s.advance(400)
+    s.set("law.kf", 0.8)
+    s.advance(600)
+    before = s.logged().log.copy()
+    change = s.fail(2)
+    assert change.at == pytest.approx(10.0) and s.tick == 1000
+    assert np.array_equal(s.logged().log, before)  # what ran is what it was
+    s.advance(1500)
+    with pytest.raises(ConfigError, match="events"):
+        s.fail(2)  # a robot fails once
+    s.advance(5000)
+    assert s.finished
+    data = s.scenario_data()
+    assert [("fails" in e, e["at"]) for e in data["events"]] == [(False, 4.0), (True, 10.0)]
+    rerun = fl.simulate(fl.parse_scenario(data))
+    assert np.array_equal(rerun.log, s.logged().log, equal_nan=True)
+    (row,) = s.result().metrics()["failures"]
+    assert row["robot"] == 2 and row["time_to_reform_s"] <= REFORM_WITHIN_S

@@ -229,6 +229,13 @@ class DashboardApp:
             label="report.html",
             css_classes=["fl-save-report"],
         )
+        # knock a robot out: the others find out from its silence (docs/failures.md)
+        self.victim = _Select(label="robot", options=[1], value=1, css_classes=["fl-victim"],
+                              width=80)  # fmt: skip
+        stop_it = pn.widgets.Button(label="stop it", css_classes=["fl-fail-stop"])
+        remove_it = pn.widgets.Button(label="remove it", css_classes=["fl-fail-vanish"])
+        stop_it.on_click(lambda _: self.fail(int(self.victim.value), "stop"))
+        remove_it.on_click(lambda _: self.fail(int(self.victim.value), "vanish"))
         # one tab per scenario section, built when first shown (a page of ~40 inputs takes
         # the browser half a second to lay out)
         self.controls_box = pn.Tabs(
@@ -248,6 +255,8 @@ class DashboardApp:
             self.yaml_error,
             pn.Row(pin, save),
             pn.Row(traj, report),
+            pn.pane.Markdown("### a robot fails"),
+            pn.Row(self.victim, stop_it, remove_it),
             pn.pane.Markdown("### parameters"),
             self.controls_box,
             width=420,
@@ -271,6 +280,9 @@ class DashboardApp:
         active = self.controls_box.active
         self.controls_box[:] = [(name, pn.Column(*widgets)) for name, widgets in sections.items()]
         self.controls_box.active = min(active, len(sections) - 1)
+        robots = list(range(1, self.session.loaded.n_robots + 1))
+        self.victim.options = robots
+        self.victim.value = robots[-1]
         self.plots[:] = self._figures()
         self._show_verdict(at_once=True)  # nothing moves yet: no frame to stall
         self._show_status()
@@ -525,6 +537,22 @@ class DashboardApp:
                 self.play()
         else:
             self._show_verdict()
+
+    def fail(self, robot: int, how: str) -> None:
+        """A robot fails at the next tick (``stop`` or ``vanish``, Session.fail); the run
+        goes on, the others close ranks once they notice."""
+        try:
+            change = self.session.fail(robot, how)
+        except FormationLabError as exc:
+            self._error(str(exc))
+            LOG.info("rejected a failure: %s", exc)
+            return
+        self._changes += 1
+        verb = "stops" if how == "stop" else "vanishes"
+        if self._stream is not None:
+            self._stream.note(self.session, f"robot {robot} {verb} (t = {change.at:g} s)")
+        self._error(f"robot {robot} {verb} at t = {change.at:g} s: the others find out from "
+                    "its silence", "info")  # fmt: skip
 
     # ----------------------------------------------------------------------- frames
 
