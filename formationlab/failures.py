@@ -460,12 +460,12 @@ class FailurePlan:
         return out
 
 
-def _assign(old: np.ndarray, new: np.ndarray) -> np.ndarray:
+def _assign(old: np.ndarray, new: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """Permutation p moving ``old[a]`` to ``new[p[a]]`` least (sum of squared distances),
-    after the new shape's centroid is put on the old one's."""
+    after the new shape's centroid is put on ``centre``."""
     from scipy.optimize import linear_sum_assignment
 
-    shifted = new - new.mean(axis=0) + old.mean(axis=0)
+    shifted = new - new.mean(axis=0) + centre
     cost = ((old[:, None, :] - shifted[None, :, :]) ** 2).sum(axis=2)
     rows, cols = linear_sum_assignment(cost)
     perm = np.empty(len(old), dtype=np.int64)
@@ -580,12 +580,15 @@ def failure_plan(sc: Scenario, timing: Any, topology: Any, base_shapes: tuple, f
             up_mask = parent[mask] if parent[mask] in slots else start_mask
             event = next((e.event for e in events if (mask ^ up_mask) >> e.robot & 1), None)
             new = _stage_shapes(sc, len(ids), event)
-            perm = _assign(up[0][ids], new[0])
+            # the formation stays where the robots that were in it are (a newcomer is not
+            # one of them: it moves to the free slot nearest to it)
+            stay = [r for r in ids if up_mask >> r & 1] or ids
+            perm = _assign(up[0][ids], new[0], up[0][stay].mean(axis=0))
             own = []
             for s in range(stages):
                 target = np.zeros((n, 2))
                 moved = new[s][perm]
-                target[ids] = moved - moved.mean(axis=0) + up[s][ids].mean(axis=0)
+                target[ids] = moved - moved.mean(axis=0) + up[s][stay].mean(axis=0)
                 others = [r for r in range(n) if r not in ids]
                 target[others] = up[s][others]
                 own.append(target)
