@@ -1157,6 +1157,16 @@ def _mark_unwritten(log, status, was_diverged, r0, inp) -> None:
                 log[b, row, :, LOG_F : LOG_NU + 2] = np.nan
 
 
+@functools.lru_cache(maxsize=16)
+def _no_failures(n_teams: int, n: int, n_edges: int) -> tuple:
+    """The failure arrays of a batch in which nobody fails or joins (never read by the
+    kernel; made once per batch shape: a live session calls the kernel every frame)."""
+    shapes = ((n, 1), (n, 1), (1, n + 1), (1, 1), (1, 1), (1,))
+    views = tuple(np.zeros((n_teams, *shape), dtype=np.int64) for shape in shapes)
+    roster = np.zeros((n_teams, n, 3), dtype=np.int64)
+    return views, roster, np.zeros((n_teams, n, 2)), np.zeros((n_teams, n_edges), dtype=np.int64)
+
+
 def run_engine(
     inp: EngineInputs,
     log: np.ndarray | None = None,
@@ -1204,15 +1214,9 @@ def run_engine(
         log = np.empty((n_teams, r1 - r0, n, N_LOG))
     was_diverged = carry.status[:, ST_DIVERGED] > 0
     model = inp.model
-    views, roster, radius = inp.views, inp.roster, inp.radius
+    views, roster, radius, draws = inp.views, inp.roster, inp.radius, inp.edge_draw
     if views is None:  # nobody fails or joins: one view each, never read
-        shapes = ((n, 1), (n, 1), (1, n + 1), (1, 1), (1, 1), (1,))
-        views = tuple(np.zeros((n_teams, *shape), dtype=np.int64) for shape in shapes)
-        roster = np.zeros((n_teams, n, 3), dtype=np.int64)
-        radius = np.zeros((n_teams, n, 2))
-    draws = inp.edge_draw
-    if draws is None:
-        draws = np.zeros((n_teams, max(1, len(inp.nbr_idx))), dtype=np.int64)
+        views, roster, radius, draws = _no_failures(n_teams, n, max(1, len(inp.nbr_idx)))
     # A team runs on one thread: more threads than teams only spin (and cost ~8 ms per call
     # when another process holds the other core).
     threads = nb.get_num_threads()
