@@ -628,7 +628,15 @@ def _resilient_tick(
                 log[b, r, i, LOG_HAND + q] = hand_now[i, q] if shown else nan
             for q in range(6):
                 log[b, r, i, LOG_DESIRED + q] = ref_now[i, q]
-        if working[i]:
+        if working[i] and lat_own == 0 and not noisy:
+            # what it measures of itself is its true state now: no call for it
+            for c in range(n_state):
+                own_meas[i, c] = st[i, c]
+            own_err[i, 0] = hand_now[i, 0] - ref_now[i, 0]
+            own_err[i, 1] = hand_now[i, 1] - ref_now[i, 1]
+            own_err[i, 2] = hand_now[i, 2] - (ref_now[i, 2] if feedforward else 0.0)
+            own_err[i, 3] = hand_now[i, 3] - (ref_now[i, 3] if feedforward else 0.0)
+        elif working[i]:
             _view_sample(
                 i, max(step - lat_own, 0), step, mcur[i], noisy, feedforward, hist, depth, rp,
                 hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,

@@ -460,7 +460,12 @@ def run_events(result: SimulationResult) -> list[RunEvent]:
         if acted is None:
             continue
         item = timed[k]
-        text = f"event {k + 1} acted: set {_setting_text(item.get('set') or {})}"
+        if item.get("fails"):
+            text = f"event {k + 1} acted: robot {item['robot']} fails ({item['fails']})"
+        elif item.get("joins") is not None:
+            text = f"event {k + 1} acted: robot {item['robot']} joins at {list(item['joins'])}"
+        else:
+            text = f"event {k + 1} acted: set {_setting_text(item.get('set') or {})}"
         events.append(RunEvent(acted, "Info", "formationlab.events", text))
     if result.clearance is not None:
         inside = result.clearance < 0
