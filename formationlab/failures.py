@@ -579,7 +579,17 @@ def failure_plan(sc: Scenario, timing: Any, topology: Any, base_shapes: tuple, f
             up = slots[parent[mask]] if parent[mask] in slots else slots[start_mask]
             up_mask = parent[mask] if parent[mask] in slots else start_mask
             event = next((e.event for e in events if (mask ^ up_mask) >> e.robot & 1), None)
-            new = _stage_shapes(sc, len(ids), event)
+            try:
+                new = _stage_shapes(sc, len(ids), event)
+            except ConfigError:
+                if any(not up_mask >> r & 1 for r in ids):
+                    raise  # a newcomer needs a slot of its own
+                # too few robots left for the shape (one robot, a diamond of three): the
+                # ones left keep the slots they had
+                slots[mask] = up
+                for s in range(stages):
+                    shapes[v * stages + s] = up[s]
+                continue
             # the formation stays where the robots that were in it are (a newcomer is not
             # one of them: it moves to the free slot nearest to it)
             stay = [r for r in ids if up_mask >> r & 1] or ids

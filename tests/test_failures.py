@@ -306,3 +306,15 @@ def test_a_robot_knocked_out_in_a_session_reruns_bit_for_bit_from_the_saved_scen
     assert np.array_equal(rerun.log, s.logged().log, equal_nan=True)
     (row,) = s.result().metrics()["failures"]
     assert row["robot"] == 2 and row["time_to_reform_s"] <= REFORM_WITHIN_S
+
+
+def test_too_few_robots_left_for_the_shape_keep_their_slots():
+    sc = fl.parse_scenario({"robots": {"count": 2}, "integration": {"duration": 12.0},
+                            "motion": {"kind": "constant_velocity", "velocity": [0.5, 0.0]},
+                            "events": [{"at": 2.0, "robot": 2, "fails": "stop"}]})  # fmt: skip
+    c = sc.compile()
+    plan = c.failures
+    assert np.array_equal(plan.shapes[1, 0], c.shapes[0][0])  # robot 1's slot as it was
+    res = fl.simulate(sc)
+    (row,) = _check_recovered(res)
+    assert row["time_to_reform_s"] <= REFORM_WITHIN_S
