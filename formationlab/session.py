@@ -133,6 +133,7 @@ class Session:
 
         self.pins: list[Pin] = []
         self._load(to_scenario(scenario))
+        self._origin = self._base.scenario  # what reset() goes back to
 
     # ----------------------------------------------------------------------- state
 
@@ -246,8 +247,9 @@ class Session:
         return Chunk(steps * g.dt, log, frame)
 
     def reset(self) -> None:
-        """Back to t = 0 with the scenario as loaded (the changes and the run are dropped)."""
-        self._load(self._base.scenario)
+        """Back to t = 0 with the scenario as loaded (the changes, the failures made with
+        :meth:`fail` and the run are dropped)."""
+        self._load(self._origin)
 
     # ----------------------------------------------------------------------- changes
 
@@ -270,6 +272,7 @@ class Session:
             data["law"].pop("P", None)
             restarted = parse_scenario(data).with_overrides({norm: value})
             self._load(restarted)
+            self._origin = self._base.scenario
             return Change(norm, value, 0.0, True)
         new = self._current.scenario.with_overrides({norm: value}).compile()
         if self._need(new) > self._capacity:

@@ -306,6 +306,8 @@ def test_a_robot_knocked_out_in_a_session_reruns_bit_for_bit_from_the_saved_scen
     assert np.array_equal(rerun.log, s.logged().log, equal_nan=True)
     (row,) = s.result().metrics()["failures"]
     assert row["robot"] == 2 and row["time_to_reform_s"] <= REFORM_WITHIN_S
+    s.reset()  # back to the scenario as loaded: the failure was a change, it goes too
+    assert s.tick == 0 and s.scenario_data()["events"] == []
 
 
 def test_too_few_robots_left_for_the_shape_keep_their_slots():
