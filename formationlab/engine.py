@@ -275,12 +275,19 @@ def _point_segments_distance(px, py, geom, n_geom):
 
 @nb.njit(cache=True, error_model="numpy")
 def _trigger_met(s, t, pos, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
+    """Whether switch s's trigger holds at time t for the robots at ``pos``."""
+    return _trigger_holds(s, t, pos, sw_robots_b[s], sw_int_b, sw_float_b, sw_geom_b)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _trigger_holds(s, t, pos, robots, sw_int_b, sw_float_b, sw_geom_b):
+    """Switch s's trigger tested on the robots k with ``robots[k]`` set."""
     kind = sw_int_b[s, SI_KIND]
     if kind == SW_TIME:
         return t >= sw_float_b[s, SF_TIME]
     radius = sw_float_b[s, SF_RADIUS]
     for k in range(pos.shape[0]):
-        if sw_robots_b[s, k] == 0:
+        if robots[k] == 0:
             continue
         if kind == SW_NEAR:
             d = _point_segments_distance(pos[k, 0], pos[k, 1], sw_geom_b[s], sw_int_b[s, SI_NGEOM])
@@ -324,16 +331,8 @@ def _store_measurement(hist, slot, i, state, noise, noisy, seed, at):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _sample(
-    j, at, now, noisy, feedforward, hist, depth, rp, hand, st, hand_now, ref_now, frames,
-    frame_id, n_frame_steps, dt, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off, ref,
-    hv_all, hv, err, meas,
-):  # fmt: skip
-    """Robot j's measurement at physics step ``at`` → its state meas[j] and errors err[j].
-
-    Samples from before t = 0 are the initial measurement. With feed-forward off the velocity
-    part is the absolute hand velocity (the literal paper form).
-    """
+def _measure(j, at, now, noisy, hist, depth, rp, hand, st, hand_now, hv_all, hv, meas):
+    """Robot j's sensors at physics step ``at`` → its state meas[j] and hand point hv."""
     if at == now and not noisy:
         # the measurement is the true state at this tick: reuse what the tick computed
         for c in range(st.shape[1]):
@@ -347,13 +346,12 @@ def _sample(
         hand(rp, meas, j, j + 1, hv_all)
         for q in range(4):
             hv[q] = hv_all[j, q]
-    if at == now:
-        for q in range(4):
-            ref[q] = ref_now[j, q]
-    else:
-        row = frames[frame_id, min(at, n_frame_steps)]
-        _offset_at(at * dt, j, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off)
-        _desired(row, math.cos(row[FR_PSI]), math.sin(row[FR_PSI]), off, ref)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _errors(j, hv, ref, feedforward, err):
+    """Robot j's errors from its measured hand point and its reference → err[j]. With
+    feed-forward off the velocity part is the absolute hand velocity (the literal paper form)."""
     err[j, 0] = hv[0] - ref[0]
     err[j, 1] = hv[1] - ref[1]
     if feedforward:
@@ -362,6 +360,27 @@ def _sample(
     else:
         err[j, 2] = hv[2]
         err[j, 3] = hv[3]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _sample(
+    j, at, now, noisy, feedforward, hist, depth, rp, hand, st, hand_now, ref_now, frames,
+    frame_id, n_frame_steps, dt, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off, ref,
+    hv_all, hv, err, meas,
+):  # fmt: skip
+    """Robot j's measurement at physics step ``at`` → its state meas[j] and errors err[j].
+
+    Samples from before t = 0 are the initial measurement.
+    """
+    _measure(j, at, now, noisy, hist, depth, rp, hand, st, hand_now, hv_all, hv, meas)
+    if at == now:
+        for q in range(4):
+            ref[q] = ref_now[j, q]
+    else:
+        row = frames[frame_id, min(at, n_frame_steps)]
+        _offset_at(at * dt, j, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, off)
+        _desired(row, math.cos(row[FR_PSI]), math.sin(row[FR_PSI]), off, ref)
+    _errors(j, hv, ref, feedforward, err)
 
 
 #: Robots per block in the synchronous law/actuate/integrate pass (fits the L1/L2 caches).
@@ -450,18 +469,7 @@ def _view_sample(
 ):  # fmt: skip
     """:func:`_sample` for a robot following its own view: the reference of a delayed sample
     is its slot in the view it held then."""
-    if at == now and not noisy:
-        for c in range(st.shape[1]):
-            meas[j, c] = st[j, c]
-        for q in range(4):
-            hv[q] = hand_now[j, q]
-    else:
-        slot = at % depth
-        for c in range(st.shape[1]):
-            meas[j, c] = hist[slot, j, c]
-        hand(rp, meas, j, j + 1, hv_all)
-        for q in range(4):
-            hv[q] = hv_all[j, q]
+    _measure(j, at, now, noisy, hist, depth, rp, hand, st, hand_now, hv_all, hv, meas)
     if at == now:
         for q in range(4):
             ref[q] = ref_now[j, q]
@@ -473,42 +481,23 @@ def _view_sample(
         _view_offset(at * dt, j, m, vt, vi, n_stages, reform, dt * steps_per_tick, shapes_b,
                      swi, swf, fire_b, n_fired, off, tmp)  # fmt: skip
         _desired(row, math.cos(row[FR_PSI]), math.sin(row[FR_PSI]), off, ref)
-    err[j, 0] = hv[0] - ref[0]
-    err[j, 1] = hv[1] - ref[1]
-    if feedforward:
-        err[j, 2] = hv[2] - ref[2]
-        err[j, 3] = hv[3] - ref[3]
-    else:
-        err[j, 2] = hv[2]
-        err[j, 3] = hv[3]
+    _errors(j, hv, ref, feedforward, err)
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _trigger_met_working(s, t, pos, working, sw_int_b, sw_float_b, sw_geom_b, sw_robots_b):
     """:func:`_trigger_met` over the listed robots that still work; over every working robot
     when none of the listed ones does (a failed robot never reaches the door)."""
-    listed = 0
+    robots = np.zeros(pos.shape[0], dtype=np.uint8)
+    listed = False
     for k in range(pos.shape[0]):
         if sw_robots_b[s, k] != 0 and working[k]:
-            listed += 1
-    kind = sw_int_b[s, SI_KIND]
-    if kind == SW_TIME:
-        return t >= sw_float_b[s, SF_TIME]
-    radius = sw_float_b[s, SF_RADIUS]
-    for k in range(pos.shape[0]):
-        if not working[k] or (listed > 0 and sw_robots_b[s, k] == 0):
-            continue
-        if kind == SW_NEAR:
-            d = _point_segments_distance(pos[k, 0], pos[k, 1], sw_geom_b[s], sw_int_b[s, SI_NGEOM])
-            if not d <= radius:
-                return False
-        else:
-            along = (pos[k, 0] - sw_float_b[s, SF_PX]) * sw_float_b[s, SF_NX] + (
-                pos[k, 1] - sw_float_b[s, SF_PY]
-            ) * sw_float_b[s, SF_NY]
-            if not along >= radius:
-                return False
-    return True
+            robots[k] = 1
+            listed = True
+    if not listed:
+        for k in range(pos.shape[0]):
+            robots[k] = 1 if working[k] else 0
+    return _trigger_holds(s, t, pos, robots, sw_int_b, sw_float_b, sw_geom_b)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -632,10 +621,7 @@ def _resilient_tick(
             # what it measures of itself is its true state now: no call for it
             for c in range(n_state):
                 own_meas[i, c] = st[i, c]
-            own_err[i, 0] = hand_now[i, 0] - ref_now[i, 0]
-            own_err[i, 1] = hand_now[i, 1] - ref_now[i, 1]
-            own_err[i, 2] = hand_now[i, 2] - (ref_now[i, 2] if feedforward else 0.0)
-            own_err[i, 3] = hand_now[i, 3] - (ref_now[i, 3] if feedforward else 0.0)
+            _errors(i, hand_now[i], ref_now[i], feedforward, own_err)
         elif working[i]:
             _view_sample(
                 i, max(step - lat_own, 0), step, mcur[i], noisy, feedforward, hist, depth, rp,
