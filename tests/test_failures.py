@@ -9,6 +9,8 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import formationlab as fl
 from formationlab.engine import run_engine
@@ -320,3 +322,64 @@ def test_too_few_robots_left_for_the_shape_keep_their_slots():
     res = fl.simulate(sc)
     (row,) = _check_recovered(res)
     assert row["time_to_reform_s"] <= REFORM_WITHIN_S
+
+
+# --------------------------------------------------------------------------- protocol properties
+
+
+def _first_out(ticks, robots, masks, n, f):
+    """First tick each robot's view left robot f out (None: never)."""
+    out = [None] * n
+    for k, i, m in zip(ticks.tolist(), robots.tolist(), masks.tolist(), strict=True):
+        if k and out[i] is None and not (m >> f) & 1:
+            out[i] = k
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(3, 12),
+    kind=st.sampled_from([0, 1, 2]),
+    data=st.data(),
+    loss=st.sampled_from([0.0, 0.2, 0.5]),
+    lat_ticks=st.integers(0, 3),
+    timeout=st.integers(30, 40),  # 0.5 ** 30: no false alarm to spoil the last tick
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_the_protocol_news_travels_only_from_a_detecting_neighbour(
+    n, kind, data, loss, lat_ticks, timeout, seed
+):
+    """Whatever fails when: only robots that failed are ever declared without loss, a robot
+    that did not declare a failure itself learns it strictly after someone did (by at least
+    one hop and the latency), and at the end every working robot's view is the working team."""
+    from formationlab.failures import NEVER, membership
+
+    failing = data.draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=n - 2))
+    fail_tick = {f: data.draw(st.integers(10, 200)) for f in failing}
+    p = 10
+    roster = np.zeros((n, 3), dtype=np.int64)
+    roster[:, 1] = NEVER
+    for f, k in fail_tick.items():
+        roster[f, 1] = k * p
+    ring = fl.comms.build_topology(["ring", "chain", "complete"][kind], n)
+    ptr = np.arange(n + 1, dtype=np.int64) * (n - 1)
+    idx = np.array([j for i in range(n) for j in range(n) if j != i], dtype=np.int64)
+    ticks, robots, masks, declared = membership(
+        kind, ring.ptr, ring.idx, roster, np.zeros(n, np.int64), ptr, idx,
+        np.arange(len(idx), dtype=np.int64), 900, p, lat_ticks * p, loss, np.uint64(seed),
+        timeout,
+    )  # fmt: skip
+    working = [i for i in range(n) if i not in failing]
+    if loss == 0.0:
+        assert all(declared[i, j] < 0 for i in range(n) for j in working)
+    for f in failing:
+        first = [int(x) for x in declared[:, f] if x >= 0]
+        assert first, f"nobody noticed robot {f + 1}"
+        learned = _first_out(ticks, robots, masks, n, f)
+        for i in working:
+            assert learned[i] is not None
+            if declared[i, f] < 0:
+                assert learned[i] >= min(first) + 1 + lat_ticks
+    final = dict(zip(robots.tolist(), masks.tolist(), strict=True))  # each robot's last view
+    truth = sum(1 << i for i in working)
+    assert all(final[i] == truth for i in working)
