@@ -166,6 +166,7 @@ def test_knocking_out_a_robot_keeps_what_ran_and_the_others_close_ranks(tmp_path
     assert np.array_equal(app.session.logged().log, shown)
     app.step()
     assert app.robot_src.data["gen"][0] == 1  # the frame after it knows of the failure
+    assert len(app.edge_src.data["xs"]) == len(app.edges) - 2  # robot 3's two ring links go
     app._take(app.session.advance(1500))
     (row,) = app.session.result().metrics()["failures"]
     assert row["robot"] == 3 and row["time_to_reform_s"] < 9.0 and row["min_separation_m"] > 0

@@ -696,9 +696,12 @@ class DashboardApp:
         self._sent += 1
         self.slot_src.data = {"x": last[:, COL["hx_d"]], "y": last[:, COL["hy_d"]]}
         hx, hy = last[:, COL["hx"]], last[:, COL["hy"]]
+        # a robot out of the formation (failed, or not joined yet) has no slot and no links
+        held = np.isfinite(last[:, COL["hx_d"]])
+        links = [(i, j) for i, j in self.edges if held[i] and held[j]]
         self.edge_src.data = {
-            "xs": [[hx[i], hx[j]] for i, j in self.edges],
-            "ys": [[hy[i], hy[j]] for i, j in self.edges],
+            "xs": [[hx[i], hx[j]] for i, j in links],
+            "ys": [[hy[i], hy[j]] for i, j in links],
         }
 
     def _mark_switches(self) -> None:
