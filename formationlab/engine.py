@@ -410,6 +410,16 @@ def _receive_drawn(edge, draw, j, k, loss, nb_err, recv_h, recv_v, seed):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _log_inputs(log, b, r, u, nu):
+    """The tick's inputs of every robot of team b into log row r: F, τ and ν."""
+    for i in range(u.shape[0]):
+        log[b, r, i, LOG_F] = u[i, U_F]
+        log[b, r, i, LOG_TAU] = u[i, U_TAU]
+        log[b, r, i, LOG_NU] = nu[i, 0]
+        log[b, r, i, LOG_NU + 1] = nu[i, 1]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _own_errors(i, own_err, eh, ev):
     eh[i, 0] = own_err[i, 0]
     eh[i, 1] = own_err[i, 1]
@@ -693,11 +703,7 @@ def _resilient_tick(
     if logging:
         # a robot out of the formation has no desired point and zero inputs: that pair tells
         # it from a diverged one in the log (formationlab.metrics)
-        for i in range(n):
-            log[b, r, i, LOG_F] = u[i, U_F]
-            log[b, r, i, LOG_TAU] = u[i, U_TAU]
-            log[b, r, i, LOG_NU] = nu[i, 0]
-            log[b, r, i, LOG_NU + 1] = nu[i, 1]
+        _log_inputs(log, b, r, u, nu)
     status[b, ST_TICKS] = k
     return n_fired, False
 
@@ -913,11 +919,7 @@ def _run_teams(
                         for q in range(c0, c1):
                             cur[q] = step + steps_per_tick
             if logging:
-                for i in range(n):
-                    log[b, r, i, LOG_F] = u[i, U_F]
-                    log[b, r, i, LOG_TAU] = u[i, U_TAU]
-                    log[b, r, i, LOG_NU] = nu[i, 0]
-                    log[b, r, i, LOG_NU + 1] = nu[i, 1]
+                _log_inputs(log, b, r, u, nu)
             status[b, ST_TICKS] = k
 
 

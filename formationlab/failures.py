@@ -445,17 +445,21 @@ class FailurePlan:
     def learned(self, robot: int) -> list[int | None]:
         """For each robot, the first tick its view left ``robot`` (0-based) out; None if it
         never did (or is that robot)."""
-        out: list[int | None] = [None] * self.roster.shape[0]
-        for tick, i, v in self.changes:
-            if i != robot and out[i] is None and not int(self.views[v]) >> robot & 1 and tick:
-                out[i] = tick
-        return out
+        return self._first_view(robot, holds=False)
 
     def learned_join(self, robot: int) -> list[int | None]:
         """For each robot, the first tick its view took ``robot`` (0-based) in."""
+        return self._first_view(robot, holds=True)
+
+    def _first_view(self, robot: int, holds: bool) -> list[int | None]:
         out: list[int | None] = [None] * self.roster.shape[0]
         for tick, i, v in self.changes:
-            if i != robot and out[i] is None and int(self.views[v]) >> robot & 1 and tick:
+            if (
+                tick
+                and i != robot
+                and out[i] is None
+                and bool(int(self.views[v]) >> robot & 1) == holds
+            ):
                 out[i] = tick
         return out
 
