@@ -96,6 +96,16 @@ class AutoOptions(Strict):
         1.0,
         description="a morph ends this far before the narrow part, and restores this far after [m]",
     )
+    split: bool = Field(
+        True,
+        description="whether the team may split into two lanes round an obstacle no wider "
+        "than the formation",
+    )
+    detour: NonNegFloat = Field(
+        0.25,
+        description="going around as a team is preferred to splitting into two lanes unless it "
+        "makes the leg this fraction longer",
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -308,6 +318,8 @@ class _Candidate:
     deformation: float  # largest slot displacement from the original [m]
     lateral: float  # extent across the direction of travel [m]
     label: str
+    split: str | None = None  # two lanes round this obstacle: only for the zone passing it
+    split_at: float = math.nan  # when the frame passes closest to that obstacle [s]
 
 
 def _team(sc: Any) -> _Team:
@@ -385,6 +397,79 @@ def _candidates(team: _Team, opts: AutoOptions) -> list[_Candidate]:
     return out
 
 
+def _lane_candidate(
+    team: _Team, opts: AutoOptions, feature: Any, frame: np.ndarray, t: np.ndarray, slack: float
+) -> _Candidate | None:
+    """Two lanes either side of an obstacle the route splits round, or None.
+
+    Every robot keeps its place along the formation and moves across it to the lane on its
+    side (the split that moves the team least); robots of one lane keep at least the
+    formation's minimum distance apart, the front one where it was. The lanes clear the
+    obstacle by a robot's radius, the margin and ``slack`` all the while it is alongside the
+    team, and the formation's reference point stays where the centre rule puts it: the leader
+    on its lane (``leader``), or the slots' mean on the path (``centroid``).
+    """
+    from formationlab.formations import min_slot_separation, shape_offsets
+    from formationlab.world import point_segment_distance
+
+    f = team.formation
+    reach = team.r + opts.margin + slack
+    rel = feature.vertices[None] - frame[:, None, :2]
+    c, s = np.cos(frame[:, 6])[:, None], np.sin(frame[:, 6])[:, None]
+    along = c * rel[..., 0] + s * rel[..., 1]
+    across = -s * rel[..., 0] + c * rel[..., 1]
+    bodies = team.bodies(team.offsets)
+    length = float(np.ptp(bodies[:, 0]))
+    alongside = (along.max(axis=1) >= bodies[:, 0].min() - length - 2 * reach) & (
+        along.min(axis=1) <= bodies[:, 0].max() + 2 * reach
+    )
+    if not alongside.any() or team.n < 2:
+        return None
+    top = float(across[alongside].max()) + reach  # the left lane at or left of this
+    bottom = float(across[alongside].min()) - reach  # the right lane at or right of this
+    order = np.argsort(-team.offsets[:, 1], kind="stable")
+    gap = max(2.0 * team.r + opts.margin + 0.2, 0.5 * f["spacing"])
+    best: tuple[float, np.ndarray] | None = None
+    for k in range(1, team.n):
+        left, right = order[:k], order[k:]
+        if f["centre"] == "leader":
+            if 0 in left and top <= 0.0:
+                y_left, y_right = 0.0, bottom
+            elif 0 in right and bottom >= 0.0:
+                y_left, y_right = top, 0.0
+            else:
+                continue
+        elif k * top + (team.n - k) * bottom >= 0.0:
+            y_left, y_right = top, -k * top / (team.n - k)
+        else:
+            y_left, y_right = -(team.n - k) * bottom / k, bottom
+        slots = team.offsets.copy()
+        for lane, y in ((left, y_left), (right, y_right)):
+            slots[lane, 1] = y
+            front = lane[np.argsort(-slots[lane, 0], kind="stable")]
+            for a, b in itertools.pairwise(front):
+                slots[b, 0] = min(slots[b, 0], slots[a, 0] - gap)
+        slots = shape_offsets("custom", team.n, offsets=slots, centre=f["centre"])
+        if slots[left, 1].min() < top - 1e-9 or slots[right, 1].max() > bottom + 1e-9:
+            continue
+        moved = float(np.linalg.norm(slots - team.offsets, axis=1).max())
+        if best is None or moved < best[0] - 1e-9:
+            best = (moved, slots)
+    if best is None or min_slot_separation(team.bodies(best[1])) < 2.0 * team.r + opts.margin:
+        return None
+    moved, slots = best
+    closest = int(np.argmin(point_segment_distance(frame[:, :2], feature.segments)))
+    return _Candidate(
+        formation={"shape": "custom", "offsets": [[float(x), float(y)] for x, y in slots]},
+        offsets=slots,
+        deformation=moved,
+        lateral=float(np.ptp(slots[:, 1])),
+        label=f"two lanes round {feature.name!r}",
+        split=feature.name,
+        split_at=float(t[closest]),
+    )
+
+
 def _morph_time(a: np.ndarray, b: np.ndarray, speed: float) -> float:
     """A morph slow enough that no robot moves faster than the cruise speed in the frame and
     none falls back faster than 0.8 of it (the quintic blend peaks at 1.875 × the mean)."""
@@ -416,8 +501,18 @@ def _wall_lines(world: Any, closed: set[str]) -> list[Any]:
     return lines
 
 
-def _blocked(world: Any, wall_buffer: float, obstacle_buffer: float, closed: set[str]) -> Any:
+def _blocked(
+    world: Any,
+    wall_buffer: float,
+    obstacle_buffer: float | list[float | None],
+    closed: set[str],
+) -> Any:
+    """The world's walls and obstacles grown by their buffers (one per obstacle, None to leave
+    it out, or one for all)."""
     import shapely
+
+    if not isinstance(obstacle_buffer, list):
+        obstacle_buffer = [obstacle_buffer] * len(world.obstacles)
 
     # round buffers drawn as polygons circumscribing the true buffer (every edge outside it),
     # with few vertices per corner (long segments, long corner ramps)
@@ -426,8 +521,9 @@ def _blocked(world: Any, wall_buffer: float, obstacle_buffer: float, closed: set
         line.buffer(wall_buffer * grow, quad_segs=_QUAD_SEGS) for line in _wall_lines(world, closed)
     ]
     parts += [
-        shapely.Polygon(o.vertices()).buffer(obstacle_buffer * grow, quad_segs=_QUAD_SEGS)
-        for o in world.obstacles
+        shapely.Polygon(o.vertices()).buffer(grown * grow, quad_segs=_QUAD_SEGS)
+        for o, grown in zip(world.obstacles, obstacle_buffer, strict=True)
+        if grown is not None  # left out: the frame's path may cross it
     ]
     return shapely.union_all(parts) if parts else shapely.GeometryCollection()
 
@@ -516,8 +612,10 @@ def _route(
     opts: AutoOptions,
     decisions: list,
     tune: tuple[float, float],
+    split: bool,
 ):
-    """Waypoints (start excluded) of the route to the goal."""
+    """Waypoints (start excluded) of the route to the goal, the doors it crosses and the
+    obstacles the team splits into two lanes round."""
     from formationlab.world import compile_world
 
     mo = sc.motion
@@ -595,11 +693,27 @@ def _route(
     )
     ends = [lead if lead_in else start, *[p for a in anchors for p in a[:2]], goal]
     points: list[np.ndarray] = [lead] if lead_in else []
+    lanes: list[str] = []
     for k in range(0, len(ends), 2):
         a, b = ends[k], ends[k + 1]
         label = "start" if k == 0 else f"after {anchors[k // 2 - 1][2]}"
         label += " → " + ("goal" if k + 1 == len(ends) - 1 else f"before {anchors[k // 2][2]}")
-        leg = _leg(a, b, world, full_half, thin_half, r, opts, label, narrowest, decisions, tune[0])
+        leg, round_ = _leg(
+            a,
+            b,
+            world,
+            full_half,
+            thin_half,
+            r,
+            opts,
+            label,
+            narrowest,
+            decisions,
+            tune[0],
+            split,
+            team.formation["centre"],
+        )
+        lanes.extend(round_)
         points.extend(leg[1:] if k == 0 else leg)
         if k + 2 < len(ends):
             name = anchors[k // 2][2]
@@ -615,13 +729,24 @@ def _route(
     for p in points:
         if np.hypot(*(p - (cleaned[-1] if cleaned else start))) > 1e-6:
             cleaned.append(p)
-    return cleaned, crossed
+    return cleaned, crossed, lanes
 
 
-def _leg(a, b, world, full_half, thin_half, r, opts, label, narrowest, decisions, allow):
+def _leg(
+    a, b, world, full_half, thin_half, r, opts, label, narrowest, decisions, allow, split, centre
+):
+    """One leg's polyline and the obstacles the team splits into two lanes round (if any)."""
     wall_full = full_half + r + opts.margin + allow
     tight = _shortest(a, b, _blocked(world, wall_full, wall_full, set()))
-    if tight is not None:
+    through, lanes = (
+        _through(a, b, world, full_half, wall_full, r + opts.margin + allow, centre)
+        if split
+        else (None, [])
+    )
+    if tight is not None and (
+        through is None
+        or _polyline_length(tight) <= (1.0 + opts.detour) * _polyline_length(through)
+    ):
         # the most room (down from the preferred clearance) for at most 1 % more path
         how = f"{opts.margin:g} m"
         for share in (1.0, 0.75, 0.5, 0.25):
@@ -641,7 +766,24 @@ def _leg(a, b, world, full_half, thin_half, r, opts, label, narrowest, decisions
                     f"({2 * full_half:.3g} m across) with {how} to spare exists",
                 }
             )
-        return tight
+        return tight, []
+    if through is not None:
+        names = ", ".join(repr(name) for name in lanes)
+        why = (
+            f"no route is clear for the full formation ({2 * full_half:.3g} m across)"
+            if tight is None
+            else f"going around as a team is {_polyline_length(tight):.1f} m against "
+            f"{_polyline_length(through):.1f} m through (more than {opts.detour:.0%} longer)"
+        )
+        decisions.append(
+            {
+                "feature": label,
+                "decision": "split lanes",
+                "reason": f"{why}; the team splits into two lanes round {names}, no wider "
+                "than the formation, and joins again past it",
+            }
+        )
+        return through, lanes
     wall_thin = thin_half + r + opts.margin + allow
     squeezed = _shortest(a, b, _blocked(world, wall_thin, wall_thin, set()))
     if squeezed is None:
@@ -659,7 +801,37 @@ def _leg(a, b, world, full_half, thin_half, r, opts, label, narrowest, decisions
             f"the team narrows where the world is closer than the margin",
         }
     )
-    return squeezed
+    return squeezed, []
+
+
+def _through(a, b, world, full_half: float, full: float, one: float, centre: str):
+    """A route on which the team splits round obstacles no wider than itself (across the
+    leg), or ``(None, [])``. With the leader as the reference point the path keeps those
+    obstacles one robot's clearance ``one`` away (the leader's lane follows it); with the
+    centroid it may cross them (the lanes balance either side). Other obstacles keep ``full``,
+    the walls ``full`` if there is room, else ``one`` (the lanes are checked against them)."""
+    import shapely
+
+    along = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
+    across = np.array([-along[1], along[0]])
+    narrow = [
+        float(np.ptp(np.asarray(o.vertices()) @ across)) <= 2.0 * full_half for o in world.obstacles
+    ]
+    if full_half <= 0.0 or not any(narrow):
+        return None, []
+    buffers = [(one if centre == "leader" else None) if k else full for k in narrow]
+    route = _shortest(a, b, _blocked(world, full, buffers, set()))
+    if route is None:
+        route = _shortest(a, b, _blocked(world, one, buffers, set()))
+    if route is None:
+        return None, []
+    line = shapely.LineString(route)
+    lanes = [
+        o.name or f"obstacle{k + 1}"
+        for k, o in enumerate(world.obstacles)
+        if narrow[k] and shapely.Polygon(o.vertices()).buffer(full).intersects(line)
+    ]
+    return (route, lanes) if lanes else (None, [])
 
 
 def _corner_length(start: np.ndarray, points: list[np.ndarray], longest: float = 3.0) -> float:
@@ -834,6 +1006,8 @@ def _schedule(frame, t, team, cands, opts, geometry, doors, direction, speed, cr
     def choose(lo: float, hi: float) -> int | None:
         inside = (t >= lo) & (t <= hi)
         for k in range(1, len(cands)):
+            if cands[k].split is not None and not lo <= cands[k].split_at <= hi:
+                continue  # two lanes round an obstacle this zone does not pass
             if gaps[k][inside].min() >= opts.margin:
                 return k
         return None
@@ -1205,7 +1379,6 @@ def _expand(data: dict[str, Any]) -> tuple[dict[str, Any], PlanReport]:
     sc, _ = _base({**data, "motion": motion})
     team = _team(sc)
     cands = _candidates(team, opts)
-    decisions: list[dict[str, Any]] = []
     world = sc.world
     geometry = compile_world(world)
     mo = sc.motion
@@ -1213,61 +1386,59 @@ def _expand(data: dict[str, Any]) -> tuple[dict[str, Any], PlanReport]:
         goal = tuple(float(v) for v in motion["goal"])
         mo = mo.model_copy(update={"goal": goal})
         sc = sc.model_copy(update={"motion": mo})
+    job = _Job(data, motion, raw_plan, auto, goal_kind, opts, sc, mo, team, cands, world, geometry)
     first: ConfigError | None = None
     for tune in _ATTEMPTS if goal_kind and auto else _ATTEMPTS[:1]:
-        decisions = []
-        try:
-            return _attempt(
-                data,
-                motion,
-                raw_plan,
-                auto,
-                goal_kind,
-                opts,
-                sc,
-                mo,
-                team,
-                cands,
-                world,
-                geometry,
-                decisions,
-                tune,
-            )
-        except _Retry as exc:
-            first = first or exc.error
-        except ConfigError as exc:  # no route with this attempt's allowances
-            if exc.field.endswith(".width") and "one robot" in exc.expected:
-                raise  # a door too narrow for one robot: no attempt helps
-            first = first or exc
+        # with lanes where the route splits round an obstacle; if that plan does not hold,
+        # the same attempt without splitting
+        for split in (True, False) if opts.split and goal_kind else (False,):
+            try:
+                return _attempt(job, [], tune, split)
+            except _Retry as exc:
+                first = first or exc.error
+                if not exc.lanes:
+                    break
+            except ConfigError as exc:  # no route with this attempt's allowances
+                if exc.field.endswith(".width") and "one robot" in exc.expected:
+                    raise  # a door too narrow for one robot: no attempt helps
+                first = first or exc
+                break
     raise first if first is not None else ConfigError("plan", "auto", "a plan (no plan)")
 
 
+@dataclass
+class _Job:
+    """What every planning attempt of one scenario shares."""
+
+    data: dict[str, Any]
+    motion: dict[str, Any]
+    raw_plan: Any
+    auto: bool
+    goal_kind: bool
+    opts: AutoOptions
+    sc: Any
+    mo: Any
+    team: _Team
+    cands: list[_Candidate]
+    world: Any
+    geometry: Any
+
+
 class _Retry(Exception):
-    def __init__(self, error: ConfigError):
+    def __init__(self, error: ConfigError, lanes: bool):
         self.error = error
+        self.lanes = lanes  # whether the plan that failed split into lanes
 
 
-def _attempt(
-    data,
-    motion,
-    raw_plan,
-    auto,
-    goal_kind,
-    opts,
-    sc,
-    mo,
-    team,
-    cands,
-    world,
-    geometry,
-    decisions,
-    tune,
-):
-    if goal_kind:
-        points, crossed = _route(sc, team, cands, opts, decisions, tune)
+def _attempt(job: _Job, decisions: list, tune: tuple[float, float], split: bool):
+    lanes: list[str] = []
+    if job.goal_kind:
+        points, crossed, lanes = _route(
+            job.sc, job.team, job.cands, job.opts, decisions, tune, split
+        )
         if not points:
-            raise ConfigError("motion.goal", list(mo.goal), "a goal away from the start")
-        corner = _corner_length(np.array(mo.start[:2]), points, tune[1])
+            raise ConfigError("motion.goal", list(job.mo.goal), "a goal away from the start")
+        corner = _corner_length(np.array(job.mo.start[:2]), points, tune[1])
         path = [
             {
                 "kind": "waypoints",
@@ -1276,53 +1447,28 @@ def _attempt(
             }
         ]
     else:
-        path = motion.get("path", [])
-        crossed = [f.name for f in geometry.doors()]
+        path = job.motion.get("path", [])
+        crossed = [f.name for f in job.geometry.doors()]
         corner = float("nan")
     try:
-        return _finish(
-            data,
-            motion,
-            raw_plan,
-            auto,
-            goal_kind,
-            opts,
-            sc,
-            mo,
-            team,
-            cands,
-            world,
-            geometry,
-            decisions,
-            path,
-            corner,
-            crossed,
-        )
+        return _finish(job, decisions, path, corner, crossed, lanes, tune[0])
     except ConfigError as exc:  # the plan does not hold on the reference: the next attempt
-        raise _Retry(exc) from None
+        raise _Retry(exc, bool(lanes)) from None
 
 
 def _finish(
-    data,
-    motion,
-    raw_plan,
-    auto,
-    goal_kind,
-    opts,
-    sc,
-    mo,
-    team,
-    cands,
-    world,
-    geometry,
-    decisions,
-    path,
-    corner,
-    crossed,
+    job: _Job,
+    decisions: list,
+    path: list[dict[str, Any]],
+    corner: float,
+    crossed: list[str],
+    lanes: list[str],
+    slack: float,
 ):
     from formationlab.planning import travel_direction
     from formationlab.reference import PathMotion
 
+    sc, mo, team, opts, geometry = job.sc, job.mo, job.team, job.opts, job.geometry
     reference = PathMotion(
         path,
         start=mo.start,
@@ -1335,7 +1481,18 @@ def _finish(
     direction = travel_direction(
         frame[0, :2], reference.sample(np.array([reference.duration]))[0, :2], mo.start[2]
     )
-    if auto:
+    # the candidates in order of deformation, the original first (a stable sort)
+    cands = sorted(
+        job.cands
+        + [
+            c
+            for name in lanes
+            if (c := _lane_candidate(team, opts, geometry.features[name], frame, t, slack))
+            is not None
+        ],
+        key=lambda c: c.deformation,
+    )
+    if job.auto:
         switches, shapes, zones = _schedule(
             frame,
             t,
@@ -1343,7 +1500,7 @@ def _finish(
             cands,
             opts,
             geometry,
-            _door_index(world),
+            _door_index(job.world),
             direction,
             mo.cruise_speed,
             crossed,
@@ -1351,10 +1508,13 @@ def _finish(
         )
     else:
         switches = [
-            sw.model_dump(mode="json") if hasattr(sw, "model_dump") else sw for sw in raw_plan
+            sw.model_dump(mode="json") if hasattr(sw, "model_dump") else sw for sw in job.raw_plan
         ]
         shapes = _shapes_of(sc, switches)
         zones = []
+    if lanes and not any(cands[z["cand"]].split for z in zones):
+        # the route was laid for lanes that no zone takes: plan it again without splitting
+        raise ConfigError("plan", "auto", "a route that splits where it was laid to split")
     replay = _replay(frame, t, team, shapes, switches, geometry, direction)
     labels = [label for z in zones for label in (cands[z["cand"]].label, cands[0].label)]
     report = _report(
@@ -1370,30 +1530,30 @@ def _finish(
         geometry,
         reference,
         opts,
-        data.get("world") or {},
+        job.data.get("world") or {},
     )
     if labels:
         report.expected["shapes"] = labels
-    if auto:
+    if job.auto:
         _check(report, opts, switches)
-    integration = dict(data.get("integration") or {})
+    integration = dict(job.data.get("integration") or {})
     given = integration.get("duration")
     integration.setdefault("duration", float(5 * math.ceil((reference.duration + _SETTLE_S) / 5)))
-    new_motion = {k: v for k, v in motion.items() if k not in ("goal", "path", "autoplan")}
-    options = opts.model_dump(mode="json") if auto else None
+    new_motion = {k: v for k, v in job.motion.items() if k not in ("goal", "path", "autoplan")}
+    options = opts.model_dump(mode="json") if job.auto else None
     record = {
         **report.to_dict(),
         "request": {
-            "goal": motion.get("goal") if goal_kind else None,
+            "goal": job.motion.get("goal") if job.goal_kind else None,
             "options": options,
             "duration": given,
         },
         "inputs": _fingerprint(sc, options),
     }
     new_motion.update(kind="path", path=path, autoplan=record)
-    if goal_kind:
-        new_motion["goal"] = [float(v) for v in motion["goal"]]
-    out = {**data, "motion": new_motion, "plan": switches, "integration": integration}
+    if job.goal_kind:
+        new_motion["goal"] = [float(v) for v in job.motion["goal"]]
+    out = {**job.data, "motion": new_motion, "plan": switches, "integration": integration}
     return out, report
 
 

@@ -29,6 +29,8 @@ from formationlab import paper
 from formationlab.autoplan import arrival_time, deformed_time, random_world
 
 LAWS = ("coupled", "passivity", "saturated")
+#: What the planner decides for each leg between doors (docs/planning.md counts them).
+LEG_DECISIONS = ("around as a team", "squeeze", "split lanes")
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -97,7 +99,10 @@ def study(n_worlds: int, processes: int = 2, chunk: int = 20) -> dict:
     t_plan = time.perf_counter() - t0
     no_plan = {seed: what for seed, status, what in planned if status != "ok"}
     data = {seed: what for seed, status, what in planned if status == "ok"}
+    legs = [d["decision"] for s in data.values() for d in s["motion"]["autoplan"]["decisions"]
+            if d["decision"] in LEG_DECISIONS]  # fmt: skip
     out: dict = {"worlds": n_worlds, "no_plan": no_plan, "plan_s": t_plan,
+                 "legs": {d: legs.count(d) for d in LEG_DECISIONS},
                  "laws": {law: {"rows": []} for law in LAWS}}  # fmt: skip
     t1 = time.perf_counter()
     seeds = list(data)
@@ -122,6 +127,8 @@ def study(n_worlds: int, processes: int = 2, chunk: int = 20) -> dict:
                 "min_separation_m": m["min_separation_m"], "collisions": m["collisions"],
                 "diverged": m["diverged"],
                 "expected_m": sc.motion.autoplan["expected"]["min_clearance_m"],
+                "split": any(d["decision"] == "split lanes"
+                             for d in sc.motion.autoplan["decisions"]),
             })  # fmt: skip
     out["sim_s"] = time.perf_counter() - t1
     return out
@@ -148,6 +155,16 @@ def summary(result: dict) -> str:
             f"| {law} | {ok}/{n} ({100 * ok / n:.1f} %) | {len(result['no_plan'])} "
             f"| {bad} | " + " / ".join(f"{v:.3f}" for v in q) + f" | {sep.min():.3f} |"
         )
+    legs = result.get("legs", {})
+    lines += ["", "Legs between doors, by decision: " + ", ".join(
+        f"{d} {k}" for d, k in legs.items())]  # fmt: skip
+    for law, part in result["laws"].items():
+        split = [r for r in part["rows"] if r.get("split")]
+        if split:
+            ok = sum(r["ok"] for r in split)
+            least = min(r["min_clearance_m"] for r in split)
+            lines.append(f"- {law}: {ok}/{len(split)} worlds whose plan splits lanes succeed "
+                         f"(least clearance {least:.3f} m)")  # fmt: skip
     if result["no_plan"]:
         lines += ["", "No plan:"] + [
             f"- world {s}: {m}" for s, m in sorted(result["no_plan"].items())
@@ -187,6 +204,13 @@ def main() -> None:
         for seed, target in ((2, "planning.png"),):
             ax = review(fl.parse_scenario(random_world(seed))).plot()
             ax.figure.savefig(ROOT / "docs" / "img" / target, dpi=110, bbox_inches="tight")
+        lanes = fl.get_scenario("pillar-corridor")
+        ax = review(lanes).plot()
+        ax.figure.savefig(
+            ROOT / "docs" / "img" / "planning-lanes.png", dpi=110, bbox_inches="tight"
+        )
+        fig = fl.simulate(lanes).plot("trajectories")
+        fig.savefig(ROOT / "docs" / "img" / "planning-lanes-run.png", dpi=110, bbox_inches="tight")
         door = fl.parse_scenario(as_goal(paper.door_crossing(), [40.0, 0.0]))
         ax = review(door).plot()
         ax.figure.savefig(ROOT / "docs" / "img" / "planning-door.png", dpi=110, bbox_inches="tight")

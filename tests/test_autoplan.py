@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -250,3 +251,91 @@ def test_report_round_trip_and_plot():
     assert ax.get_title().startswith("auto plan")
     hand = review(fl.get_scenario("obstacle-avoidance"))
     assert hand.expected["fired_at_s"] == pytest.approx([37.62, 89.76], abs=0.1)
+
+
+# --------------------------------------------------------------------------------------------
+# two lanes round an obstacle
+# --------------------------------------------------------------------------------------------
+
+
+def pillar(centre: str, half_width: float = 5.0, **auto) -> dict:
+    """The catalogue's pillar corridor with another centre rule, corridor width or options."""
+    data = fl.catalogue.scenario_data("pillar-corridor")
+    data["formation"] = {**data["formation"], "centre": centre}
+    for wall in data["world"]["walls"]:
+        for end in ("start", "end"):
+            x, y = wall[end]
+            wall[end] = [x, math.copysign(half_width, y)]
+    if auto:
+        data["plan"] = {"auto": auto}
+    return data
+
+
+def lanes_of(sc) -> tuple[np.ndarray, np.ndarray]:
+    """The lane shape's slots and the pillar's lateral extent in the frame where the team
+    passes it (the route is straight there)."""
+    split = [sw for sw in sc.plan if sw.formation.get("shape") == "custom"]
+    assert len(split) == 1
+    slots = np.asarray(split[0].formation["offsets"])
+    return slots, np.array([-0.75, 0.75])
+
+
+@pytest.fixture(scope="module")
+def split_runs():
+    """The pillar corridor (centroid and leader rule) planned with and without lanes, run by
+    every law."""
+    plans = {
+        (centre, split): fl.parse_scenario(pillar(centre, split=split))
+        for centre in ("centroid", "leader")
+        for split in (True, False)
+    }
+    keys = [(key, law) for key in plans for law in LAWS]
+    batch = [plans[key].with_overrides({"law.name": law}) for key, law in keys]
+    return plans, dict(zip(keys, fl.simulate_batch(batch), strict=True))
+
+
+@pytest.mark.parametrize("centre", ["centroid", "leader"])
+def test_the_team_splits_into_two_lanes_round_a_pillar_it_cannot_go_around(centre, split_runs):
+    plans, runs = split_runs
+    sc = plans[(centre, True)]
+    decisions = [d["decision"] for d in sc.motion.autoplan["decisions"]]
+    assert decisions == ["split lanes", "two lanes round 'pillar'"]
+    assert (
+        "no route is clear for the full formation" in sc.motion.autoplan["decisions"][0]["reason"]
+    )
+    slots, (low, high) = lanes_of(sc)
+    y = slots[:, 1]
+    # with the path's lateral place of the pillar: every robot outside it by radius + margin
+    route = np.array([sc.motion.start[:2], *sc.motion.autoplan["route"]])
+    offset = 0.0 if centre == "centroid" else float(np.interp(25.0, route[:, 0], route[:, 1]))
+    side = y + offset
+    reach = 0.3 + 0.3
+    assert ((side >= high + reach - 1e-6) | (side <= low - reach + 1e-6)).all()
+    assert (side > 0).any() and (side < 0).any()  # both lanes are used
+    if centre == "leader":
+        assert slots[0].tolist() == [0.0, 0.0]  # the reference point stays on the leader
+    else:
+        np.testing.assert_allclose(slots.mean(axis=0), 0.0, atol=1e-12)
+    squeezed = plans[(centre, False)]
+    assert "split lanes" not in [d["decision"] for d in squeezed.motion.autoplan["decisions"]]
+    for law in LAWS:
+        res, other = runs[((centre, True), law)], runs[((centre, False), law)]
+        m = res.metrics()["team"]
+        assert m["collisions"] == 0 and m["world_collisions"] == 0 and not m["diverged"]
+        assert m["min_clearance_m"] > 0.3, law
+        assert arrival_time(res) is not None and arrival_time(res) <= arrival_time(other) + 1.0
+        # splitting deforms the team for a shorter time than squeezing into a column
+        assert deformed_time(res) < 0.75 * deformed_time(other), law
+
+
+def test_a_team_that_fits_goes_around_unless_told_detours_cost_more():
+    wide = fl.parse_scenario(pillar("centroid", half_width=12.0))
+    assert [d["decision"] for d in wide.motion.autoplan["decisions"]] == ["around as a team"]
+    assert list(wide.plan) == []
+    eager = fl.parse_scenario(pillar("centroid", half_width=12.0, detour=0.0))
+    decisions = eager.motion.autoplan["decisions"]
+    assert decisions[0]["decision"] == "split lanes"
+    assert "longer" in decisions[0]["reason"]
+    assert eager.motion.autoplan["expected"]["min_clearance_m"] >= 0.3
+    never = fl.parse_scenario(pillar("centroid", split=False, detour=0.0))
+    assert never.motion.autoplan["decisions"][0]["decision"] == "squeeze"
