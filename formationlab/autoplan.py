@@ -20,8 +20,10 @@ How it decides (docs/planning.md):
    every door straight, along the wall's normal.
 2. **Legs.** Between doors, the route is a shortest path with the obstacles buffered by the
    formation's half-width, the robot radius and the preferred clearance (then the margin): the
-   team goes around as a team; where no such route exists it is planned for the narrowest
-   allowed shape: the team squeezes.
+   team goes around as a team. Where no such route exists, or it is more than ``detour`` longer
+   than a route through obstacles no wider than the formation, the team splits into two lanes
+   round them (:func:`_lane_candidate`); where neither exists the leg is planned for the
+   narrowest allowed shape: the team squeezes.
 3. **Switches.** Along the smoothed path the reference formation's clearance is computed; where
    it drops below the margin, the least-deforming allowed shape that keeps the margin is taken,
    the morph is timed so that it ends ``allowance`` before the narrow part at cruise speed
