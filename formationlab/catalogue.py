@@ -50,7 +50,7 @@ def scenario_names() -> list[str]:
     --------
     >>> names = scenario_names()
     >>> len(names), names[:2], "door-crossing" in names
-    (24, ['column-backward', 'column-forward'], True)
+    (25, ['column-backward', 'column-forward'], True)
     """
     return list(_files())
 
