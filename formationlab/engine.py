@@ -1220,7 +1220,9 @@ def run_engine(
     try:
         _run_teams(
             carry.state,
-            _c(inp.robot_par, np.float64),
+            # always a copy: a model may keep per-robot caches in its parameter rows (the
+            # unicycle's trigonometry), which must not be shared with another run or thread
+            np.array(inp.robot_par, dtype=np.float64, order="C"),
             function_value(model.hand_kernel, HAND_SIGNATURE),
             function_value(model.actuate_kernel, ACTUATE_SIGNATURE),
             function_value(model.advance_kernel, ADVANCE_SIGNATURE),

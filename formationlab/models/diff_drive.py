@@ -53,13 +53,16 @@ from formationlab.models.unicycle import (
     P_L,
     P_M,
     P_TMAX,
+    N_TRIG,
     STATE_COLUMNS,
     AssumedParams,
     assumed,
     body_limits,
+    cos_sin,
     hand_point,
     hand_velocity,
     on_limit,
+    trig_columns,
     unicycle_hand,
     unicycle_view,
 )
@@ -87,7 +90,7 @@ P_C = 9  # viscous wheel friction c [N·m·s/rad]
 P_MA = 10  # the m, J, L the inversion assumes (see AssumedParams)
 P_JA = 11
 P_LA = 12
-N_PAR = 13
+N_PAR = 13 + N_TRIG  # the unicycle's trigonometry cache last (its hand function uses it)
 
 
 class DiffDriveParams(AssumedParams):
@@ -119,13 +122,14 @@ class DiffDriveParams(AssumedParams):
 
 
 def pack(robots: Sequence[Any], params: DiffDriveParams, limits: Any) -> np.ndarray:
-    """Per-robot parameter rows ``(N, 10)`` the compiled functions read (``None`` → ∞).
+    """Per-robot parameter rows ``(N, N_PAR)`` the compiled functions read (``None`` → ∞;
+    the last three columns are the unicycle's trigonometry cache, ``N_TRIG``).
 
     Examples
     --------
     >>> from formationlab.scenario import Limits, Robot
     >>> pack([Robot()], DiffDriveParams(), Limits(torque=5.0))[0].tolist()
-    [10.0, 1.0, 0.5, inf, 5.0, 0.1, 0.5, inf, inf, 0.0, 10.0, 1.0, 0.5]
+    [10.0, 1.0, 0.5, inf, 5.0, 0.1, 0.5, inf, inf, 0.0, 10.0, 1.0, 0.5, 0.0, 1.0, 0.0]
     """
     f_max, t_max = body_limits(limits)
     tw = math.inf if params.wheel_torque_max is None else params.wheel_torque_max
@@ -138,6 +142,7 @@ def pack(robots: Sequence[Any], params: DiffDriveParams, limits: Any) -> np.ndar
         par[i, P_TW], par[i, P_WW] = tw, ww
         par[i, P_C] = params.rolling_friction
     par[:, P_MA : P_LA + 1] = assumed(robots, params)
+    par[:, N_PAR - N_TRIG :] = trig_columns(len(robots))
     return par
 
 
@@ -322,8 +327,7 @@ def _wheel_range(torque_max, speed_max, w):
 def _diff_drive_actuate_one(par, s, nu_x, nu_y, u):
     v = s[3]
     w = s[4]
-    c = math.cos(s[2])
-    sn = math.sin(s[2])
+    c, sn = cos_sin(par, s[2])  # the hand point's, at the same heading: cached
     L = par[P_LA]
     r = par[P_R]
     b = par[P_B]

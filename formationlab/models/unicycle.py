@@ -312,13 +312,41 @@ P_JA = 6
 P_LA = 7
 # 1.0: each tick solved exactly (model.integrator = "exact"), 0.0: RK4 at dt
 P_EXACT = 8
+#: The last columns of every row: a one-entry cache of (θ, cos θ, sin θ) (:func:`cos_sin`).
+#: They come last so that every model whose robots use these compiled functions (the
+#: differential drive too) keeps them where :func:`cos_sin` looks, whatever its other columns.
+N_TRIG = 3
+#: What the cache starts as: θ = +0, exactly (a real entry, no NaN in the parameters).
+TRIG_START = (0.0, 1.0, 0.0)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def cos_sin(par, theta):
+    """``(cos θ, sin θ)``, from the robot's one-entry cache in ``par``'s last columns when θ
+    is the θ of the previous call.
+
+    Within a control tick the hand point, Eq. 2 and the held tick all need the trigonometry of
+    the same heading (the measurement is the true state unless there is latency or noise):
+    one ``sincos`` per robot-tick instead of three, each value exactly what ``math.cos`` and
+    ``math.sin`` return (the sign of a zero heading is part of the key). The engine gives
+    every run its own copy of the parameters, so no two threads share a cache.
+    """
+    k = par.shape[0] - N_TRIG
+    key = par[k]
+    if theta == key and (theta != 0.0 or math.copysign(1.0, theta) == math.copysign(1.0, key)):
+        return par[k + 1], par[k + 2]
+    c = math.cos(theta)
+    sn = math.sin(theta)
+    par[k] = theta
+    par[k + 1] = c
+    par[k + 2] = sn
+    return c, sn
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _unicycle_hand_one(par, s, out):
     L = par[P_L]
-    c = math.cos(s[2])
-    sn = math.sin(s[2])
+    c, sn = cos_sin(par, s[2])
     out[0] = s[0] + L * c
     out[1] = s[1] + L * sn
     out[2] = s[3] * c - L * s[4] * sn
@@ -335,8 +363,7 @@ def unicycle_hand(par, s, i0, i1, out):
 def _unicycle_actuate_one(par, s, nu_x, nu_y, u):
     v = s[3]
     w = s[4]
-    c = math.cos(s[2])
-    sn = math.sin(s[2])
+    c, sn = cos_sin(par, s[2])
     L = par[P_LA]
     force = par[P_MA] * (nu_x * c + nu_y * sn + L * w * w)
     torque = (par[P_JA] / L) * (-nu_x * sn + nu_y * c - v * w)
@@ -395,8 +422,7 @@ def _unicycle_exact_one(par, s, u, dt, steps, trace):
     th0 = s[2]
     v0 = s[3]
     w0 = s[4]
-    c0 = math.cos(th0)
-    s0 = math.sin(th0)
+    c0, s0 = cos_sin(par, th0)
     h = steps * dt
     dx, dy = held_xy(c0, s0, th0, v0, w0, acc, alpha, 0.0, h)
     s[0] = x0 + dx
@@ -519,7 +545,18 @@ def _pack(robots: Sequence[Any], params: UnicycleParams, limits: Any) -> np.ndar
     f_max, t_max = body_limits(limits)
     true = np.array([[r.m, r.J, r.L, f_max, t_max] for r in robots], dtype=float)
     exact = np.full((len(robots), 1), 1.0 if params.integrator == "exact" else 0.0)
-    return np.hstack([true, assumed(robots, params), exact])
+    return np.hstack([true, assumed(robots, params), exact, trig_columns(len(robots))])
+
+
+def trig_columns(n: int) -> np.ndarray:
+    """The :data:`N_TRIG` cache columns a packed parameter row ends with, ``(n, N_TRIG)``.
+
+    Examples
+    --------
+    >>> trig_columns(2).tolist()
+    [[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]]
+    """
+    return np.tile(TRIG_START, (n, 1))
 
 
 def _hand(par: np.ndarray, state: np.ndarray) -> np.ndarray:
