@@ -48,12 +48,12 @@ from formationlab.models.base import (
     register_model,
 )
 from formationlab.models.unicycle import (
+    N_TRIG,
     P_FMAX,
     P_J,
     P_L,
     P_M,
     P_TMAX,
-    N_TRIG,
     STATE_COLUMNS,
     AssumedParams,
     assumed,
