@@ -1,10 +1,11 @@
 """The stepping kernel: a batch of teams, each moved by its robot model under a sampled controller.
 
 One compiled function, :func:`_run_teams`, runs every team of a batch in parallel (``prange``
-over teams; a team is simulated serially, so its random stream is deterministic whatever the
-thread count). The law and the robot model's four functions are passed in as first-class
-function values, so the kernel is compiled once with an explicit signature, cached on disk, and
-shared by every law and every model. Array layouts are in :mod:`formationlab.layout`.
+over teams, each team's run :func:`_run_team`, which a batch of one team calls directly; a
+team is simulated serially, so its random stream is deterministic whatever the thread count).
+The law and the robot model's four functions are passed in as first-class function values, so
+the kernel is compiled once with an explicit signature, cached on disk, and shared by every law
+and every model. Array layouts are in :mod:`formationlab.layout`.
 
 Per control tick ``k`` (physics step ``n = k·P``, ``P = control_period/dt``):
 
@@ -27,11 +28,13 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
 from numba import types
+from numba.core.errors import NumbaPerformanceWarning
 from numba.core.types import WrapperAddressProtocol
 
 from formationlab.laws.base import LAW_SIGNATURE
@@ -708,6 +711,242 @@ def _resilient_tick(
     return n_fired, False
 
 
+#: numba's parallel pipeline with every conversion to a parallel loop turned off. A team's run
+#: compiled this way was 1.5× faster than through numba's plain pipeline, measured on the
+#: same code (the array analysis and the extra simplification passes of the parallel
+#: pipeline appear to be what helps); and it has no parallel region of its own, so it can be
+#: called for one team without starting any thread.
+_NO_PARFORS = dict(
+    comprehension=False, prange=False, setitem=False, reduction=False, numpy=False,
+    stencil=False, fusion=False, inplace_binop=False,
+)  # fmt: skip
+
+
+# A team's whole run is its own function, compiled on its own rather than as the prange body
+# of _run_teams: 8–10 % faster (one thread, in one process, against the same code inlined
+# into the prange loop), and callable directly for a single team.
+def _run_team(
+    b, state, robot_par, hand, actuate, advance, view, law, law_params, law_state, nbr_ptr,
+    nbr_idx, frames, shapes, sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
+    dt, steps_per_tick, n_ticks, log_every, k0, k1, step0, r0, log, hist_all, recv_h_all,
+    recv_v_all, status, fire_time, view_tick, view_id, view_ptr, view_idx, view_edge, view_mask,
+    roster, radius, edge_draw,
+):  # fmt: skip
+    """Team b of :func:`_run_teams` from tick k0 to k1 (the arguments are the kernel's)."""
+    if status[b, ST_DIVERGED] > 0.0:
+        return  # stopped in an earlier chunk
+    n = state.shape[1]
+    n_state = state.shape[2]
+    n_rows = log.shape[1]
+    n_frame_steps = frames.shape[1] - 1
+    depth = hist_all.shape[1]
+    buffered = depth > 1  # every physics step is kept (some latency somewhere in the run)
+    seed = np.uint64(team_int[b, TI_SEED])
+    feedforward = team_int[b, TI_FEEDFORWARD] != 0
+    lat_own = team_int[b, TI_LAT_OWN]
+    lat_nbr = team_int[b, TI_LAT_NBR]
+    sequential = team_int[b, TI_SEQUENTIAL] != 0
+    frame_id = team_int[b, TI_FRAME]
+    n_switch = team_int[b, TI_N_SWITCH]
+    loss = team_float[b, TF_LOSS]
+    threshold = team_float[b, TF_DIVERGENCE]
+    noise = team_float[b, TF_NOISE : TF_NOISE + n_state].copy()
+    noisy = noise.max() > 0.0
+    params = law_params[b]
+    st = state[b]
+    rp = robot_par[b]
+    ls = law_state[b]
+    shapes_b = shapes[b]
+    swi = sw_int[b]
+    swf = sw_float[b]
+    fire_b = fire_time[b]
+    n_fired = 0
+    while n_fired < fire_b.shape[0] and not np.isnan(fire_b[n_fired]):
+        n_fired += 1
+
+    hist = hist_all[b]
+    recv_h = recv_h_all[b]
+    recv_v = recv_v_all[b]
+    trace = np.empty((n, steps_per_tick if buffered else 0, n_state))
+    cur = np.full(n, step0, dtype=np.int64)  # physics step each robot has reached
+    ref_now = np.empty((n, 6))
+    hand_now = np.empty((n, 4))
+    off = np.empty(6)
+    ref = np.empty(6)
+    hv = np.empty(4)
+    hv_all = np.empty((n, 4))
+    body = np.empty((n, 5))
+    pos = np.empty((n, 2))
+    own_err = np.empty((n, 4))
+    own_meas = np.empty((n, n_state))
+    nb_err = np.empty((n, 4))
+    nb_meas = np.empty((n, n_state))
+    nb_step = np.empty(n, dtype=np.int64)
+    eh = np.empty((n, 2))
+    ev = np.empty((n, 2))
+    nu = np.empty((n, 2))
+    u = np.zeros((n, N_U))
+    if k0 == 0:
+        for i in range(n):
+            _store_measurement(hist, 0, i, st[i], noise, noisy, seed, 0)
+    resilient = team_int[b, TI_RESILIENT] != 0
+    mcur = np.zeros(n, dtype=np.int64)
+    working = np.ones(n, dtype=np.bool_)
+    e_all = max(1, nbr_idx.shape[0])
+    act_ptr = np.zeros(n + 1, dtype=np.int64)
+    act_idx = np.zeros(e_all, dtype=np.int64)
+    act_h = np.zeros((e_all, 2))
+    act_v = np.zeros((e_all, 2))
+    tmp6 = np.empty(6)
+
+    for k in range(k0, k1):
+        step = step0 + (k - k0) * steps_per_tick
+        t = step * dt
+        row = frames[frame_id, min(step, n_frame_steps)]
+        c_psi = math.cos(row[FR_PSI])
+        s_psi = math.sin(row[FR_PSI])
+        if resilient:
+            n_fired, stop = _resilient_tick(
+                b, k, step, t, row, c_psi, s_psi, n_fired, n_switch, st, rp, hand, actuate,
+                advance, view, law, params, ls, nbr_ptr, nbr_idx, frames, frame_id,
+                n_frame_steps, shapes_b, swi, swf, sw_geom[b], sw_robots[b], fire_b, dt,
+                steps_per_tick, n_ticks, log_every, r0, log, hist, depth, buffered, trace,
+                recv_h, recv_v, status, threshold, lat_own, lat_nbr, loss, noise, noisy,
+                seed, feedforward, view_tick[b], view_id[b], view_ptr[b], view_idx[b],
+                view_edge[b], view_mask[b], roster[b], radius[b], edge_draw[b],
+                team_int[b, TI_N_STAGES],
+                team_float[b, TF_REFORM], team_float[b, TF_AVOID_DIST],
+                team_float[b, TF_AVOID_ACCEL], team_float[b, TF_REST : TF_REST + n_state],
+                mcur, working, act_ptr, act_idx, act_h, act_v, ref_now, hand_now, off, tmp6,
+                ref, hv, hv_all, body, pos, own_err, own_meas, nb_err, nb_meas, eh, ev, nu, u,
+            )  # fmt: skip
+            if stop:
+                break
+            continue
+
+        # 1. formation planning: the next switch is armed once the previous morph is over
+        if n_fired < n_switch:
+            armed = (
+                n_fired == 0 or t >= fire_b[n_fired - 1] + swf[n_fired - 1, SF_DURATION] - 0.5 * dt
+            )
+            if armed:
+                for i in range(n):
+                    pos[i, 0] = st[i, 0]
+                    pos[i, 1] = st[i, 1]
+                if _trigger_met(n_fired, t, pos, swi, swf, sw_geom[b], sw_robots[b]):
+                    fire_b[n_fired] = t
+                    n_fired += 1
+
+        # 2. references, true hand points, divergence, log of the state
+        err2 = 0.0
+        r = k // log_every - r0  # this chunk's row of tick k
+        logging = k % log_every == 0 and 0 <= r < n_rows
+        hand(rp, st, 0, n, hand_now)
+        if logging:
+            view(rp, st, 0, n, body)
+        for i in range(n):
+            _offset_at(t, i, shapes_b, swi, swf, fire_b, n_fired, off)
+            _desired(row, c_psi, s_psi, off, ref)
+            for q in range(6):
+                ref_now[i, q] = ref[q]
+            ex = hand_now[i, 0] - ref[0]
+            ey = hand_now[i, 1] - ref[1]
+            err2 += ex * ex + ey * ey
+            if logging:
+                for q in range(5):
+                    log[b, r, i, LOG_BODY + q] = body[i, q]
+                for q in range(4):
+                    log[b, r, i, LOG_HAND + q] = hand_now[i, q]
+                for q in range(6):
+                    log[b, r, i, LOG_DESIRED + q] = ref[q]
+            if not sequential:
+                # Synchronous: what robot i measures of itself and what it sends its
+                # neighbours depend on robot i alone, so read them while its data is hot.
+                _sample(
+                    i, max(step - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
+                    hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                    shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv, own_err,
+                    own_meas,
+                )  # fmt: skip
+                if lat_nbr == lat_own:
+                    for q in range(4):
+                        nb_err[i, q] = own_err[i, q]
+                else:
+                    _sample(
+                        i, max(step - lat_nbr, 0), step, noisy, feedforward, hist, depth,
+                        rp, hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps,
+                        dt, shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv,
+                        nb_err, nb_meas,
+                    )  # fmt: skip
+        if logging:
+            status[b, ST_ROWS] = r0 + r + 1  # rows of the whole run so far
+        e = math.sqrt(err2 / n)
+        if not e <= threshold:  # also catches NaN
+            status[b, ST_DIVERGED] = 1.0
+            status[b, ST_DIVERGED_AT] = t
+            break
+
+        # 3./4. messages, laws, linearization, integration
+        if sequential:
+            # robot i reads robots before it after they moved: sample on demand
+            nb_step[:] = -1
+            for i in range(n):
+                _sample(
+                    i, max(cur[i] - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
+                    hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                    shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv, own_err,
+                    own_meas,
+                )  # fmt: skip
+                for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                    j = nbr_idx[edge]
+                    at = max(cur[j] - lat_nbr, 0)
+                    if nb_step[j] != at:
+                        _sample(
+                            j, at, step, noisy, feedforward, hist, depth, rp, hand, st,
+                            hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
+                            shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv,
+                            nb_err, nb_meas,
+                        )  # fmt: skip
+                        nb_step[j] = at
+                    _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed)
+                _own_errors(i, own_err, eh, ev)
+                law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, i, i + 1)
+                _actuate(i, i + 1, nu, ref_now, own_meas, rp, u, feedforward, actuate)
+                if k < n_ticks:
+                    _integrate(i, i + 1, st, rp, u, advance, dt, steps_per_tick, step,
+                               hist, depth, trace, buffered, noise, noisy, seed)  # fmt: skip
+                    cur[i] = step + steps_per_tick
+        else:
+            # Every message was taken above, so robots can move as soon as their law ran;
+            # going through the team in blocks keeps each block's arrays in cache.
+            for c0 in range(0, n, _BLOCK):
+                c1 = min(n, c0 + _BLOCK)
+                for i in range(c0, c1):
+                    for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                        _receive(edge, nbr_idx[edge], k, loss, nb_err, recv_h, recv_v, seed)
+                    _own_errors(i, own_err, eh, ev)
+                law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, c0, c1)
+                _actuate(c0, c1, nu, ref_now, own_meas, rp, u, feedforward, actuate)
+                if k < n_ticks:
+                    _integrate(c0, c1, st, rp, u, advance, dt, steps_per_tick, step, hist,
+                               depth, trace, buffered, noise, noisy, seed)  # fmt: skip
+                    for q in range(c0, c1):
+                        cur[q] = step + steps_per_tick
+        if logging:
+            _log_inputs(log, b, r, u, nu)
+        status[b, ST_TICKS] = k
+
+
+with warnings.catch_warnings():
+    # "parallel=True was specified but no transformation for parallel execution was possible":
+    # none is wanted (see _NO_PARFORS)
+    warnings.simplefilter("ignore", NumbaPerformanceWarning)
+    _run_team = nb.njit(
+        types.void(types.int64, *KERNEL_SIGNATURE.args), cache=True, parallel=_NO_PARFORS,
+        error_model="numpy",
+    )(_run_team)  # fmt: skip
+
+
 @nb.njit(KERNEL_SIGNATURE, cache=True, parallel=True, error_model="numpy")
 def _run_teams(
     state, robot_par, hand, actuate, advance, view, law, law_params, law_state, nbr_ptr,
@@ -716,211 +955,14 @@ def _run_teams(
     recv_v_all, status, fire_time, view_tick, view_id, view_ptr, view_idx, view_edge, view_mask,
     roster, radius, edge_draw,
 ):  # fmt: skip
-    n_teams = state.shape[0]
-    n = state.shape[1]
-    n_state = state.shape[2]
-    n_rows = log.shape[1]
-    n_frame_steps = frames.shape[1] - 1
-    depth = hist_all.shape[1]
-    buffered = depth > 1  # every physics step is kept (some latency somewhere in the run)
-    for b in nb.prange(n_teams):
-        if status[b, ST_DIVERGED] > 0.0:
-            continue  # stopped in an earlier chunk
-        seed = np.uint64(team_int[b, TI_SEED])
-        feedforward = team_int[b, TI_FEEDFORWARD] != 0
-        lat_own = team_int[b, TI_LAT_OWN]
-        lat_nbr = team_int[b, TI_LAT_NBR]
-        sequential = team_int[b, TI_SEQUENTIAL] != 0
-        frame_id = team_int[b, TI_FRAME]
-        n_switch = team_int[b, TI_N_SWITCH]
-        loss = team_float[b, TF_LOSS]
-        threshold = team_float[b, TF_DIVERGENCE]
-        noise = team_float[b, TF_NOISE : TF_NOISE + n_state].copy()
-        noisy = noise.max() > 0.0
-        params = law_params[b]
-        st = state[b]
-        rp = robot_par[b]
-        ls = law_state[b]
-        shapes_b = shapes[b]
-        swi = sw_int[b]
-        swf = sw_float[b]
-        fire_b = fire_time[b]
-        n_fired = 0
-        while n_fired < fire_b.shape[0] and not np.isnan(fire_b[n_fired]):
-            n_fired += 1
-
-        hist = hist_all[b]
-        recv_h = recv_h_all[b]
-        recv_v = recv_v_all[b]
-        trace = np.empty((n, steps_per_tick if buffered else 0, n_state))
-        cur = np.full(n, step0, dtype=np.int64)  # physics step each robot has reached
-        ref_now = np.empty((n, 6))
-        hand_now = np.empty((n, 4))
-        off = np.empty(6)
-        ref = np.empty(6)
-        hv = np.empty(4)
-        hv_all = np.empty((n, 4))
-        body = np.empty((n, 5))
-        pos = np.empty((n, 2))
-        own_err = np.empty((n, 4))
-        own_meas = np.empty((n, n_state))
-        nb_err = np.empty((n, 4))
-        nb_meas = np.empty((n, n_state))
-        nb_step = np.empty(n, dtype=np.int64)
-        eh = np.empty((n, 2))
-        ev = np.empty((n, 2))
-        nu = np.empty((n, 2))
-        u = np.zeros((n, N_U))
-        if k0 == 0:
-            for i in range(n):
-                _store_measurement(hist, 0, i, st[i], noise, noisy, seed, 0)
-        resilient = team_int[b, TI_RESILIENT] != 0
-        mcur = np.zeros(n, dtype=np.int64)
-        working = np.ones(n, dtype=np.bool_)
-        e_all = max(1, nbr_idx.shape[0])
-        act_ptr = np.zeros(n + 1, dtype=np.int64)
-        act_idx = np.zeros(e_all, dtype=np.int64)
-        act_h = np.zeros((e_all, 2))
-        act_v = np.zeros((e_all, 2))
-        tmp6 = np.empty(6)
-
-        for k in range(k0, k1):
-            step = step0 + (k - k0) * steps_per_tick
-            t = step * dt
-            row = frames[frame_id, min(step, n_frame_steps)]
-            c_psi = math.cos(row[FR_PSI])
-            s_psi = math.sin(row[FR_PSI])
-            if resilient:
-                n_fired, stop = _resilient_tick(
-                    b, k, step, t, row, c_psi, s_psi, n_fired, n_switch, st, rp, hand, actuate,
-                    advance, view, law, params, ls, nbr_ptr, nbr_idx, frames, frame_id,
-                    n_frame_steps, shapes_b, swi, swf, sw_geom[b], sw_robots[b], fire_b, dt,
-                    steps_per_tick, n_ticks, log_every, r0, log, hist, depth, buffered, trace,
-                    recv_h, recv_v, status, threshold, lat_own, lat_nbr, loss, noise, noisy,
-                    seed, feedforward, view_tick[b], view_id[b], view_ptr[b], view_idx[b],
-                    view_edge[b], view_mask[b], roster[b], radius[b], edge_draw[b],
-                    team_int[b, TI_N_STAGES],
-                    team_float[b, TF_REFORM], team_float[b, TF_AVOID_DIST],
-                    team_float[b, TF_AVOID_ACCEL], team_float[b, TF_REST : TF_REST + n_state],
-                    mcur, working, act_ptr, act_idx, act_h, act_v, ref_now, hand_now, off, tmp6,
-                    ref, hv, hv_all, body, pos, own_err, own_meas, nb_err, nb_meas, eh, ev, nu, u,
-                )  # fmt: skip
-                if stop:
-                    break
-                continue
-
-            # 1. formation planning: the next switch is armed once the previous morph is over
-            if n_fired < n_switch:
-                armed = (
-                    n_fired == 0
-                    or t >= fire_b[n_fired - 1] + swf[n_fired - 1, SF_DURATION] - 0.5 * dt
-                )
-                if armed:
-                    for i in range(n):
-                        pos[i, 0] = st[i, 0]
-                        pos[i, 1] = st[i, 1]
-                    if _trigger_met(n_fired, t, pos, swi, swf, sw_geom[b], sw_robots[b]):
-                        fire_b[n_fired] = t
-                        n_fired += 1
-
-            # 2. references, true hand points, divergence, log of the state
-            err2 = 0.0
-            r = k // log_every - r0  # this chunk's row of tick k
-            logging = k % log_every == 0 and 0 <= r < n_rows
-            hand(rp, st, 0, n, hand_now)
-            if logging:
-                view(rp, st, 0, n, body)
-            for i in range(n):
-                _offset_at(t, i, shapes_b, swi, swf, fire_b, n_fired, off)
-                _desired(row, c_psi, s_psi, off, ref)
-                for q in range(6):
-                    ref_now[i, q] = ref[q]
-                ex = hand_now[i, 0] - ref[0]
-                ey = hand_now[i, 1] - ref[1]
-                err2 += ex * ex + ey * ey
-                if logging:
-                    for q in range(5):
-                        log[b, r, i, LOG_BODY + q] = body[i, q]
-                    for q in range(4):
-                        log[b, r, i, LOG_HAND + q] = hand_now[i, q]
-                    for q in range(6):
-                        log[b, r, i, LOG_DESIRED + q] = ref[q]
-                if not sequential:
-                    # Synchronous: what robot i measures of itself and what it sends its
-                    # neighbours depend on robot i alone, so read them while its data is hot.
-                    _sample(
-                        i, max(step - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
-                        hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                        shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv, own_err,
-                        own_meas,
-                    )  # fmt: skip
-                    if lat_nbr == lat_own:
-                        for q in range(4):
-                            nb_err[i, q] = own_err[i, q]
-                    else:
-                        _sample(
-                            i, max(step - lat_nbr, 0), step, noisy, feedforward, hist, depth,
-                            rp, hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps,
-                            dt, shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv,
-                            nb_err, nb_meas,
-                        )  # fmt: skip
-            if logging:
-                status[b, ST_ROWS] = r0 + r + 1  # rows of the whole run so far
-            e = math.sqrt(err2 / n)
-            if not e <= threshold:  # also catches NaN
-                status[b, ST_DIVERGED] = 1.0
-                status[b, ST_DIVERGED_AT] = t
-                break
-
-            # 3./4. messages, laws, linearization, integration
-            if sequential:
-                # robot i reads robots before it after they moved: sample on demand
-                nb_step[:] = -1
-                for i in range(n):
-                    _sample(
-                        i, max(cur[i] - lat_own, 0), step, noisy, feedforward, hist, depth, rp,
-                        hand, st, hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                        shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv, own_err,
-                        own_meas,
-                    )  # fmt: skip
-                    for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
-                        j = nbr_idx[edge]
-                        at = max(cur[j] - lat_nbr, 0)
-                        if nb_step[j] != at:
-                            _sample(
-                                j, at, step, noisy, feedforward, hist, depth, rp, hand, st,
-                                hand_now, ref_now, frames, frame_id, n_frame_steps, dt,
-                                shapes_b, swi, swf, fire_b, n_fired, off, ref, hv_all, hv,
-                                nb_err, nb_meas,
-                            )  # fmt: skip
-                            nb_step[j] = at
-                        _receive(edge, j, k, loss, nb_err, recv_h, recv_v, seed)
-                    _own_errors(i, own_err, eh, ev)
-                    law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, i, i + 1)
-                    _actuate(i, i + 1, nu, ref_now, own_meas, rp, u, feedforward, actuate)
-                    if k < n_ticks:
-                        _integrate(i, i + 1, st, rp, u, advance, dt, steps_per_tick, step,
-                                   hist, depth, trace, buffered, noise, noisy, seed)  # fmt: skip
-                        cur[i] = step + steps_per_tick
-            else:
-                # Every message was taken above, so robots can move as soon as their law ran;
-                # going through the team in blocks keeps each block's arrays in cache.
-                for c0 in range(0, n, _BLOCK):
-                    c1 = min(n, c0 + _BLOCK)
-                    for i in range(c0, c1):
-                        for edge in range(nbr_ptr[i], nbr_ptr[i + 1]):
-                            _receive(edge, nbr_idx[edge], k, loss, nb_err, recv_h, recv_v, seed)
-                        _own_errors(i, own_err, eh, ev)
-                    law(params, eh, ev, nbr_ptr, nbr_idx, recv_h, recv_v, ls, nu, c0, c1)
-                    _actuate(c0, c1, nu, ref_now, own_meas, rp, u, feedforward, actuate)
-                    if k < n_ticks:
-                        _integrate(c0, c1, st, rp, u, advance, dt, steps_per_tick, step, hist,
-                                   depth, trace, buffered, noise, noisy, seed)  # fmt: skip
-                        for q in range(c0, c1):
-                            cur[q] = step + steps_per_tick
-            if logging:
-                _log_inputs(log, b, r, u, nu)
-            status[b, ST_TICKS] = k
+    for b in nb.prange(state.shape[0]):
+        _run_team(
+            b, state, robot_par, hand, actuate, advance, view, law, law_params, law_state,
+            nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float, sw_geom, sw_robots, team_int,
+            team_float, dt, steps_per_tick, n_ticks, log_every, k0, k1, step0, r0, log,
+            hist_all, recv_h_all, recv_v_all, status, fire_time, view_tick, view_id, view_ptr,
+            view_idx, view_edge, view_mask, roster, radius, edge_draw,
+        )  # fmt: skip
 
 
 class _FunctionValue(WrapperAddressProtocol):
@@ -944,10 +986,19 @@ class _FunctionValue(WrapperAddressProtocol):
         return self._signature
 
 
-@functools.cache
+#: function_value's cache, keyed by the identities of the dispatcher and the signature (hashing
+#: a numba signature hashes every argument type: ~15 µs a call, five calls per kernel run);
+#: each value keeps both alive, so an identity is never reused while its entry exists.
+_FUNCTION_VALUES: dict[tuple[int, int], _FunctionValue] = {}
+
+
 def function_value(dispatcher, signature) -> _FunctionValue:
     """``dispatcher`` compiled for ``signature``, as the kernel receives it."""
-    return _FunctionValue(dispatcher, signature)
+    key = (id(dispatcher), id(signature))
+    value = _FUNCTION_VALUES.get(key)
+    if value is None:
+        value = _FUNCTION_VALUES[key] = _FunctionValue(dispatcher, signature)
+    return value
 
 
 @dataclass
@@ -1213,54 +1264,60 @@ def run_engine(
     views, roster, radius, draws = inp.views, inp.roster, inp.radius, inp.edge_draw
     if views is None:  # nobody fails or joins: one view each, never read
         views, roster, radius, draws = _no_failures(n_teams, n, max(1, len(inp.nbr_idx)))
-    # A team runs on one thread: more threads than teams only spin (and cost ~8 ms per call
-    # when another process holds the other core).
-    threads = nb.get_num_threads()
-    nb.set_num_threads(max(1, min(threads, n_teams)))
-    try:
-        _run_teams(
-            carry.state,
-            # always a copy: a model may keep per-robot caches in its parameter rows (the
-            # unicycle's trigonometry), which must not be shared with another run or thread
-            np.array(inp.robot_par, dtype=np.float64, order="C"),
-            function_value(model.hand_kernel, HAND_SIGNATURE),
-            function_value(model.actuate_kernel, ACTUATE_SIGNATURE),
-            function_value(model.advance_kernel, ADVANCE_SIGNATURE),
-            function_value(model.view_kernel, VIEW_SIGNATURE),
-            function_value(inp.law, LAW_SIGNATURE),
-            _c(inp.law_params, np.float64),
-            carry.law_state,
-            _c(inp.nbr_ptr, np.int64),
-            _c(inp.nbr_idx, np.int64),
-            _c(inp.frames, np.float64),
-            _c(inp.shapes, np.float64),
-            _c(inp.sw_int, np.int64),
-            _c(inp.sw_float, np.float64),
-            _c(inp.sw_geom, np.float64),
-            _c(inp.sw_robots, np.uint8),
-            _c(inp.team_int, np.int64),
-            _c(inp.team_float, np.float64),
-            float(inp.dt),
-            int(inp.steps_per_tick),
-            int(inp.n_ticks),
-            int(inp.log_every),
-            int(k0),
-            int(k1),
-            int(carry.step),
-            int(r0),
-            log,
-            carry.history,
-            carry.recv_h,
-            carry.recv_v,
-            carry.status,
-            carry.fire_time,
-            *(_c(a, np.int64) for a in views),
-            _c(roster, np.int64),
-            _c(radius, np.float64),
-            _c(draws, np.int64),
-        )
-    finally:
-        nb.set_num_threads(threads)
+    args = (
+        carry.state,
+        # always a copy: a model may keep per-robot caches in its parameter rows (the
+        # unicycle's trigonometry), which must not be shared with another run or thread
+        np.array(inp.robot_par, dtype=np.float64, order="C"),
+        function_value(model.hand_kernel, HAND_SIGNATURE),
+        function_value(model.actuate_kernel, ACTUATE_SIGNATURE),
+        function_value(model.advance_kernel, ADVANCE_SIGNATURE),
+        function_value(model.view_kernel, VIEW_SIGNATURE),
+        function_value(inp.law, LAW_SIGNATURE),
+        _c(inp.law_params, np.float64),
+        carry.law_state,
+        _c(inp.nbr_ptr, np.int64),
+        _c(inp.nbr_idx, np.int64),
+        _c(inp.frames, np.float64),
+        _c(inp.shapes, np.float64),
+        _c(inp.sw_int, np.int64),
+        _c(inp.sw_float, np.float64),
+        _c(inp.sw_geom, np.float64),
+        _c(inp.sw_robots, np.uint8),
+        _c(inp.team_int, np.int64),
+        _c(inp.team_float, np.float64),
+        float(inp.dt),
+        int(inp.steps_per_tick),
+        int(inp.n_ticks),
+        int(inp.log_every),
+        int(k0),
+        int(k1),
+        int(carry.step),
+        int(r0),
+        log,
+        carry.history,
+        carry.recv_h,
+        carry.recv_v,
+        carry.status,
+        carry.fire_time,
+        *(_c(a, np.int64) for a in views),
+        _c(roster, np.int64),
+        _c(radius, np.float64),
+        _c(draws, np.int64),
+    )
+    if n_teams == 1:
+        # one team: no parallel region at all (its launch, and the thread-count switch around
+        # it, are a fixed cost of every call — a live session makes one per frame)
+        _run_team(0, *args)
+    else:
+        # a team runs on one thread: more threads than teams only spin (and cost ~8 ms per
+        # call when another process holds the other core)
+        threads = nb.get_num_threads()
+        nb.set_num_threads(max(1, min(threads, n_teams)))
+        try:
+            _run_teams(*args)
+        finally:
+            nb.set_num_threads(threads)
     carry.step += (k1 - k0) * inp.steps_per_tick
     carry.tick = k1
     status = carry.status

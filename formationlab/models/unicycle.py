@@ -318,6 +318,9 @@ P_EXACT = 8
 N_TRIG = 3
 #: What the cache starts as: θ = +0, exactly (a real entry, no NaN in the parameters).
 TRIG_START = (0.0, 1.0, 0.0)
+#: Rows shorter than the unicycle's packed row (parameters written by hand, without the
+#: cache) get cos and sin computed afresh.
+_TRIG_ROW = P_EXACT + 1 + N_TRIG
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -331,6 +334,8 @@ def cos_sin(par, theta):
     ``math.sin`` return (the sign of a zero heading is part of the key). The engine gives
     every run its own copy of the parameters, so no two threads share a cache.
     """
+    if par.shape[0] < _TRIG_ROW:
+        return math.cos(theta), math.sin(theta)
     k = par.shape[0] - N_TRIG
     key = par[k]
     if theta == key and (theta != 0.0 or math.copysign(1.0, theta) == math.copysign(1.0, key)):
