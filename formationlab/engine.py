@@ -712,10 +712,10 @@ def _resilient_tick(
 
 
 #: numba's parallel pipeline with every conversion to a parallel loop turned off. A team's run
-#: compiled this way was 1.5× faster than through numba's plain pipeline, measured on the
-#: same code (the array analysis and the extra simplification passes of the parallel
-#: pipeline appear to be what helps); and it has no parallel region of its own, so it can be
-#: called for one team without starting any thread.
+#: compiled this way was 1.5–1.65× faster than the same code through numba's plain pipeline
+#: (one thread, one process: one team of 5 and a batch of 200; the parallel pipeline's array
+#: analysis and extra simplification passes are the difference), and it has no parallel
+#: region of its own, so it can be called for one team without starting any thread.
 _NO_PARFORS = dict(
     comprehension=False, prange=False, setitem=False, reduction=False, numpy=False,
     stencil=False, fusion=False, inplace_binop=False,
@@ -723,8 +723,8 @@ _NO_PARFORS = dict(
 
 
 # A team's whole run is its own function, compiled on its own rather than as the prange body
-# of _run_teams: 8–10 % faster (one thread, in one process, against the same code inlined
-# into the prange loop), and callable directly for a single team.
+# of _run_teams (whose outlined body was 5–20 % slower on one thread: one team of 5, a batch
+# of 200), and callable directly for a single team.
 def _run_team(
     b, state, robot_par, hand, actuate, advance, view, law, law_params, law_state, nbr_ptr,
     nbr_idx, frames, shapes, sw_int, sw_float, sw_geom, sw_robots, team_int, team_float,
