@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import socket
 import statistics
 import subprocess
@@ -143,17 +144,8 @@ def measure(scenario: str) -> dict:
         first_frame = time.perf_counter() - spawn
         time.sleep(1.0)
         painted, received = driver.execute_async_script(_FPS_JS, "fl-speed")
-        # a change while it plays at 1x: to the first frame computed with it, to its verdict
-        frames, verdicts = [], []
-        _reveal(driver, "fl-comms-latency-own")
-        time.sleep(0.5)
-        for k in range(10):
-            value = 0.2 + 0.05 * (k % 2)
-            frame, verdict = driver.execute_async_script(_CHANGE_JS, "fl-comms-latency-own", value)
-            frames.append(frame)
-            verdicts.append(verdict)
-            time.sleep(0.3)
-        # as fast as possible, on the long run
+        # the long run (the same scenario, a duration that does not end while it is measured:
+        # a change after the end restarts the run, and the page draws a new team)
         _click(driver, "fl-pause")
         _set(driver, "fl-yaml", long_yaml)
         _click(driver, "fl-load-yaml")
@@ -161,8 +153,19 @@ def measure(scenario: str) -> dict:
             if _text(driver, "fl-yaml-error").strip():
                 raise RuntimeError(_text(driver, "fl-yaml-error"))
             time.sleep(0.05)
-        _set(driver, "fl-speed", "as fast as possible")
+        # a change while it plays at 1x: to the first frame computed with it, to its verdict
         _click(driver, "fl-play")
+        frames, verdicts = [], []
+        _reveal(driver, "fl-comms-latency-own")
+        time.sleep(1.0)
+        for k in range(10):
+            value = 0.2 + 0.05 * (k % 2)
+            frame, verdict = driver.execute_async_script(_CHANGE_JS, "fl-comms-latency-own", value)
+            frames.append(frame)
+            verdicts.append(verdict)
+            time.sleep(0.3)
+        # as fast as possible, on the long run
+        _set(driver, "fl-speed", "as fast as possible")
         time.sleep(0.5)
         t0, w0 = _sim_time(driver), time.perf_counter()
         time.sleep(1.5)
@@ -170,6 +173,7 @@ def measure(scenario: str) -> dict:
         _click(driver, "fl-pause")
         n = int(_text(driver, "fl-status").split(" robots")[0].split("·")[-1])
         done = [v for v in verdicts if v is not None]
+        seen = [f for f in frames if f is not None]
         return {
             "scenario": scenario,
             "robots": n,
@@ -177,12 +181,14 @@ def measure(scenario: str) -> dict:
             "start_to_first_frame_s": round(first_frame, 3),
             "fps_painted": round(painted, 1),
             "fps_received": round(received, 1),
-            "change_to_frame_ms": round(statistics.median(frames), 1),
-            "change_to_frame_ms_max": round(max(frames), 1),
+            "change_to_frame_ms": round(statistics.median(seen), 1) if seen else None,
+            "change_to_frame_ms_max": round(max(seen), 1) if seen else None,
+            "frames_seen": f"{len(seen)}/{len(frames)}",
             "change_to_verdict_ms": round(statistics.median(done), 1) if done else None,
             "verdicts_shown": f"{len(done)}/{len(verdicts)}",
             "fast_sim_speed": round(fast, 1),
             "fast_robot_seconds_per_s": round(fast * n, 1),
+            "load_average_1min": round(os.getloadavg()[0], 2),
         }
     finally:
         driver.quit()
