@@ -770,72 +770,81 @@ def _dense_kernel(p, radius):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _team_kernel(log, t, psi, radius, edges, pairs):
-    """One pass over the log rows for :func:`team_metrics`.
+def _team_rows(
+    log, rows, k0, t, psi, radius, edges, pairs, e, shape, heading, gaps, turn, effort, last,
+    peaks, counts, touching, closest,
+):  # fmt: skip
+    """Rows ``k0 … k0 + rows − 1`` of a run (``log[:rows]``), in one pass, for
+    :class:`TeamAccumulator`.
 
-    Returns the per-row formation error, shape error (NaN without edges), largest heading error
-    and smallest disc gap (NaN unless ``pairs``), the collision events, the per-robot turn
-    integral and control effort, the peak |F| and |τ| and the first non-finite row (-1: none).
+    ``t`` and ``psi`` are the run's (indexed by row), and so are the per-row outputs ``e``,
+    ``shape``, ``heading`` and ``gaps`` (written at ``k0 + j``). The rest is carried from one
+    chunk of rows to the next: the per-robot turn integral and control effort; ``last``, the
+    row before ``k0`` on entry and this chunk's last row on return (its turn rate is the next
+    row's previous one; its effort needs the next row's time, so it is added when that row
+    comes and never for the run's last row); ``peaks`` = peak |F|, |τ|; ``counts`` = first
+    non-finite row (-1: none), collision events; the pair scan's ``touching`` and ``closest``.
+    Each sum runs in the order a single pass over all the rows takes, so the chunks change no
+    bit of the result.
     """
-    rows, n, cols = log.shape
-    flat = log.reshape(rows, n * cols)
+    n, cols = log.shape[1], log.shape[2]
+    flat = log.reshape(log.shape[0], n * cols)
     n_edges = edges.shape[0]
-    e = np.empty(rows)
-    shape = np.full(rows, np.nan)
-    heading = np.empty(rows)
-    gaps = np.full(rows, np.nan)
-    turn = np.zeros(n)
-    effort = np.zeros(n)
     ex = np.empty(n)
     ey = np.empty(n)
     sq = np.empty(n)
     sq_edges = np.empty(n_edges)
-    touching = np.zeros(n * (n - 1) // 2 if pairs else 0, dtype=np.bool_)
-    closest = np.array([0, 1])
-    peak_f = np.nan
-    peak_tau = np.nan
-    first_bad = -1
-    events = 0
+    peak_f, peak_tau = peaks[0], peaks[1]
+    first_bad, events = counts[0], counts[1]
     two_pi = 2.0 * np.pi
     member = np.ones(n, dtype=np.bool_)
-    for k in range(rows):
+    if k0 > 0 and rows > 0:  # the previous chunk's last row: its time step is known now
+        dt = t[k0] - t[k0 - 1]
+        for i in range(n):
+            f, tau = last[i, _F], last[i, _TAU]
+            work = (f * f + tau * tau) * dt
+            if not math.isnan(work):
+                effort[i] += work
+    for j in range(rows):
+        k = k0 + j
         swing = np.nan
-        dt = t[k + 1] - t[k] if k + 1 < rows else 0.0
+        dt = t[k + 1] - t[k] if j + 1 < rows else 0.0
         n_in = 0
         for i in range(n):
             # a robot without a desired point and with zero inputs is out of the formation (it
             # failed, or has not joined yet: formationlab.failures); e is over the others
-            member[i] = not (math.isnan(log[k, i, _HXD]) and log[k, i, _F] == 0.0)
-            dx = log[k, i, _HX] - log[k, i, _HXD]
-            dy = log[k, i, _HY] - log[k, i, _HYD]
+            member[i] = not (math.isnan(log[j, i, _HXD]) and log[j, i, _F] == 0.0)
+            dx = log[j, i, _HX] - log[j, i, _HXD]
+            dy = log[j, i, _HY] - log[j, i, _HYD]
             ex[i] = dx
             ey[i] = dy
             if member[i]:
                 sq[n_in] = dx * dx + dy * dy
                 n_in += 1
-                wrapped = np.pi - _remainder(np.pi - (log[k, i, _THETA] - psi[k]), two_pi)
+                wrapped = np.pi - _remainder(np.pi - (log[j, i, _THETA] - psi[k]), two_pi)
                 swing = _fmax(swing, abs(wrapped))
-            f, tau = log[k, i, _F], log[k, i, _TAU]
+            f, tau = log[j, i, _F], log[j, i, _TAU]
             peak_f = _fmax(peak_f, abs(f))
             peak_tau = _fmax(peak_tau, abs(tau))
-            if k + 1 < rows:
+            if j + 1 < rows:
                 work = (f * f + tau * tau) * dt
                 if not math.isnan(work):
                     effort[i] += work
             if k > 0:
-                dw = abs(log[k, i, _OMEGA] - log[k - 1, i, _OMEGA])
+                before = log[j - 1, i, _OMEGA] if j > 0 else last[i, _OMEGA]
+                dw = abs(log[j, i, _OMEGA] - before)
                 if not math.isnan(dw):
                     turn[i] += dw
         if first_bad < 0:
             bad = 0  # no early exit, so that the loop vectorises
             if n_in == n:
                 for c in range(n * cols):
-                    bad |= not math.isfinite(flat[k, c])
+                    bad |= not math.isfinite(flat[j, c])
             else:
                 for i in range(n):
                     if member[i]:
                         for c in range(cols):
-                            bad |= not math.isfinite(log[k, i, c])
+                            bad |= not math.isfinite(log[j, i, c])
             if bad:
                 first_bad = k
         e[k] = math.sqrt(_pairwise_sum(sq, n_in) / n_in) if n_in > 0 else np.nan
@@ -852,17 +861,21 @@ def _team_kernel(log, t, psi, radius, edges, pairs):
             if used > 0:
                 shape[k] = math.sqrt(_pairwise_sum(sq_edges, used) / used)
         if pairs:
-            gaps[k], starts = _row_pairs(log, k, _X, _Y, radius, touching, closest)
+            gaps[k], starts = _row_pairs(log, j, _X, _Y, radius, touching, closest)
             events += starts
-    return e, shape, heading, gaps, events, turn, effort, peak_f, peak_tau, first_bad
+    if rows > 0:
+        last[:, :] = log[rows - 1]
+    peaks[0], peaks[1] = peak_f, peak_tau
+    counts[0], counts[1] = first_bad, events
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _clearance_kernel(clearance):
-    """Smallest clearance (NaN if none is finite) and world contact events (clearance < 0)."""
+def _clearance_kernel(clearance, touching):
+    """Smallest clearance (NaN if none is finite) and world contact events (clearance < 0) of
+    some rows; ``touching`` (per robot, in contact at the row before) is carried from rows to
+    the rows after them."""
     rows, n = clearance.shape
     best = np.nan
-    touching = np.zeros(n, dtype=np.bool_)
     events = 0
     for k in range(rows):
         for i in range(n):
@@ -1098,59 +1111,162 @@ def team_metrics(
         raise UnknownNameError("method", method, _METHODS)
     dense = n >= 2 and (method == "dense" or (method == "auto" and n <= DENSE_MAX_ROBOTS))
 
-    # One compiled pass over the rows for everything read from the log (see _team_kernel).
-    e, shape, heading, gaps, collisions, turn, effort, peak_f, peak_tau, first_bad = _team_kernel(
-        np.ascontiguousarray(log),
-        np.ascontiguousarray(t),
-        np.ascontiguousarray(frame[:, _PSI]),
-        np.ascontiguousarray(radius),
-        np.ascontiguousarray(edges),
-        dense,
-    )
-    collisions = int(collisions)
-    if n >= 2 and not dense:
-        gaps, collisions = _scan_kdtree(log[:, :, _X : _Y + 1], radius)
-    settle = int(_settle_index((e <= band)[:, None])[0])
-    swing = _nanmax(heading[max(settle, 0) :])
-    nonfinite = first_bad >= 0 or has_nonfinite(t)
-    if diverged_at is None and nonfinite:
-        diverged_at = float(t[first_bad]) if first_bad >= 0 else None
-
-    if clearance is None:
-        min_clearance, world_collisions = None, 0
-    else:
+    # One compiled pass over the rows for everything read from the log (see _team_rows).
+    acc = TeamAccumulator(rows, n, edges, pairs=dense)
+    if clearance is not None:
         clearance = np.asarray(clearance, dtype=np.float64)
         if clearance.shape != (rows, n):
             raise ConfigError("clearance", clearance.shape, f"an array of shape ({rows}, {n})")
-        lowest, world_collisions = _clearance_kernel(np.ascontiguousarray(clearance))
-        min_clearance, world_collisions = _none_if_nan(float(lowest)), int(world_collisions)
+    acc.add(log, t, frame[:, _PSI], radius, clearance)
+    separations = None
+    if n >= 2 and not dense:
+        separations = _scan_kdtree(log[:, :, _X : _Y + 1], radius)
+    return acc.result(
+        t, frame, diverged=diverged, diverged_at=diverged_at, band=band, threshold=threshold,
+        separations=separations,
+    )  # fmt: skip
 
-    with np.errstate(over="ignore", invalid="ignore"):
-        rms = float(np.sqrt(_nanmean(e * e)))
-    path = reference_distance(t, frame)
-    return {
-        "final_error_m": float(e[-1]),
-        "max_error_m": float(_nanmax(e)),
-        "rms_error_m": rms,
-        "settling_time_s": None if settle < 0 else float(t[settle]),
-        "stable_distance_m": _stable_distance(path, e, threshold),
-        "path_length_m": float(path[-1]),
-        "diverged": bool(diverged) or nonfinite,
-        "diverged_at_s": None if diverged_at is None else float(diverged_at),
-        "final_shape_error_m": _none_if_nan(float(shape[-1])) if edges.size else None,
-        "max_shape_error_m": _none_if_nan(float(_nanmax(shape))) if edges.size else None,
-        "heading_swing_rad": float(swing),
-        "turn_accel_integral_rad_per_s": float(np.mean(turn)),
-        "control_effort": float(np.sum(effort)),
-        "peak_force_N": float(peak_f),
-        "peak_torque_Nm": float(peak_tau),
-        "min_separation_m": _none_if_nan(float(_nanmin(gaps))),
-        "collisions": collisions,
-        "min_clearance_m": min_clearance,
-        "world_collisions": world_collisions,
-        "n_robots": n,
-        "duration_s": float(t[-1] - t[0]),
-    }
+
+class TeamAccumulator:
+    """The team metrics of runs (:func:`team_metrics`), read from their logs a chunk of rows at
+    a time, so that the logs need not be kept: what a sweep does while the kernel runs
+    (:func:`formationlab.summaries.summarize_batch`, which fills these arrays for a batch of
+    teams at once). The chunks change no bit of the result.
+
+    Parameters
+    ----------
+    rows : int
+        A run's rows, at most (a run that stops early gives fewer).
+    n : int
+        Robots per team.
+    edges : numpy.ndarray
+        ``(E, 2)`` the formation's edges (the teams share them).
+    pairs : bool
+        Scan the pairs of robots for separations and collisions (densely); without it
+        ``min_separation_m`` is None and ``collisions`` 0 unless :meth:`result` is given them.
+    teams : int, default 1
+        Runs accumulated side by side (each array's first axis).
+
+    Examples
+    --------
+    Two chunks give what the whole log gives:
+
+    >>> t = np.linspace(0.0, 1.0, 4); frame = np.zeros((4, 9)); log = np.zeros((4, 2, 19))
+    >>> log[:, 1, 0] = 2.0; log[:, 0, 5] = (1.0, 3.0, 2.0, 0.0)  # F of robot 1
+    >>> radius, edges, psi = np.full(2, 0.5), np.array([[0, 1]]), frame[:, 6]
+    >>> acc = TeamAccumulator(4, 2, edges, pairs=True)
+    >>> acc.add(log[:3], t, psi, radius); acc.add(log[3:], t, psi, radius)
+    >>> acc.result(t, frame) == team_metrics(t, log, frame, radius, edges)
+    True
+    """
+
+    def __init__(self, rows: int, n: int, edges: np.ndarray, *, pairs: bool, teams: int = 1):
+        b = int(teams)
+        self.pairs = bool(pairs) and n >= 2
+        self.edges = np.ascontiguousarray(edges, dtype=np.int64).reshape(-1, 2)
+        self.rows = np.zeros(b, dtype=np.int64)  # rows read so far
+        self.e = np.empty((b, rows))
+        self.shape = np.full((b, rows), np.nan)
+        self.heading = np.empty((b, rows))
+        self.gaps = np.full((b, rows), np.nan)
+        self.turn = np.zeros((b, n))
+        self.effort = np.zeros((b, n))
+        self.last = np.zeros((b, n, len(LOG_COLUMNS)))
+        self.peaks = np.full((b, 2), np.nan)
+        self.counts = np.tile(np.array([-1, 0], dtype=np.int64), (b, 1))
+        self.touching = np.zeros((b, n * (n - 1) // 2 if self.pairs else 0), dtype=np.bool_)
+        self.closest = np.tile(np.array([0, 1], dtype=np.int64), (b, 1))
+        self.world = np.zeros(b, dtype=np.bool_)  # clearances were given
+        self.lowest_clearance = np.full(b, np.nan)
+        self.world_collisions = np.zeros(b, dtype=np.int64)
+        self.in_contact = np.zeros((b, n), dtype=np.bool_)  # with the world, at the last row
+
+    def add(
+        self,
+        log: np.ndarray,
+        t: np.ndarray,
+        psi: np.ndarray,
+        radius: np.ndarray,
+        clearance: np.ndarray | None = None,
+        team: int = 0,
+    ) -> None:
+        """The next rows of run ``team``: ``log`` ``(rows, N, 19)``, ``clearance`` ``(rows,
+        N)`` (None: no world); ``t`` and ``psi`` the run's, for every row (indexed by row)."""
+        b = team
+        log = np.ascontiguousarray(log, dtype=np.float64)
+        _team_rows(
+            log, len(log), self.rows[b], np.ascontiguousarray(t, dtype=np.float64),
+            np.ascontiguousarray(psi, dtype=np.float64),
+            np.ascontiguousarray(radius, dtype=np.float64), self.edges, self.pairs, self.e[b],
+            self.shape[b], self.heading[b], self.gaps[b], self.turn[b], self.effort[b],
+            self.last[b], self.peaks[b], self.counts[b], self.touching[b], self.closest[b],
+        )  # fmt: skip
+        self.rows[b] += len(log)
+        if clearance is not None:
+            self.world[b] = True
+            lowest, events = _clearance_kernel(
+                np.ascontiguousarray(clearance, dtype=np.float64), self.in_contact[b]
+            )
+            self.lowest_clearance[b] = np.fmin(self.lowest_clearance[b], lowest)
+            self.world_collisions[b] += events
+
+    def result(
+        self,
+        t: np.ndarray,
+        frame: np.ndarray,
+        *,
+        team: int = 0,
+        diverged: bool = False,
+        diverged_at: float | None = None,
+        band: float = 0.05,
+        threshold: float = 1.0,
+        path: np.ndarray | None = None,
+        separations: tuple[np.ndarray, int] | None = None,
+    ) -> dict[str, Any]:
+        """The team metrics of the rows read of run ``team`` (:func:`team_metrics`'s dict);
+        ``t`` and ``frame`` are the run's, ``path`` its :func:`reference_distance` if known
+        (a prefix is the same: runs sharing a frame table share it), ``separations`` the
+        per-row gaps and collision events when the pairs were scanned otherwise (a KD-tree)."""
+        b, rows = team, int(self.rows[team])
+        t, frame = t[:rows], frame[:rows]
+        e, shape, heading = self.e[b, :rows], self.shape[b, :rows], self.heading[b, :rows]
+        gaps, collisions = self.gaps[b, :rows], int(self.counts[b, 1])
+        if separations is not None:
+            gaps, collisions = separations[0], int(separations[1])
+        first_bad = int(self.counts[b, 0])
+        settle = int(_settle_index((e <= band)[:, None])[0])
+        swing = _nanmax(heading[max(settle, 0) :])
+        nonfinite = first_bad >= 0 or has_nonfinite(t)
+        if diverged_at is None and nonfinite:
+            diverged_at = float(t[first_bad]) if first_bad >= 0 else None
+        with np.errstate(over="ignore", invalid="ignore"):
+            rms = float(np.sqrt(_nanmean(e * e)))
+        path = reference_distance(t, frame) if path is None else path[:rows]
+        some_edges = self.edges.size > 0
+        world = bool(self.world[b])
+        return {
+            "final_error_m": float(e[-1]),
+            "max_error_m": float(_nanmax(e)),
+            "rms_error_m": rms,
+            "settling_time_s": None if settle < 0 else float(t[settle]),
+            "stable_distance_m": _stable_distance(path, e, threshold),
+            "path_length_m": float(path[-1]),
+            "diverged": bool(diverged) or nonfinite,
+            "diverged_at_s": None if diverged_at is None else float(diverged_at),
+            "final_shape_error_m": _none_if_nan(float(shape[-1])) if some_edges else None,
+            "max_shape_error_m": _none_if_nan(float(_nanmax(shape))) if some_edges else None,
+            "heading_swing_rad": float(swing),
+            "turn_accel_integral_rad_per_s": float(np.mean(self.turn[b])),
+            "control_effort": float(np.sum(self.effort[b])),
+            "peak_force_N": float(self.peaks[b, 0]),
+            "peak_torque_Nm": float(self.peaks[b, 1]),
+            "min_separation_m": _none_if_nan(float(_nanmin(gaps))),
+            "collisions": collisions,
+            "min_clearance_m": _none_if_nan(float(self.lowest_clearance[b])) if world else None,
+            "world_collisions": int(self.world_collisions[b]) if world else 0,
+            "n_robots": self.turn.shape[1],
+            "duration_s": float(t[-1] - t[0]),
+        }
 
 
 def robot_metrics(

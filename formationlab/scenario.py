@@ -547,6 +547,26 @@ class Scenario(_Strict):
             _set_path(data, path, value)
         return parse_scenario(data, previous=self._compiled)
 
+    def with_seed(self, seed: int) -> Scenario:
+        """A copy with another ``seed`` and nothing else changed: what the runs of one
+        setting in a sweep differ by. The same scenario as ``with_overrides({"seed": seed})``
+        without validating every other field again (they are valid: this scenario holds
+        them); compiled lending this one's pieces (only the random draws depend on the seed).
+
+        Examples
+        --------
+        >>> from formationlab.catalogue import get_scenario
+        >>> sc = get_scenario("line-forward")
+        >>> sc.with_seed(7) == sc.with_overrides({"seed": 7}), sc.with_seed(7).seed
+        (True, 7)
+        """
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ConfigError("seed", seed, "an integer ≥ 0")
+        copy = self.model_copy(update={"seed": int(seed)})
+        copy._compiled = None
+        copy.compile(self._compiled)
+        return copy
+
 
 def normalise_path(path: str) -> str:
     """``world.walls[1].doors[2].width`` → ``world.walls.1.doors.2.width`` (both are 1-based).

@@ -75,11 +75,13 @@ __all__ = [
     "read_table",
     "read_trajectories",
     "run_scenario",
+    "run_scenarios",
     "run_shard",
     "setting_label",
     "shard_indices",
     "simulate_in_shards",
     "simulate_runs",
+    "summarize_runs",
     "sweep",
 ]
 
@@ -562,6 +564,32 @@ def run_scenario(base: Scenario, run: Run, fixed: Mapping[str, Any] | None = Non
     return base.with_overrides({**(fixed or {}), **run.values, "seed": run.seed})
 
 
+def run_scenarios(
+    base: Scenario, runs: Sequence[Run], fixed: Mapping[str, Any] | None = None
+) -> list[Scenario]:
+    """:func:`run_scenario` of each run, each setting validated once: its runs differ only by
+    their seeds (:meth:`~formationlab.scenario.Scenario.with_seed`). A sweep of 10 000 seeds
+    of one setting validates one scenario, not 10 000 (~1 ms each).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> runs = [Run(0, {"law.kf": 0.5}, seed=2), Run(1, {"law.kf": 0.5}, seed=3)]
+    >>> run_scenarios(base, runs) == [run_scenario(base, r) for r in runs]
+    True
+    """
+    settings: dict[str, Scenario] = {}
+    out = []
+    for run in runs:
+        values = {**(fixed or {}), **run.values}
+        key = _setting_text(values)
+        if key not in settings:
+            settings[key] = base.with_overrides(values)
+        out.append(settings[key].with_seed(run.seed))
+    return out
+
+
 def shard_indices(keys: Sequence[Hashable], size: int) -> list[list[int]]:
     """Positions grouped by equal key (groups in order of first appearance, positions in
     order), each group cut into chunks of at most ``size``.
@@ -690,9 +718,32 @@ def simulate_runs(
     # not compile may still be made valid by the runs' own values.
     with contextlib.suppress(ScenarioError):
         base.compile()
-    scenarios = [run_scenario(base, r, fixed) for r in runs]
+    scenarios = run_scenarios(base, runs, fixed)
     results = simulate_in_shards(scenarios, size=size, progress=progress, raw=raw)
     return results if raw else BatchResult(results)
+
+
+def summarize_runs(
+    base: Scenario, runs: Sequence[Run], fixed: Mapping[str, Any] | None = None
+) -> list[Any]:
+    """The runs' summaries (:func:`formationlab.summaries.summarize_batch`: team metrics
+    accumulated while the kernel runs, no log kept), in the runs' order: what a sweep's rows
+    read.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> runs = plan_runs(base, [parse_axis("law.kf=0.5,2", "--grid")])
+    >>> [s.team_metrics() for s in summarize_runs(base, runs)] == [
+    ...     r.team_metrics() for r in simulate_runs(base, runs)]
+    True
+    """
+    from formationlab.summaries import summarize_batch
+
+    with contextlib.suppress(ScenarioError):  # as simulate_runs: the base's pieces are lent
+        base.compile()
+    return summarize_batch(run_scenarios(base, runs, fixed))
 
 
 @dataclass
@@ -775,6 +826,7 @@ def run_row(run: Run, result: Any) -> dict[str, Any]:
     (0, 2.0, 1, False, False)
     """
     from formationlab.metrics import formation_error
+    from formationlab.summaries import RunSummary
 
     team = result.team_metrics()  # (not metrics(): the per-robot ones would go unused)
     row: dict[str, Any] = {"run": run.index, **run.values, "seed": run.seed}
@@ -782,9 +834,12 @@ def run_row(run: Run, result: Any) -> dict[str, Any]:
     row["collided"] = bool(team["collisions"] or team.get("world_collisions"))
     # the criterion of formationlab.analysis.validate: diverged, or ended above the start
     # (the error of the first and the last row only: each row's error is its own)
-    error = formation_error(result.log[[0, -1]])
-    row["initial_error_m"] = float(error[0])
-    row["grew"] = bool(result.diverged or not np.isfinite(error[-1]) or error[-1] > error[0])
+    if isinstance(result, RunSummary):
+        first, last = result.end_errors
+    else:
+        first, last = formation_error(result.log[[0, -1]])
+    row["initial_error_m"] = float(first)
+    row["grew"] = bool(result.diverged or not np.isfinite(last) or last > first)
     return row
 
 
@@ -834,8 +889,12 @@ def run_shard(
     >>> [(r["law.kf"], r["predicted_verdict"]) for r in out.rows], out.trajectories
     ([(0.5, 'converges'), (2.0, 'converges')], None)
     """
-    # the rows read the kernel's arrays as they are; only kept trajectories need results
-    results = simulate_runs(base, runs, size=max(1, len(runs)), raw=every is None)
+    # the rows need no log (summaries, accumulated while the kernel runs); only kept
+    # trajectories need results
+    if every is None:
+        results = summarize_runs(base, runs)
+    else:
+        results = simulate_runs(base, runs, size=max(1, len(runs)))
     predicted: dict[str, dict[str, Any]] = {}
     rows = []
     for run, result in zip(runs, results, strict=True):

@@ -34,6 +34,8 @@ __all__ = [
     "WorldGeometry",
     "clearance",
     "compile_world",
+    "geometry_arrays",
+    "point_distance",
     "point_segment_distance",
 ]
 
@@ -344,54 +346,74 @@ def clearance(geometry: WorldGeometry, points: np.ndarray, radius: Any) -> np.nd
     points = np.asarray(points, dtype=float)
     shape = points.shape[:-1]
     flat = points.reshape(-1, 2)  # a strided view of a log's columns stays a view: no copy
+    out = np.empty(len(flat))
+    _signed_distance(flat, *geometry_arrays(geometry), out)
+    return out.reshape(shape) - np.broadcast_to(np.asarray(radius, dtype=float), shape)
+
+
+def geometry_arrays(geometry: WorldGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The world as the arrays :func:`point_distance` reads: ``segments`` ``(G, 4)``, the
+    rings' vertices ``ring_xy`` ``(V, 2)`` one after the other, and ``ring_ptr`` ``(R + 1,)``
+    where each ring starts in them (all contiguous).
+
+    Examples
+    --------
+    >>> box = World.model_validate({"obstacles": [{"name": "b", "center": [0, 0], "size": [2, 2]}]})
+    >>> segments, ring_xy, ring_ptr = geometry_arrays(compile_world(box))
+    >>> segments.shape, ring_xy.shape, ring_ptr.tolist()
+    ((4, 4), (4, 2), [0, 4])
+    """
     rings = geometry.polygons
     ring_ptr = np.cumsum([0, *(len(r) for r in rings)]).astype(np.int64)
-    ring_xy = np.concatenate([*rings, np.empty((0, 2))]).astype(float)
+    ring_xy = np.ascontiguousarray(np.concatenate([*rings, np.empty((0, 2))]), dtype=float)
     segments = np.ascontiguousarray(geometry.segments, dtype=float).reshape(-1, 4)
-    out = np.empty(len(flat))
-    _signed_distance(flat, segments, np.ascontiguousarray(ring_xy), ring_ptr, out)
-    return out.reshape(shape) - np.broadcast_to(np.asarray(radius, dtype=float), shape)
+    return segments, ring_xy, ring_ptr
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _signed_distance(points, segments, ring_xy, ring_ptr, out):
     for p in range(points.shape[0]):
-        x = points[p, 0]
-        y = points[p, 1]
-        if not (np.isfinite(x) and np.isfinite(y)):
-            out[p] = np.nan
-            continue
-        best = np.inf
-        for g in range(segments.shape[0]):
-            ax = segments[g, 0]
-            ay = segments[g, 1]
-            ex = segments[g, 2] - ax
-            ey = segments[g, 3] - ay
-            rx = x - ax
-            ry = y - ay
-            length2 = ex * ex + ey * ey
-            u = (rx * ex + ry * ey) / (length2 if length2 > 0 else 1.0)
-            u = min(max(u, 0.0), 1.0)
-            gx = rx - u * ex
-            gy = ry - u * ey
-            best = min(best, gx * gx + gy * gy)
-        inside = False
-        for r in range(ring_ptr.shape[0] - 1):
-            first = ring_ptr[r]
-            last = ring_ptr[r + 1]
-            crossings = 0
-            for v in range(first, last):
-                w = v + 1 if v + 1 < last else first
-                x0 = ring_xy[v, 0]
-                y0 = ring_xy[v, 1]
-                x1 = ring_xy[w, 0]
-                y1 = ring_xy[w, 1]
-                if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
-                    crossings += 1
-            if crossings % 2 == 1:
-                inside = not inside  # even-odd over the union's rings: holes are outside
-        d = np.sqrt(best)
-        out[p] = -d if inside else d
+        out[p] = point_distance(points[p, 0], points[p, 1], segments, ring_xy, ring_ptr)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def point_distance(x, y, segments, ring_xy, ring_ptr):
+    """Signed distance of the point (x, y) to the world of :func:`geometry_arrays` (negative
+    inside an obstacle; NaN for a non-finite point): what :func:`clearance` computes for each
+    point, for compiled callers (formationlab.summaries)."""
+    if not (np.isfinite(x) and np.isfinite(y)):
+        return np.nan
+    best = np.inf
+    for g in range(segments.shape[0]):
+        ax = segments[g, 0]
+        ay = segments[g, 1]
+        ex = segments[g, 2] - ax
+        ey = segments[g, 3] - ay
+        rx = x - ax
+        ry = y - ay
+        length2 = ex * ex + ey * ey
+        u = (rx * ex + ry * ey) / (length2 if length2 > 0 else 1.0)
+        u = min(max(u, 0.0), 1.0)
+        gx = rx - u * ex
+        gy = ry - u * ey
+        best = min(best, gx * gx + gy * gy)
+    inside = False
+    for r in range(ring_ptr.shape[0] - 1):
+        first = ring_ptr[r]
+        last = ring_ptr[r + 1]
+        crossings = 0
+        for v in range(first, last):
+            w = v + 1 if v + 1 < last else first
+            x0 = ring_xy[v, 0]
+            y0 = ring_xy[v, 1]
+            x1 = ring_xy[w, 0]
+            y1 = ring_xy[w, 1]
+            if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
+                crossings += 1
+        if crossings % 2 == 1:
+            inside = not inside  # even-odd over the union's rings: holes are outside
+    d = np.sqrt(best)
+    return -d if inside else d
 
 
 def to_geojson(world: World, geometry: WorldGeometry, radius: np.ndarray) -> dict[str, Any]:

@@ -594,9 +594,18 @@ def _saturation(par: np.ndarray, body: np.ndarray, force, torque, nu=None) -> np
 
 
 def on_limit(value: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """``|value|`` at (within rounding of) a finite ``limit``."""
+    """``|value|`` at (within rounding of) a finite ``limit``.
+
+    Examples
+    --------
+    >>> on_limit(np.array([[5.0, 2.0]]), np.array([5.0, np.inf])).tolist()
+    [[True, False]]
+    """
     limit = np.asarray(limit, dtype=float)
-    return np.isfinite(limit) & (np.abs(value) >= limit * (1.0 - 1e-12))
+    finite = np.isfinite(limit)
+    if not finite.any():  # unlimited (the default): nothing sits on a limit, no pass over value
+        return np.zeros(np.broadcast_shapes(np.shape(value), limit.shape), dtype=bool)
+    return finite & (np.abs(value) >= limit * (1.0 - 1e-12))
 
 
 UNICYCLE = register_model(

@@ -1,0 +1,329 @@
+"""Run summaries without the log: what a sweep keeps of each run, accumulated while it runs.
+
+A sweep's row needs a run's team metrics, its first and last logged rows and its flags, never
+its log. :func:`summarize_batch` runs a batch through the kernel in time chunks of about
+:data:`CHUNK_ROBOT_ROWS` logged robot-rows into one buffer it reuses, and after each chunk
+hands every team's rows to its accumulators (:class:`~formationlab.metrics.TeamAccumulator`,
+with the clearances to the world and the actuator saturation), teams in parallel. A shard of
+125 door crossings then holds 30 MB of log instead of 0.9 GB: the kernel writes into memory it
+has written before rather than faulting in fresh pages, and the accumulators read it from the
+cache (docs/benchmarks.md).
+
+The summaries are the whole-log path's numbers bit for bit (``tests/test_summaries.py``): each
+metric is summed in the order one pass over all the rows takes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from formationlab.compiled import CompiledScenario
+from formationlab.engine import log_rows, run_engine, start_carry
+from formationlab.errors import ConfigError
+from formationlab.layout import FRAME_COLUMNS, LOG_BODY, N_LOG, TI_FRAME
+from formationlab.metrics import (
+    DENSE_MAX_ROBOTS,
+    TeamAccumulator,
+    _fmin,
+    _team_rows,
+    formation_error,
+    reference_distance,
+)
+from formationlab.result import saturated_rows
+from formationlab.simulation import (
+    _logged_frame,
+    engine_inputs,
+    prepare,
+    simulate_batch,
+    to_scenario,
+)
+from formationlab.world import geometry_arrays, point_distance
+
+__all__ = ["CHUNK_ROBOT_ROWS", "RunSummary", "summarize_batch"]
+
+#: Logged robot-rows per kernel call (all teams): large enough that a call's fixed cost and
+#: starting the threads are small next to it, small enough that the chunk's log (30 MB)
+#: stays in the processor's last-level cache while the accumulators read it.
+CHUNK_ROBOT_ROWS = 200_000
+#: Chunks with fewer robot-rows than this are accumulated on one thread.
+PARALLEL_ROBOT_ROWS = 20_000
+
+_PSI = FRAME_COLUMNS.index("psi")
+LOG_X, LOG_Y = LOG_BODY, LOG_BODY + 1  # the robot's centre, what its clearance is measured at
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a sweep keeps of a run (:func:`summarize_batch`): its team metrics, the formation
+    error at its first and last logged rows, and the engine's flags.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> sc = fl.get_scenario("door-crossing").with_overrides({"integration.duration": 2.0})
+    >>> summary, = summarize_batch([sc], chunk_rows=50)
+    >>> summary.team_metrics() == fl.simulate(sc).team_metrics()
+    True
+    """
+
+    team: CompiledScenario
+    metrics: dict[str, Any]
+    end_errors: tuple[float, float]
+    diverged: bool
+    diverged_at: float | None
+    switch_times: list[float | None]
+
+    def team_metrics(self) -> dict[str, Any]:
+        """As :meth:`SimulationResult.team_metrics
+        <formationlab.result.SimulationResult.team_metrics>` of the same run (a copy)."""
+        return dict(self.metrics)
+
+
+def summarize_batch(scenarios: Sequence[Any], chunk_rows: int | None = None) -> list[Any]:
+    """Run the scenarios and summarise each, in input order, without keeping a log.
+
+    Runs that share a kernel call are run together in time chunks. A run
+    the summary cannot follow chunk by chunk — timed events or failures (a run of its own),
+    more than :data:`~formationlab.metrics.DENSE_MAX_ROBOTS` robots (separations by KD-tree
+    over the whole log) — comes back as the :class:`~formationlab.simulation.TeamRun` of
+    ``simulate_batch(..., raw=True)``, which answers ``team_metrics()`` the same way.
+
+    Parameters
+    ----------
+    scenarios : sequence
+        Scenarios, compiled scenarios, catalogue names or files.
+    chunk_rows : int, optional
+        Logged rows per kernel call (≥ 1; default: :data:`CHUNK_ROBOT_ROWS` robot-rows over
+        the teams); the summaries do not depend on it.
+
+    Returns
+    -------
+    list of RunSummary or TeamRun
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 2.0})
+    >>> both = [sc, sc.with_overrides({"law.kf": 3.0})]
+    >>> a, b = summarize_batch(both, chunk_rows=30)  # seven kernel calls of 30 rows or fewer
+    >>> [a.team_metrics(), b.team_metrics()] == [r.team_metrics() for r in simulate_batch(both)]
+    True
+    >>> a.diverged, a.end_errors[1] < a.end_errors[0]  # the error fell from start to end
+    (False, True)
+    """
+    if chunk_rows is not None and not (isinstance(chunk_rows, int) and chunk_rows >= 1):
+        raise ConfigError("chunk_rows", chunk_rows, "an integer ≥ 1 (or None)")
+    teams = [s if isinstance(s, CompiledScenario) else prepare(to_scenario(s)) for s in scenarios]
+    out: list[Any] = [None] * len(teams)
+    whole, groups = [], {}
+    for k, team in enumerate(teams):
+        if team.segments or team.failures is not None or team.n_robots > DENSE_MAX_ROBOTS:
+            whole.append(k)
+        else:
+            groups.setdefault(team.batch_key(), []).append(k)
+    for members in groups.values():
+        for k, summary in zip(members, _summarize_group([teams[k] for k in members], chunk_rows),
+                              strict=True):  # fmt: skip
+            out[k] = summary
+    missing = [k for k, summary in enumerate(out) if summary is None]  # whole, or no row at all
+    for k, run in zip(missing, simulate_batch([teams[k] for k in missing], raw=True), strict=True):
+        out[k] = run
+    return out
+
+
+def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> list[Any]:
+    """The summaries of teams that share a kernel call (None for a team that logged no row:
+    the caller runs it whole)."""
+    inputs = engine_inputs(teams)
+    g = teams[0].timing
+    n_teams, n = len(teams), teams[0].n_robots
+    total_rows = inputs.n_rows
+    row_steps = np.arange(total_rows) * g.log_every * g.steps_per_tick
+    t = row_steps * g.dt
+    frame_of = inputs.team_int[:, TI_FRAME].astype(np.int64)
+    frames = {f: _logged_frame(inputs.frames[f], row_steps) for f in np.unique(frame_of)}
+    paths = {f: reference_distance(t, frame) for f, frame in frames.items()}
+    psi = np.zeros((int(frame_of.max()) + 1, total_rows))
+    for f, frame in frames.items():
+        psi[f] = frame[:, _PSI]
+    acc = TeamAccumulator(total_rows, n, teams[0].topology.edges(), pairs=True, teams=n_teams)
+    world = _Worlds(teams)
+    acc.world[:] = world.of >= 0
+    radius = np.stack([team.radius for team in teams]).astype(np.float64)
+    model = teams[0].model
+    on_limit = np.zeros(n_teams, dtype=np.int64)  # logged robot-rows on an actuator limit
+    ends = np.full((n_teams, 2, n, N_LOG), np.nan)  # the first and the last row logged
+
+    carry = start_carry(inputs)
+    end = inputs.n_ticks + 1
+    if chunk_rows is None:
+        chunk_rows = max(1, CHUNK_ROBOT_ROWS // (n_teams * n))
+    ticks = chunk_rows * g.log_every  # a chunk starts on a logged tick
+    buffer = np.empty((n_teams, min(chunk_rows, total_rows), n, N_LOG))
+    while carry.tick < end:
+        r0, r1 = log_rows(carry.tick, min(end, carry.tick + ticks), g.log_every)
+        if r1 - r0 != buffer.shape[1]:  # the last chunk (the kernel takes whole arrays)
+            buffer = np.empty((n_teams, r1 - r0, n, N_LOG))
+        out = run_engine(inputs, buffer, carry=carry, ticks=ticks, advance_carry=True)
+        # a team that diverged stopped logging
+        valid = np.clip(np.minimum(r1, out.rows) - r0, 0, r1 - r0).astype(np.int64)
+        accumulate = _accumulate_parallel if valid.sum() * n >= PARALLEL_ROBOT_ROWS else (
+            _accumulate_serial)  # fmt: skip
+        accumulate(
+            buffer, valid, r0, t, psi, frame_of, radius, acc.edges, acc.pairs, acc.e,
+            acc.shape, acc.heading, acc.gaps, acc.turn, acc.effort, acc.last, acc.peaks,
+            acc.counts, acc.touching, acc.closest, world.of, world.segment_ptr,
+            world.segments, world.ringset_ptr, world.ring_ptr, world.ring_xy,
+            acc.lowest_clearance, acc.in_contact, acc.world_collisions,
+        )  # fmt: skip
+        acc.rows += valid
+        if r0 == 0:
+            ends[:, 0] = buffer[:, 0]
+        if model.saturation is not None:
+            on_limit += _saturated_counts(model, teams, buffer, valid)
+    ends[:, 1] = acc.last
+    errors = formation_error(ends.reshape(-1, n, N_LOG)).reshape(n_teams, 2)
+
+    summaries: list[Any] = []
+    for b, team in enumerate(teams):
+        rows = int(acc.rows[b])
+        if rows == 0:
+            summaries.append(None)
+            continue
+        diverged = bool(out.diverged[b])
+        diverged_at = float(out.diverged_at[b]) if diverged else None
+        own = team.thresholds
+        f = int(frame_of[b])
+        metrics = acc.result(
+            t, frames[f], team=b, diverged=diverged, diverged_at=diverged_at,
+            band=own.settle_band, threshold=own.stable_threshold, path=paths[f],
+        )  # fmt: skip
+        saturated = None if model.saturation is None else float(on_limit[b] / (rows * n))
+        metrics["saturated_fraction"] = saturated
+        n_switch = len(team.scenario.plan)
+        summaries.append(
+            RunSummary(
+                team=team,
+                metrics=metrics,
+                end_errors=(float(errors[b, 0]), float(errors[b, 1])),
+                diverged=diverged,
+                diverged_at=diverged_at,
+                switch_times=[
+                    None if np.isnan(x) else float(x) for x in out.fire_time[b, :n_switch]
+                ],
+            )
+        )
+    return summaries
+
+
+def _saturated_counts(model: Any, teams: list[CompiledScenario], buffer: np.ndarray,
+                      valid: np.ndarray) -> np.ndarray:  # fmt: skip
+    """Per team, the robot-rows of a chunk whose logged command sat on an actuator limit
+    (``model.saturation`` is written for one team's arrays: teams with the same parameters
+    and every row valid go through it together, as one long run)."""
+    counts = np.zeros(len(teams), dtype=np.int64)
+    rows = buffer.shape[1]
+    full = [b for b in range(len(teams)) if valid[b] == rows]
+    groups: dict[bytes, list[int]] = {}
+    for b in full:
+        groups.setdefault(teams[b].robot_par.tobytes(), []).append(b)
+    for members in groups.values():
+        block = buffer[members] if len(members) < len(teams) else buffer
+        flat = block.reshape(-1, *block.shape[2:])
+        cut = saturated_rows(model, teams[members[0]].robot_par, flat)
+        counts[members] = np.count_nonzero(cut.reshape(len(members), -1), axis=1)
+    for b in range(len(teams)):
+        if 0 < valid[b] < rows:
+            cut = saturated_rows(model, teams[b].robot_par, buffer[b, : valid[b]])
+            counts[b] = np.count_nonzero(cut)
+    return counts
+
+
+class _Worlds:
+    """The teams' worlds as the arrays :func:`~formationlab.world.point_distance` reads, each
+    distinct world once: team b's is world ``of[b]`` (-1: none), whose segments are
+    ``segments[segment_ptr[w] : segment_ptr[w + 1]]`` and whose rings start at
+    ``ring_ptr[ringset_ptr[w] : ringset_ptr[w + 1] + 1]`` in ``ring_xy``."""
+
+    def __init__(self, teams: list[CompiledScenario]):
+        index: dict[int, int] = {}
+        segments, ring_xy, ring_ptr = [np.empty((0, 4))], [np.empty((0, 2))], [0]
+        segment_ptr, ringset_ptr = [0], [0]
+        self.of = np.full(len(teams), -1, dtype=np.int64)
+        for b, team in enumerate(teams):
+            geometry = team.geometry
+            if geometry.empty:
+                continue
+            if id(geometry) not in index:
+                index[id(geometry)] = len(index)
+                seg, xy, ptr = geometry_arrays(geometry)
+                segments.append(seg)
+                segment_ptr.append(segment_ptr[-1] + len(seg))
+                ring_ptr.extend((ptr[1:] + ring_ptr[-1]).tolist())
+                ring_xy.append(xy)
+                ringset_ptr.append(len(ring_ptr) - 1)
+            self.of[b] = index[id(geometry)]
+        self.segments = np.ascontiguousarray(np.concatenate(segments))
+        self.ring_xy = np.ascontiguousarray(np.concatenate(ring_xy))
+        self.ring_ptr = np.array(ring_ptr, dtype=np.int64)
+        self.segment_ptr = np.array(segment_ptr, dtype=np.int64)
+        self.ringset_ptr = np.array(ringset_ptr, dtype=np.int64)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _accumulate_team(
+    b, buffer, valid, k0, t, psi, frame_of, radius, edges, pairs, e, shape, heading, gaps, turn,
+    effort, last, peaks, counts, touching, closest, world_of, segment_ptr, segments,
+    ringset_ptr, ring_ptr, ring_xy, lowest, in_contact, world_events,
+):  # fmt: skip
+    """Team b's rows of a chunk into its accumulators (TeamAccumulator's arrays, and the world
+    clearances of :func:`~formationlab.world.clearance` with the contact rule of the
+    metrics)."""
+    rows = valid[b]
+    if rows <= 0:
+        return
+    log = buffer[b]
+    _team_rows(
+        log, rows, k0, t, psi[frame_of[b]], radius[b], edges, pairs, e[b], shape[b], heading[b],
+        gaps[b], turn[b], effort[b], last[b], peaks[b], counts[b], touching[b], closest[b],
+    )  # fmt: skip
+    w = world_of[b]
+    if w < 0:
+        return
+    seg = segments[segment_ptr[w] : segment_ptr[w + 1]]
+    ptr = ring_ptr[ringset_ptr[w] : ringset_ptr[w + 1] + 1]
+    best = lowest[b]
+    events = 0
+    touch_before = in_contact[b]
+    for j in range(rows):
+        for i in range(log.shape[1]):
+            c = point_distance(log[j, i, LOG_X], log[j, i, LOG_Y], seg, ring_xy, ptr)
+            c -= radius[b, i]
+            best = _fmin(best, c)
+            touch = c < 0.0
+            if touch and not touch_before[i]:
+                events += 1
+            touch_before[i] = touch
+    lowest[b] = best
+    world_events[b] += events
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def _accumulate_parallel(*args):
+    """:func:`_accumulate_team` for every team of a chunk, teams in parallel."""
+    for b in nb.prange(args[0].shape[0]):
+        _accumulate_team(b, *args)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _accumulate_serial(*args):
+    """:func:`_accumulate_team` for every team of a chunk, one after the other: for a chunk
+    too small to share (starting and joining threads costs milliseconds when another process
+    holds the other core)."""
+    for b in range(args[0].shape[0]):
+        _accumulate_team(b, *args)
