@@ -463,13 +463,15 @@ def sweep(
             sc = _load(scenario, set_)
         axes += [parse_axis(g, "--grid") for g in grid or []]
         axes += [parse_axis(r, "--random") for r in random or []]
-        if not axes:
-            raise ConfigError("--grid", None, "at least one --grid or --random axis")
         options = {"seeds": seeds, "samples": samples, "sampling": sampling,
                    "shard_size": shard_size, "predict": predict, "keep": keep}  # fmt: skip
         defaults = {"seeds": 1, "samples": 0, "sampling": "random", "shard_size": 256,
                     "predict": "verdict", "keep": "summary"}  # fmt: skip
         chosen = {k: v if v is not None else given.get(k, defaults[k]) for k, v in options.items()}
+        if not axes and chosen["seeds"] < 2:  # a Monte Carlo over seeds needs no axis
+            raise ConfigError(
+                "--grid", None, "at least one --grid or --random axis, or --seeds ≥ 2"
+            )
         chosen["keep"] = parse_keep(chosen["keep"], "--keep")  # before anything runs
         total = len(plan_runs(sc, axes, chosen["seeds"], chosen["samples"], chosen["sampling"]))
         directory = Path("runs") / f"{sc.name}-sweep" if out is None else out

@@ -175,7 +175,7 @@ def test_a_failing_shard_is_retried_once_recorded_and_the_sweep_goes_on(tmp_path
          "--keep: got 'every=0', expected none, summary or every=K (K a whole number ≥ 1)"),
         (["--grid", "law.kf=1,2", "--keep", "all"], "--keep: got 'all', expected none,"),
         (["--grid", "law.kf=1,2", "--keep", "every=1.5"], "--keep: got 'every=1.5'"),
-        ([], "--grid"),
+        ([], "--grid: got None, expected at least one --grid or --random axis, or --seeds ≥ 2"),
     ],
 )  # fmt: skip
 def test_bad_sweep_specs_are_one_line_exit_2_and_write_nothing(tmp_path, args, field):
@@ -206,6 +206,23 @@ def test_the_cli_writes_the_table_and_reports(tmp_path):
     assert "summary: " in res.output and (out / "summary.html").exists()
     assert "trajectories: " in res.output and (out / "trajectories" / "every=2").is_dir()
     assert sorted(set(read_trajectories(out).column("run").to_pylist())) == [0, 1, 2, 3]
+
+
+def test_a_monte_carlo_over_seeds_needs_no_axis_and_draws_the_distributions(tmp_path):
+    out = tmp_path / "mc"
+    res = CliRunner().invoke(app, ["sweep", "line-forward", "--seeds", "30", "--set",
+                                   "integration.duration=3", "--out", str(out)])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "30 runs (1 shards run, 0 reused); 0 diverged" in res.output
+    rows = _rows(read_table(out))
+    assert [r["seed"] for r in rows] == list(range(rows[0]["seed"], rows[0]["seed"] + 30))
+    # the seeds perturb the start: the runs differ, each is its own scenario's run
+    assert len({r["max_error_m"] for r in rows}) == 30
+    probe = simulate(get_scenario("line-forward").with_overrides(
+        {"integration.duration": 3.0, "seed": rows[4]["seed"]}))  # fmt: skip
+    assert rows[4]["max_error_m"] == probe.team_metrics()["max_error_m"]
+    page = (out / "summary.html").read_text()
+    assert "axes: none (seeds only)" in page and (out / "summary_runs.png").exists()
 
 
 @pytest.mark.slow

@@ -7,7 +7,8 @@
   *predicted* stability boundary (where the predictor's verdict turns to "diverges") drawn
   over the *simulated* one (where half the seeds grow) — where theory and simulation
   disagree is where the two lines part.
-- Otherwise: the table of settings with their medians.
+- No axis (a Monte Carlo over seeds): the distribution of each metric over the runs.
+- Always: the table of settings with their medians.
 
 The figures are embedded; the page stands alone.
 """
@@ -157,7 +158,8 @@ def write_summary(directory: str | os.PathLike[str]) -> Path:
     grid = [a["key"] for a in spec["axes"] if "values" in a and _numeric(a["values"])
             and len(a["values"]) > 1]  # fmt: skip
     parts = [f"<h1>sweep of {_e(spec['base'].get('name', 'scenario'))}</h1>",
-             f"<p>{len(rows)} runs; axes: {_e(', '.join(a['key'] for a in spec['axes']))}; "
+             f"<p>{len(rows)} runs; axes: "
+             f"{_e(', '.join(a['key'] for a in spec['axes']) or 'none (seeds only)')}; "
              f"{spec['seeds']} seed(s) per setting.</p>"]  # fmt: skip
     if len(grid) == 2:
         image = _heatmaps(rows, grid[0], grid[1], directory / "summary_map.png")
@@ -165,6 +167,9 @@ def write_summary(directory: str | os.PathLike[str]) -> Path:
     elif len(grid) == 1:
         image = _curves(rows, grid[0], directory / "summary_curves.png")
         parts.append(_figure_html("summary_curves", image))
+    elif not spec["axes"]:
+        image = _distributions(rows, directory / "summary_runs.png")
+        parts.append(_figure_html("summary_runs", image))
     keys = [a["key"] for a in spec["axes"]]
     settings: dict[tuple, list[dict[str, Any]]] = {}
     for r in rows:
@@ -178,3 +183,44 @@ def write_summary(directory: str | os.PathLike[str]) -> Path:
     columns = [*keys, "runs", "share grew", "median final_error_m", "predicted"]
     parts.append(_table(columns, table, "sweep-settings"))
     return _write_text(directory / "summary.html", _page("sweep summary", "\n".join(parts)))
+
+
+#: Metrics whose distribution over the runs a Monte Carlo (no axis) draws.
+DISTRIBUTIONS = ("final_error_m", "max_error_m", "settling_time_s", "min_clearance_m")
+
+
+def _distributions(rows, path: Path) -> Path:
+    """Histograms of the runs' metrics (a sweep over seeds only), with the median, the 5 %
+    and 95 % quantiles and how many runs have no value (never settled, no world)."""
+    from matplotlib.figure import Figure
+
+    from formationlab.viz.report import _save
+
+    fig = Figure(figsize=(11, 6), layout="constrained")
+    for ax, metric in zip(fig.subplots(2, 2).ravel(), DISTRIBUTIONS, strict=True):
+        values = np.array([float(r[metric]) for r in rows if r.get(metric) is not None])
+        values = values[np.isfinite(values)]
+        missing = len(rows) - len(values)
+        ax.set_title(metric + (f" ({missing} runs without)" if missing else ""))
+        if values.size == 0:
+            ax.text(0.5, 0.5, "no value", ha="center", va="center", transform=ax.transAxes)
+            continue
+        span = float(values.max() - values.min())
+        # values that agree to rounding (a clearance every seed meets at the same place) are
+        # one bar, not bins narrower than the numbers' resolution
+        one = span <= 1e-9 * max(1.0, float(np.abs(values).max()))
+        if one:
+            pad = max(abs(float(values[0])) * 1e-3, 1e-12)
+            ax.hist(values, bins=1, range=(values.min() - pad, values.max() + pad),
+                    color="tab:blue", alpha=0.8)  # fmt: skip
+        else:
+            ax.hist(values, bins=min(50, max(5, values.size // 20)), color="tab:blue", alpha=0.8)
+        q05, q50, q95 = np.quantile(values, [0.05, 0.5, 0.95])
+        for q, style in ((q05, ":"), (q50, "-"), (q95, ":")):
+            ax.axvline(q, color="tab:red", linestyle=style)
+        ax.set_xlabel(f"median {q50:.4g}, 5–95 % {q05:.4g} … {q95:.4g}")
+        ax.set_ylabel("runs")
+    grew = sum(bool(r["grew"]) for r in rows)
+    fig.suptitle(f"{len(rows)} runs over seeds: {grew} grew or diverged "
+                 "(median red, 5 % and 95 % dotted)")  # fmt: skip
+    return _save(fig, path)
