@@ -226,7 +226,9 @@ def _shoot(driver, name: str) -> None:
 def test_the_page_loads_plays_and_the_first_frame_comes_quickly(server, page):
     _open(page, server["url"])
     assert "paused" in _text(page, "fl-status") and _sim_time(page) == 0.0
-    assert "predicted: converges" in _text(page, "fl-verdict")
+    # the verdict comes from the predictor process, after the page (not in the server's
+    # thread while it builds the page)
+    _wait(lambda: "predicted: converges" in _text(page, "fl-verdict"), timeout=30, every=0.05)
     _click(page, "fl-play")
     _wait(lambda: _sim_time(page) > 0.5)
     t0, w0 = _sim_time(page), time.perf_counter()
@@ -241,6 +243,7 @@ def test_the_page_loads_plays_and_the_first_frame_comes_quickly(server, page):
         " if (m.type === 'Figure' && m.title) out.push(m.title.text); return out;"
     )
     assert not any(t.startswith("heading") for t in page.execute_script(titles))
+    assert "final_error_m" in _text(page, "fl-metrics")
     show = _FIND.replace("return m;", "m.active = 1; return m.tabs[1].title;")
     assert page.execute_script(show, "fl-plots") == "heading and speed"
     _wait(lambda: any(t.startswith("heading") for t in page.execute_script(titles)))
@@ -456,3 +459,99 @@ def test_a_robot_knocked_out_on_the_page_stops_and_the_team_goes_on(server, page
                                       " return m.data.gen[0] >= 1; return false;"))  # fmt: skip
     assert "diverged" not in _text(page, "fl-status")
     assert _severe(page) == []
+
+
+# ----------------------------------------------------------------------- the page's policies
+# (without a browser: the app driven by hand, as tests/test_dashboard_app.py does)
+
+
+def _by_hand(tmp_path, scenario="line-forward"):
+    from formationlab.dashboard.app import DashboardApp
+
+    app = DashboardApp(scenario, workdir=tmp_path)
+    app.playing = True  # no server here: frames are called by hand
+    app._last_wall = time.perf_counter()
+    return app
+
+
+def test_a_change_while_playing_is_answered_by_a_frame_at_once(tmp_path):
+    """The first frame computed with a change goes out with the change, even when the
+    browser has IN_FLIGHT frames unpainted (the flow control holds the others)."""
+    from formationlab.dashboard.app import IN_FLIGHT
+
+    app = _by_hand(tmp_path)
+    for _ in range(IN_FLIGHT + 3):
+        time.sleep(0.02)
+        app.frame()
+    assert app._sent == IN_FLIGHT  # held: the browser has painted none
+    tick = app.session.tick
+    app.change("law.kf", 1.5)
+    assert app._sent == IN_FLIGHT + 1
+    assert app.robot_src.data["gen"][0] == 1  # computed with the change
+    assert app.session.tick > tick  # ... at least one tick of it
+    assert app.session.scenario_data()["events"][-1]["set"] == {"law.kf": 1.5}
+    paused = _by_hand(tmp_path)
+    paused.playing = False
+    paused.change("law.kf", 1.5)  # paused: nothing runs until play or step
+    assert paused._sent == 0 and paused.session.tick == 0
+
+
+def test_the_frame_answering_a_change_runs_to_a_logged_row(tmp_path):
+    """The team drawn is a logged row: with a row every 10th tick (large-team logs so), the
+    frame that answers a change runs to the next one, so that it is computed with it."""
+    import formationlab as fl
+
+    app = _by_hand(tmp_path, fl.get_scenario("line-forward").with_overrides(
+        {"integration.log_every": 10}))  # fmt: skip
+    app.step()  # tick 0, a logged row
+    app._take(app.session.advance(3))  # ticks 1-3: none logged
+    app._last_wall = time.perf_counter()  # no tick owed at 1x
+    app.change("law.kf", 1.5)
+    assert app.session.tick == 11  # ran through tick 10, the next logged row
+    assert app.robot_src.data["gen"][0] == 1
+    np.testing.assert_array_equal(
+        app.robot_src.data["x"], app.session.logged().log[-1][:, 0].astype(np.float32)
+    )
+    assert app._owed_ticks < 0  # ahead of the clock: the next frames owe it back
+
+
+def test_a_slow_browser_gets_fewer_frames_ahead(tmp_path):
+    """Frames allowed unpainted: IN_FLIGHT while the browser paints quickly, 2 when a frame
+    takes it ~0.1 s (a large team): the change's frame then waits behind fewer frames."""
+    from formationlab.dashboard.app import IN_FLIGHT
+
+    app = _by_hand(tmp_path)
+    now = 100.0
+    assert app._in_flight(now) == IN_FLIGHT  # nothing painted yet: not known
+    for k in range(1, 8):  # a frame painted every 20 ms
+        app.painted.seq = k
+        now += 0.02
+        limit = app._in_flight(now)
+    assert limit == IN_FLIGHT
+    for k in range(8, 20):  # every 120 ms
+        app.painted.seq = k
+        now += 0.12
+        limit = app._in_flight(now)
+    assert limit == 2
+    assert app._paint_s == pytest.approx(0.12, rel=0.05)
+
+
+def test_a_frame_sends_only_what_moves_once_the_team_is_drawn(tmp_path):
+    """The robots' numbers and colours go to the page once; each frame after carries their
+    positions, headings and counters only (the columns of its ColumnDataChanged event)."""
+    from bokeh.document import Document
+    from bokeh.document.events import ColumnDataChangedEvent
+
+    app = _by_hand(tmp_path)
+    doc = Document()
+    doc.add_root(app.robot_src)
+    events = []
+    doc.on_change(lambda event: events.append(event))
+    app.step()
+    app.step()
+    assert list(app.robot_src.data["label"]) == ["1", "2", "3", "4", "5"]
+    moved = [e for e in events if isinstance(e, ColumnDataChangedEvent)]
+    assert moved and set(moved[-1].cols) == {"x", "y", "hx", "hy", "seq", "gen"}
+    row = app.session.logged().log[-1]
+    np.testing.assert_allclose(app.robot_src.data["x"], row[:, 0], rtol=1e-6)
+    assert app.robot_src.data["x"].dtype == np.float32  # drawn, never computed with

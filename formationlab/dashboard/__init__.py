@@ -80,7 +80,9 @@ def serve(
     from formationlab.simulation import to_scenario
 
     first = to_scenario(scenario)
-    Session(first)  # compiles: a scenario that cannot run is refused before serving
+    # compiles: a scenario that cannot run is refused before serving; the first page takes
+    # this session rather than making its own (the page is what the user waits for)
+    prepared = [Session(first)]
     stream: Any = None  # the Foxglove stream, started with the server (after the forks)
     folder = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix="formationlab-"))
     folder.mkdir(parents=True, exist_ok=True)
@@ -107,7 +109,7 @@ def serve(
     def page() -> Any:
         app = DashboardApp(
             first, autoplay=autoplay, workdir=folder, predictor=predictor, searcher=searcher,
-            stream=stream,
+            stream=stream, session=prepared.pop() if prepared else None,
         )  # fmt: skip
         return app.layout
 
@@ -129,9 +131,14 @@ def serve(
         import webbrowser
 
         server.io_loop.add_callback(lambda: webbrowser.open(url))
-    # start (fork) both now, before the server's threads run: a no-op, nothing to compute yet
-    predictor.submit(os.getpid).result()
-    searcher.submit(os.getpid).result()
+    # start (fork) both now, before the server's threads run; the predictor computes the
+    # first scenario's verdict at once (it keeps it: the first page asks for it) and the
+    # searcher imports the analysis, both on the other core while the server serves the
+    # first page, whose thread computes no prediction
+    from formationlab.dashboard.app import warm_predictor
+
+    predictor.submit(warm_predictor, first)
+    searcher.submit(warm_predictor, None)
     server.start()
     # a terminated server stops as an interrupted one does (and takes its predictor along),
     # but through the event loop: an exception raised by the handler wherever the main

@@ -34,7 +34,7 @@ from formationlab.layout import LOG_COLUMNS
 from formationlab.metrics import formation_error, shape_error
 from formationlab.session import Control, Session, controls
 
-__all__ = ["SPEEDS", "DashboardApp"]
+__all__ = ["SPEEDS", "DashboardApp", "warm_predictor"]
 
 LOG = logging.getLogger("formationlab.dashboard")
 
@@ -51,6 +51,7 @@ SPEEDS: dict[str, float | None] = {
 }
 FRAME_MS = 20  # the server's frame clock: at most 50 frames/s
 IN_FLIGHT = 3  # frames sent that the browser has not painted yet, at most (see frame)
+BACKLOG_S = 0.1  # ... and no more than the browser paints in this long (at least 2 frames)
 RESEND_S = 0.5  # ... unless it has not said anything for this long (a hidden tab, a lost word)
 SERIES_S = 0.1  # wall seconds between updates of the time-series plots
 SERIES_POINTS = 3  # points per series update (a few are enough to draw a line)
@@ -131,6 +132,9 @@ class DashboardApp:
     stream : formationlab.foxglove.LiveStream, optional
         Where the rows run are also sent, for Foxglove (the server shares one among its
         pages; it follows the page that ran last).
+    session : Session, optional
+        The session of ``scenario``, made already (the server makes the first page's before
+        the page is asked for; it must not have run).
 
     Examples
     --------
@@ -149,10 +153,11 @@ class DashboardApp:
         predictor: Executor | None = None,
         searcher: Executor | None = None,
         stream: Any = None,
+        session: Session | None = None,
     ):
         self._stream = stream
         self.workdir = Path(workdir) if workdir else Path.cwd()
-        self.session = Session(scenario)
+        self.session = session if session is not None else Session(scenario)
         self.playing = False
         self.speed: float | None = 1.0
         self._callback: Any = None
@@ -166,6 +171,10 @@ class DashboardApp:
         self._sent = 0  # frames sent to the browser (robot_src's seq column)
         self._sent_at = 0.0
         self._changes = 0  # changes accepted so far (robot_src's gen column)
+        self._asked = 0  # verdicts asked for so far (the newest supersedes the others)
+        self._answer_due = False  # a change's frame is due (sent at the next frame)
+        self._paints = (0, 0.0)  # the last frame the browser said it painted, and when
+        self._paint_s = 0.0  # the browser's time per frame painted, smoothed (0: not known)
         self._pending: list[Any] = []  # chunks not yet in the time-series plots
         self._latest: Any = None  # the last row simulated, not yet drawn
         self._predictor = predictor
@@ -284,7 +293,7 @@ class DashboardApp:
         self.victim.options = robots
         self.victim.value = robots[-1]
         self.plots[:] = self._figures()
-        self._show_verdict(at_once=True)  # nothing moves yet: no frame to stall
+        self._show_verdict(fresh=True)
         self._show_status()
 
     def _widget(self, control: Control) -> Any:
@@ -378,6 +387,7 @@ class DashboardApp:
         )
         self._sent = 0
         self.edges = cs.topology.edges()
+        self._links = np.array(self.edges, dtype=int).reshape(-1, 2)
         self.radius = cs.radius
         self.colors = [PALETTE[i % len(PALETTE)] for i in range(n)]
 
@@ -536,7 +546,43 @@ class DashboardApp:
             if was:
                 self.play()
         else:
+            if self.playing:
+                self._answer()
             self._show_verdict()
+
+    def _answer(self) -> None:
+        """A change while the team plays: its first frame is due at once, at the next beat
+        of the frame clock (FRAME_MS), rather than after the frames the browser has not
+        painted yet (with 200 robots a paint takes ~0.1 s: up to IN_FLIGHT of them). Without
+        a server (a page driven by hand), now."""
+        doc = pn.state.curdoc
+        if doc is None or doc.session_context is None:
+            self._answer_frame()
+        else:
+            self._answer_due = True
+
+    def _answer_frame(self) -> None:
+        """The frame that answers a change: the ticks owed at the speed chosen, and at least
+        up to the next logged row (the team drawn is a logged row: every 10th tick of
+        large-team), so that the frame shows the change at work (the clock stays real:
+        ticks run ahead are owed back by the next frames); drawn and sent whatever the flow
+        control says (one frame more for the browser)."""
+        if not self.playing or self.session.finished:
+            return
+        now = time.perf_counter()
+        every, tick = self.session.loaded.timing.log_every, self.session.tick
+        to_row = -(-tick // every) * every - tick + 1  # ticks to the next logged row, its own
+        if self.speed is None:
+            ticks = to_row
+        else:
+            period = self.session.scenario.integration.control_period
+            self._owed_ticks += (now - self._last_wall) * self.speed / period
+            ticks = max(to_row, min(int(self._owed_ticks), 20_000))
+            self._owed_ticks -= ticks
+        self._last_wall = now
+        self._take(self.session.advance(ticks))
+        self._sent_at = now
+        self._send()
 
     def fail(self, robot: int, how: str) -> None:
         """A robot fails at the next tick (``stop`` or ``vanish``, Session.fail); the run
@@ -564,6 +610,10 @@ class DashboardApp:
         if self.session.finished:
             self.pause()
             return
+        if self._answer_due:  # a change came: its frame now, whatever the flow control says
+            self._answer_due = False
+            self._answer_frame()
+            return
         now = time.perf_counter()
         try:
             if self.speed is None:
@@ -580,9 +630,28 @@ class DashboardApp:
             self.pause()
         self._last_wall = now
         unpainted = self._sent - self.painted.seq
-        if unpainted < IN_FLIGHT or now - self._sent_at > RESEND_S or self.session.finished:
+        if (
+            unpainted < self._in_flight(now)
+            or now - self._sent_at > RESEND_S
+            or self.session.finished
+        ):
             self._sent_at = now
             self._send()
+
+    def _in_flight(self, now: float) -> int:
+        """Frames the browser may have unpainted: IN_FLIGHT, fewer when it paints slowly (a
+        large team in a software-rendered page, ~0.1 s a frame: the frames queued ahead of
+        the one answering a change are what that change waits for), never fewer than 2 (one
+        painted while the next travels: the browser never waits for the server)."""
+        seq = self.painted.seq
+        if seq > self._paints[0]:
+            if self._paints[1] > 0:  # the mean time per frame painted, smoothed
+                each = (now - self._paints[1]) / (seq - self._paints[0])
+                self._paint_s = each if self._paint_s == 0 else 0.7 * self._paint_s + 0.3 * each
+            self._paints = (seq, now)
+        if self._paint_s <= 0:
+            return IN_FLIGHT
+        return max(2, min(IN_FLIGHT, 1 + int(BACKLOG_S / self._paint_s)))
 
     def _run_for(self, budget: float) -> list[Any]:
         """As fast as possible: engine calls of about FAST_CHUNK_S each, for ``budget`` s."""
@@ -680,28 +749,36 @@ class DashboardApp:
         )
 
     def _draw_team(self, last: np.ndarray) -> None:
+        """The team now: only what moves is sent once the team is on the page (its colours
+        and numbers stay), in single precision (drawn, never computed with)."""
         x, y, th = last[:, COL["x"]], last[:, COL["y"]], last[:, COL["theta"]]
         r = self.radius
-        self.robot_src.data = {
-            "x": x,
-            "y": y,
-            "hx": x + r * np.cos(th),
-            "hy": y + r * np.sin(th),
-            "r": r,
-            "c": self.colors,
-            "label": [str(i + 1) for i in range(len(x))],
-            "seq": np.full(len(x), self._sent + 1),
-            "gen": np.full(len(x), self._changes),
+        n = len(x)
+        team = {
+            "x": x.astype(np.float32),
+            "y": y.astype(np.float32),
+            "hx": (x + r * np.cos(th)).astype(np.float32),
+            "hy": (y + r * np.sin(th)).astype(np.float32),
+            "seq": np.full(n, self._sent + 1, dtype=np.int32),
+            "gen": np.full(n, self._changes, dtype=np.int32),
         }
+        if len(self.robot_src.data["label"]) == n:
+            self.robot_src.data.update(team)
+        else:
+            self.robot_src.data = {**team, "r": r, "c": self.colors,
+                                   "label": [str(i + 1) for i in range(n)]}  # fmt: skip
         self._sent += 1
-        self.slot_src.data = {"x": last[:, COL["hx_d"]], "y": last[:, COL["hy_d"]]}
+        self.slot_src.data = {
+            "x": last[:, COL["hx_d"]].astype(np.float32),
+            "y": last[:, COL["hy_d"]].astype(np.float32),
+        }
         hx, hy = last[:, COL["hx"]], last[:, COL["hy"]]
         # a robot out of the formation (failed, or not joined yet) has no slot and no links
         held = np.isfinite(last[:, COL["hx_d"]])
-        links = [(i, j) for i, j in self.edges if held[i] and held[j]]
+        ends = self._links[held[self._links[:, 0]] & held[self._links[:, 1]]]
         self.edge_src.data = {
-            "xs": [[hx[i], hx[j]] for i, j in links],
-            "ys": [[hy[i], hy[j]] for i, j in links],
+            "xs": hx[ends].round(4).tolist(),
+            "ys": hy[ends].round(4).tolist(),
         }
 
     def _mark_switches(self) -> None:
@@ -740,13 +817,20 @@ class DashboardApp:
             f"{s.scenario.n_robots} robots · {s.scenario.law.name} law"
         )
 
-    def _show_verdict(self, at_once: bool = False) -> None:
+    def _show_verdict(self, fresh: bool = False) -> None:
         """The predictor's verdict for the setting in force, then what is responsible when
         it does not converge well (a few more models), then its critical values T* and τ*
         (a search, the slowest): each computed beside the frames as soon as the one before
-        is shown, each shown as it comes (a newer change supersedes them all); the verdict
-        at once when ``at_once``, and all at once without an executor or a live page."""
-        scenario, changes = self.session.scenario, self._changes
+        is shown, each shown as it comes (a newer change supersedes them all); all at once
+        without an executor or a live page. ``fresh``: a new scenario (loaded, reset,
+        restarted), whose pane starts empty rather than with the last verdict struck.
+
+        Never computed in the server's thread while it serves a page: the first page
+        arrives without it (the server asked for it when it started, so it is usually
+        ready before the page is drawn), and a page opened or reloaded with a large team
+        would hold every page's frames for as long as its prediction takes."""
+        self._asked += 1
+        scenario, asked = self.session.scenario, self._asked
         doc = pn.state.curdoc
         if self._predictor is None or doc is None or doc.session_context is None:
             self.verdict.object = "".join(stage(scenario) for stage in VERDICT_STAGES)
@@ -754,14 +838,11 @@ class DashboardApp:
         # (what computes the next part, where); the first part replaces the pane's text
         stages = [(_verdict_text, self._predictor), (_responsible_text, self._predictor),
                   (_bounds_text, self._searcher), (_loss_text, self._searcher)]  # fmt: skip
-        if at_once:  # the verdict now (nothing moves yet), the rest beside the page
-            self.verdict.object = _verdict_text(scenario)
-            stages = stages[1:]
-        else:
-            self.verdict.object = "*predicting…*  \n" + self.verdict.object.split("  \n", 1)[-1]
+        last = "" if fresh else self.verdict.object.split("  \n", 1)[-1]
+        self.verdict.object = "*predicting…*  \n" + last
 
         def shown(text: str, k: int) -> None:
-            if changes != self._changes:  # superseded by a newer change
+            if asked != self._asked:  # superseded by a newer change or scenario
                 return
             first = stages[k][0] is _verdict_text
             self.verdict.object = text if first else self.verdict.object + text
@@ -772,6 +853,8 @@ class DashboardApp:
             job, where = stages[k]
 
             def done(future: Future) -> None:
+                if future.cancelled():  # the server is stopping
+                    return
                 if future.exception() is not None:
                     LOG.error("the predictor failed: %s", future.exception())
                     text = f"  \npredictor failed: {future.exception()}"
@@ -854,6 +937,19 @@ def _prediction(scenario: Any) -> Any:
     p = predict(scenario)
     _LAST_PREDICTION[:] = [scenario, p]
     return p
+
+
+def warm_predictor(scenario: Any = None) -> int:
+    """A predictor process's first job: import the analysis, and predict ``scenario`` (kept:
+    the page that opens it asks for that verdict next). Returns the process id."""
+    import os
+
+    import formationlab.analysis.bounds
+    import formationlab.analysis.loss  # noqa: F401  (imported for later jobs)
+
+    if scenario is not None:
+        _verdict_text(scenario)
+    return os.getpid()
 
 
 def _verdict_text(scenario: Any) -> str:
