@@ -13,7 +13,11 @@ chromium (Selenium) the way tests/test_dashboard.py does. Figures, as JSON lines
 - ``fast_sim_speed``: simulated seconds per wall second in "as fast as possible", and the same
   as robot-seconds per second next to ``formationlab bench``'s single-team figure.
 
-Usage: ``.venv/bin/python scripts/bench_dashboard.py [--cases line-forward large-team]``.
+Usage: ``.venv/bin/python scripts/bench_dashboard.py [--cases line-forward large-team]
+[--runs N] [--debug DIR]``. With ``--debug``, each case also leaves in DIR the page's console
+(with its websocket's openings and closings and the messages it received, recorded in the page),
+and the server's log with bokeh's and tornado's debug messages; a change whose frame does not
+come makes the server write its threads, tasks and pages' state into that log.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import socket
 import statistics
 import subprocess
@@ -96,6 +101,78 @@ const iv = setInterval(() => {
 )
 
 
+# --debug: recorded in the page from its first script on (before Bokeh opens its websocket):
+# every websocket's opening and closing (code, reason, clean), the messages it received, and
+# the page's uncaught errors
+_WATCH_JS = """
+window.__fl = {events: [], received: 0, last_message: null};
+const note = (what) => window.__fl.events.push([performance.now(), what]);
+const Native = window.WebSocket;
+window.WebSocket = function (...args) {
+  const ws = new Native(...args);
+  note('open ' + args[0]);
+  ws.addEventListener('message', () => { window.__fl.received++;
+                                         window.__fl.last_message = performance.now(); });
+  ws.addEventListener('close', (e) => note(`close code=${e.code} reason=${e.reason} `
+                                           + `clean=${e.wasClean}`));
+  ws.addEventListener('error', () => note('error'));
+  return ws;
+};
+window.WebSocket.prototype = Native.prototype;
+Object.assign(window.WebSocket, {CONNECTING: 0, OPEN: 1, CLOSING: 2, CLOSED: 3});
+window.addEventListener('error',
+  (e) => note('error ' + e.message + ' ' + (e.error && e.error.stack)));
+window.addEventListener('unhandledrejection',
+  (e) => note('rejection ' + (e.reason && (e.reason.stack || e.reason))));
+document.addEventListener('visibilitychange',
+  () => note('visibility ' + document.visibilityState));
+"""
+
+# the server with bokeh's and tornado's debug messages (formationlab's own at debug too)
+_DEBUG_SERVER = """
+import logging, sys
+logging.basicConfig(level=logging.INFO, format="%(asctime)s %(threadName)s %(name)s: %(message)s")
+for name in ("bokeh", "tornado", "formationlab.dashboard", "panel"):
+    logging.getLogger(name).setLevel(logging.DEBUG)
+import asyncio, gc, signal
+
+def dump(*_):  # kill -USR2: the event loop's tasks, the sessions' locks, the pages' state
+    try:
+        _dump()
+    except Exception as exc:
+        print("dump failed", repr(exc), flush=True)
+
+def _dump():
+    print("=== USR2 dump", flush=True)
+    from bokeh.server.session import ServerSession
+    from formationlab.dashboard.app import DashboardApp
+    for obj in gc.get_objects():
+        if isinstance(obj, ServerSession):
+            print("session", obj.id, "lock held", obj._lock._block._value == 0,
+                  "pending writes", obj._pending_writes, "destroyed", obj.destroyed)
+            for conn in obj._subscribed_connections:
+                ws = conn._socket
+                stream = getattr(ws.ws_connection, "stream", None)
+                print("  connection write_lock held", ws.write_lock._block._value == 0,
+                      "write buffer", getattr(stream, "_write_buffer_size", None),
+                      "closed", stream.closed() if stream else None)
+        elif isinstance(obj, DashboardApp):
+            print("app playing", obj.playing, "callback", obj._callback,
+                  "running", getattr(obj._callback, "running", None), "sent", obj._sent,
+                  "painted", obj.painted.seq, "answer_due", getattr(obj, "_answer_due", None),
+                  "tick", obj.session.tick, "finished", obj.session.finished)
+    for task in asyncio.all_tasks():
+        print("--- task", task.get_name(), task.get_coro())
+        task.print_stack(file=sys.stdout)
+    sys.stdout.flush()
+
+signal.signal(signal.SIGUSR2, dump)
+sys.argv = ["formationlab", *sys.argv[1:]]
+from formationlab.cli import main
+main()
+"""
+
+
 def _wait_for_url(log: Path, proc: subprocess.Popen) -> str:
     while True:
         if proc.poll() is not None:
@@ -106,7 +183,7 @@ def _wait_for_url(log: Path, proc: subprocess.Popen) -> str:
         time.sleep(0.01)
 
 
-def measure(scenario: str) -> dict:
+def measure(scenario: str, debug: Path | None = None) -> dict:
     import yaml
 
     import formationlab as fl
@@ -123,10 +200,13 @@ def measure(scenario: str) -> dict:
     log = work / "server.log"
     driver = _browser()  # the user's browser is running already; the command opens a tab
     driver.set_script_timeout(60)
+    if debug is not None:
+        driver.execute_cdp_cmd("Page.addScriptToEvaluateOnNewDocument", {"source": _WATCH_JS})
+    command = ["-c", _DEBUG_SERVER] if debug is not None else ["-m", "formationlab"]
     spawn = time.perf_counter()
     with log.open("w") as sink:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "formationlab", "dashboard", scenario, "--port", str(port),
+            [sys.executable, *command, "dashboard", scenario, "--port", str(port),
              "--no-browser", "--autoplay", "--workdir", str(work)],
             stdout=sink, stderr=subprocess.STDOUT,
         )  # fmt: skip
@@ -134,6 +214,8 @@ def measure(scenario: str) -> dict:
         url = _wait_for_url(log, proc)
         listening = time.perf_counter() - spawn
         driver.get(url)
+        if debug is not None:
+            driver.execute_script("if (window.Bokeh) Bokeh.set_log_level('debug')")
         src = _robot_source_js()
         while not driver.execute_script(
             "return window.Bokeh !== undefined && (() => {" + src + "})() !== null"
@@ -163,6 +245,21 @@ def measure(scenario: str) -> dict:
             frame, verdict = driver.execute_async_script(_CHANGE_JS, "fl-comms-latency-own", value)
             frames.append(frame)
             verdicts.append(verdict)
+            if debug is not None and frame is None:  # the server says where it is
+                proc.send_signal(signal.SIGUSR2)
+                proc.send_signal(signal.SIGUSR1)
+            if debug is not None:
+                state = driver.execute_script(
+                    _SOURCES + "return [performance.now(), window.__fl.received,"
+                    " window.__fl.last_message, robots.data.seq[0]]",
+                    "fl-comms-latency-own",
+                )
+                print(
+                    f"# change {k}: frame {frame} verdict {verdict} page "
+                    f"[now, messages, last message, seq] {state}",
+                    file=sys.stderr,
+                    flush=True,
+                )
             time.sleep(0.3)
         # as fast as possible, on the long run
         _set(driver, "fl-speed", "as fast as possible")
@@ -189,18 +286,42 @@ def measure(scenario: str) -> dict:
             "fast_sim_speed": round(fast, 1),
             "fast_robot_seconds_per_s": round(fast * n, 1),
             "load_average_1min": round(os.getloadavg()[0], 2),
+            # what the page says went wrong, if anything (a page that paused itself says why)
+            "page_message": _text(driver, "fl-message").strip() or None,
         }
     finally:
+        if debug is not None:
+            _keep(debug, scenario, driver, log)
         driver.quit()
         proc.terminate()
         proc.wait(20)
 
 
+def _keep(folder: Path, scenario: str, driver, log: Path) -> None:
+    """--debug: the page's console and recorded events, and the server's log, into folder."""
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp = f"{scenario}-{time.strftime('%H%M%S')}"
+    try:
+        events = driver.execute_script("return window.__fl || null")
+    except Exception as exc:  # the page is gone: say so
+        events = f"page unreadable: {exc}"
+    console = driver.get_log("browser")
+    (folder / f"{stamp}-page.json").write_text(
+        json.dumps({"events": events, "console": console}, indent=1)
+    )
+    (folder / f"{stamp}-server.log").write_text(log.read_text())
+    print(f"# debug: {folder}/{stamp}-*", file=sys.stderr, flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="*", default=["line-forward", "large-team"])
-    for case in parser.parse_args().cases:
-        print(json.dumps(measure(case)), flush=True)
+    parser.add_argument("--runs", type=int, default=1, help="each case this many times")
+    parser.add_argument("--debug", type=Path, help="keep the page's console, server's log here")
+    args = parser.parse_args()
+    for _ in range(args.runs):
+        for case in args.cases:
+            print(json.dumps(measure(case, args.debug)), flush=True)
 
 
 if __name__ == "__main__":
