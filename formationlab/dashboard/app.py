@@ -386,6 +386,7 @@ class DashboardApp:
             )
         )
         self._sent = 0
+        self._paints = (0, 0.0)  # the new robots' source counts its frames from 0 again
         self.edges = cs.topology.edges()
         self._links = np.array(self.edges, dtype=int).reshape(-1, 2)
         self.radius = cs.radius
@@ -621,11 +622,15 @@ class DashboardApp:
             else:
                 period = self.session.scenario.integration.control_period
                 self._owed_ticks += (now - self._last_wall) * self.speed / period
+                # none while the frame answering a change has run ahead of the clock (the
+                # ticks owed are then negative until the clock catches up)
                 ticks = min(int(self._owed_ticks), 20_000)
-                if ticks:
+                if ticks > 0:
                     self._owed_ticks -= ticks
                     self._take(self.session.advance(ticks))
         except FormationLabError as exc:  # pragma: no cover - the engine reports, not raises
+            # logged too: a page that pauses itself says why in the server's log as well
+            LOG.warning("a frame failed, the page paused: %s", exc)
             self._error(str(exc))
             self.pause()
         self._last_wall = now
