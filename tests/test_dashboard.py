@@ -555,3 +555,136 @@ def test_a_frame_sends_only_what_moves_once_the_team_is_drawn(tmp_path):
     row = app.session.logged().log[-1]
     np.testing.assert_allclose(app.robot_src.data["x"], row[:, 0], rtol=1e-6)
     assert app.robot_src.data["x"].dtype == np.float32  # drawn, never computed with
+
+
+def _state(app) -> str:
+    s = app.session
+    return f"{app.message.object!r} tick {s.tick} finished {s.finished} owed {app._owed_ticks}"
+
+
+def test_frames_go_on_after_a_change_answered_ahead_of_the_clock(tmp_path):
+    """The frame answering a change runs to the next logged row, ahead of the clock: the next
+    frames run nothing until the clock catches up, then go on (they used to ask the session
+    for a negative number of ticks, which it refused: the page paused itself, 4fdb38b)."""
+    import formationlab as fl
+
+    app = _by_hand(tmp_path, fl.get_scenario("line-forward").with_overrides(
+        {"integration.log_every": 20}))  # fmt: skip
+    app._show_verdict = lambda **_: None  # computed elsewhere on a server (it takes a while)
+    app.step()  # tick 0, a logged row
+    for _ in range(5):
+        app._last_wall = time.perf_counter()  # no tick owed at 1x
+        app.change("law.kf", 1.5)  # answered at once: up to 20 ticks ahead
+        assert app._owed_ticks < 0
+        tick, sent = app.session.tick, app._sent
+        time.sleep(0.02)
+        app.frame()  # 2 ticks owed back: still ahead, nothing runs
+        assert app.playing and not app.message.visible, _state(app)
+        assert app.session.tick == tick
+        for _ in range(200):  # ... until the clock has caught up (~0.2 s), then on to the
+            time.sleep(0.02)  # next logged row, drawn (~0.2 s more)
+            app.frame()
+            assert app.playing and not app.message.visible, _state(app)
+            if app._sent > sent:
+                break
+        assert app.session.tick > tick and app._sent > sent, _state(app)
+        assert app._owed_ticks >= 0
+        app.painted.seq = app._sent  # the browser paints them
+
+
+def test_a_due_answer_goes_out_despite_the_flow_control(tmp_path):
+    """On a server a change marks its answer due; the next frame sends it even though the
+    browser has IN_FLIGHT frames unpainted (and holds the frames after it again)."""
+    from formationlab.dashboard.app import IN_FLIGHT
+
+    app = _by_hand(tmp_path)
+    for _ in range(IN_FLIGHT + 3):
+        time.sleep(0.02)
+        app.frame()
+    assert app._sent == IN_FLIGHT  # held: the browser has painted none
+    app.session.set("law.kf", 1.5)
+    app._changes += 1
+    app._answer_due = True  # what change() does on a server
+    time.sleep(0.02)
+    app.frame()
+    assert app._sent == IN_FLIGHT + 1 and not app._answer_due
+    assert app.robot_src.data["gen"][0] == 1
+    time.sleep(0.02)
+    app.frame()
+    assert app._sent == IN_FLIGHT + 1  # held again
+
+
+def test_the_partial_update_keeps_every_column_the_same_length(tmp_path):
+    """Frames replace the moving columns only; the robots' source keeps every column as
+    long as the team (after changes, a robot gone, and a team of another size loaded)."""
+
+    def lengths(app):
+        data = app.robot_src.data
+        sizes = {name: len(column) for name, column in data.items()}
+        assert set(sizes.values()) == {app.session.loaded.n_robots}, sizes
+        assert len(app.slot_src.data["x"]) == len(app.slot_src.data["y"]) == sizes["x"]
+        assert len(app.edge_src.data["xs"]) == len(app.edge_src.data["ys"])
+        assert all(len(e) == 2 for e in app.edge_src.data["xs"])
+
+    app = _by_hand(tmp_path)
+    app._show_verdict = lambda **_: None
+    app.step()
+    lengths(app)
+    for k in range(5):
+        app.change("law.kf", 1.0 + 0.1 * k)
+        lengths(app)
+    app.fail(5, "vanish")
+    for _ in range(3):
+        app.step()
+    lengths(app)
+    edges = len(app.edge_src.data["xs"])
+    assert 0 < edges < len(app.edges)  # the robot gone has no links
+    app.load("large-team")  # 200 robots: the source is replaced whole
+    app._show_verdict = lambda **_: None
+    app.step()
+    lengths(app)
+    assert list(app.robot_src.data["label"][:2]) == ["1", "2"]
+
+
+def test_frames_keep_coming_after_many_changes_in_a_real_browser(server, page):
+    """A scenario logging every 20th tick (as large-team logs every 10th: each change's frame
+    runs ahead of the clock), twenty changes while it plays at 1x: each one's frame comes,
+    the page goes on playing, and nothing is reported wrong."""
+    import formationlab as fl
+
+    _open(page, server["url"])
+    long_run = fl.get_scenario("line-forward").with_overrides(
+        {"integration.duration": 600.0, "integration.log_every": 20}
+    )
+    _click(page, "fl-step")  # t = 0.01: the load below is seen when t is 0 again
+    _wait(lambda: _sim_time(page) > 0.0)
+    _set(page, "fl-yaml", yaml.safe_dump(long_run.resolved(), sort_keys=False))
+    _click(page, "fl-load-yaml")
+    _wait(lambda: _sim_time(page) == 0.0)
+    _click(page, "fl-play")
+    _wait(lambda: _sim_time(page) > 0.5)
+    _reveal(page, "fl-comms-latency-own")
+    answered = """
+const done = arguments[arguments.length - 1];
+let robots = null, control = null;
+for (const doc of Bokeh.documents) for (const m of doc.all_models) {
+  if (m.type === 'ColumnDataSource' && m.data && 'label' in m.data) robots = m;
+  if (m.css_classes && m.css_classes.includes('fl-comms-latency-own')) control = m;
+}
+const gen = robots.data.gen[0], t0 = performance.now();
+robots.connect(robots.properties.data.change, () => {
+  if (robots.data.gen[0] > gen) done(performance.now() - t0);
+});
+control.value = arguments[0];
+setTimeout(() => done(null), 10000);"""
+    page.set_script_timeout(30)
+    waits = []
+    for k in range(20):
+        waits.append(page.execute_async_script(answered, 0.2 + 0.05 * (k % 2)))
+        time.sleep(0.05 * (k % 4))  # at different phases of the logged rows
+    assert None not in waits, waits
+    assert "playing" in _text(page, "fl-status"), _text(page, "fl-status")
+    t0 = _sim_time(page)
+    _wait(lambda: _sim_time(page) > t0 + 1.0, timeout=30)
+    assert "error" not in _text(page, "fl-message")
+    assert _severe(page) == []
