@@ -688,3 +688,23 @@ setTimeout(() => done(null), 10000);"""
     _wait(lambda: _sim_time(page) > t0 + 1.0, timeout=30)
     assert "error" not in _text(page, "fl-message")
     assert _severe(page) == []
+
+
+def test_the_frame_answering_a_change_carries_the_team_only(tmp_path):
+    """The answer to a change is the team drawn with it, at once; the metrics (tens to
+    hundreds of ms for a long run of 200 robots) and the series wait for the next frame."""
+    app = _by_hand(tmp_path)
+    app._show_verdict = lambda **_: None
+    time.sleep(0.02)
+    app.frame()
+    app.painted.seq = app._sent
+    app._metrics_due = 0.0  # the metrics are due
+    app.metrics.object = "not yet"
+    series = len(app.err_src.data["t"])
+    app._series_at = 0.0  # ... and so are the series
+    app.change("law.kf", 1.5)
+    assert app.robot_src.data["gen"][0] == 1  # the answer is out
+    assert app.metrics.object == "not yet" and len(app.err_src.data["t"]) == series
+    time.sleep(0.02)
+    app.frame()  # the next frame brings them
+    assert "final_error_m" in app.metrics.object and len(app.err_src.data["t"]) > series

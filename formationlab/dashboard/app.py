@@ -583,7 +583,7 @@ class DashboardApp:
         self._last_wall = now
         self._take(self.session.advance(ticks))
         self._sent_at = now
-        self._send()
+        self._send(answer=True)
 
     def fail(self, robot: int, how: str) -> None:
         """A robot fails at the next tick (``stop`` or ``vanish``, Session.fail); the run
@@ -689,11 +689,19 @@ class DashboardApp:
         self._take(chunk)
         self._send(force=True)
 
-    def _send(self, force: bool = False) -> None:
+    def _send(self, force: bool = False, answer: bool = False) -> None:
         """Draw what was simulated since the last frame sent: the team every frame, the
-        series, trails and status a few times a second."""
+        series, trails and status a few times a second, the metrics every few seconds. A
+        frame that ``answer``s a change carries the team only (the rest follows with the
+        next frame): the metrics of a long run of 200 robots take 50-340 ms (measured, 17 s
+        into large-team), a wait the change's frame would have behind them."""
         now = time.perf_counter()
         done = force or self.session.finished or not self.playing
+        if answer and not done:
+            if self._latest is not None:
+                self._draw_team(self._latest)
+                self._latest = None
+            return
         if self._pending and (done or now - self._series_at >= SERIES_S):
             self._series_at = now
             self._stream_series(self._pending)
