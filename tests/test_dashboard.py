@@ -226,7 +226,9 @@ def _shoot(driver, name: str) -> None:
 def test_the_page_loads_plays_and_the_first_frame_comes_quickly(server, page):
     _open(page, server["url"])
     assert "paused" in _text(page, "fl-status") and _sim_time(page) == 0.0
-    assert "predicted: converges" in _text(page, "fl-verdict")
+    # the verdict comes from the predictor process, after the page (not in the server's
+    # thread while it builds the page)
+    _wait(lambda: "predicted: converges" in _text(page, "fl-verdict"), timeout=30, every=0.05)
     _click(page, "fl-play")
     _wait(lambda: _sim_time(page) > 0.5)
     t0, w0 = _sim_time(page), time.perf_counter()
@@ -241,6 +243,7 @@ def test_the_page_loads_plays_and_the_first_frame_comes_quickly(server, page):
         " if (m.type === 'Figure' && m.title) out.push(m.title.text); return out;"
     )
     assert not any(t.startswith("heading") for t in page.execute_script(titles))
+    assert "final_error_m" in _text(page, "fl-metrics")
     show = _FIND.replace("return m;", "m.active = 1; return m.tabs[1].title;")
     assert page.execute_script(show, "fl-plots") == "heading and speed"
     _wait(lambda: any(t.startswith("heading") for t in page.execute_script(titles)))
@@ -456,3 +459,252 @@ def test_a_robot_knocked_out_on_the_page_stops_and_the_team_goes_on(server, page
                                       " return m.data.gen[0] >= 1; return false;"))  # fmt: skip
     assert "diverged" not in _text(page, "fl-status")
     assert _severe(page) == []
+
+
+# ----------------------------------------------------------------------- the page's policies
+# (without a browser: the app driven by hand, as tests/test_dashboard_app.py does)
+
+
+def _by_hand(tmp_path, scenario="line-forward"):
+    from formationlab.dashboard.app import DashboardApp
+
+    app = DashboardApp(scenario, workdir=tmp_path)
+    app.playing = True  # no server here: frames are called by hand
+    app._last_wall = time.perf_counter()
+    return app
+
+
+def test_a_change_while_playing_is_answered_by_a_frame_at_once(tmp_path):
+    """The first frame computed with a change goes out with the change, even when the
+    browser has IN_FLIGHT frames unpainted (the flow control holds the others)."""
+    from formationlab.dashboard.app import IN_FLIGHT
+
+    app = _by_hand(tmp_path)
+    for _ in range(IN_FLIGHT + 3):
+        time.sleep(0.02)
+        app.frame()
+    assert app._sent == IN_FLIGHT  # held: the browser has painted none
+    tick = app.session.tick
+    app.change("law.kf", 1.5)
+    assert app._sent == IN_FLIGHT + 1
+    assert app.robot_src.data["gen"][0] == 1  # computed with the change
+    assert app.session.tick > tick  # ... at least one tick of it
+    assert app.session.scenario_data()["events"][-1]["set"] == {"law.kf": 1.5}
+    paused = _by_hand(tmp_path)
+    paused.playing = False
+    paused.change("law.kf", 1.5)  # paused: nothing runs until play or step
+    assert paused._sent == 0 and paused.session.tick == 0
+
+
+def test_the_frame_answering_a_change_runs_to_a_logged_row(tmp_path):
+    """The team drawn is a logged row: with a row every 10th tick (large-team logs so), the
+    frame that answers a change runs to the next one, so that it is computed with it."""
+    import formationlab as fl
+
+    app = _by_hand(tmp_path, fl.get_scenario("line-forward").with_overrides(
+        {"integration.log_every": 10}))  # fmt: skip
+    app.step()  # tick 0, a logged row
+    app._take(app.session.advance(3))  # ticks 1-3: none logged
+    app._last_wall = time.perf_counter()  # no tick owed at 1x
+    app.change("law.kf", 1.5)
+    assert app.session.tick == 11  # ran through tick 10, the next logged row
+    assert app.robot_src.data["gen"][0] == 1
+    np.testing.assert_array_equal(
+        app.robot_src.data["x"], app.session.logged().log[-1][:, 0].astype(np.float32)
+    )
+    assert app._owed_ticks < 0  # ahead of the clock: the next frames owe it back
+
+
+def test_a_slow_browser_gets_fewer_frames_ahead(tmp_path):
+    """Frames allowed unpainted: IN_FLIGHT while the browser paints quickly, 2 when a frame
+    takes it ~0.1 s (a large team): the change's frame then waits behind fewer frames."""
+    from formationlab.dashboard.app import IN_FLIGHT
+
+    app = _by_hand(tmp_path)
+    now = 100.0
+    assert app._in_flight(now) == IN_FLIGHT  # nothing painted yet: not known
+    for k in range(1, 8):  # a frame painted every 20 ms
+        app.painted.seq = k
+        now += 0.02
+        limit = app._in_flight(now)
+    assert limit == IN_FLIGHT
+    for k in range(8, 20):  # every 120 ms
+        app.painted.seq = k
+        now += 0.12
+        limit = app._in_flight(now)
+    assert limit == 2
+    assert app._paint_s == pytest.approx(0.12, rel=0.05)
+
+
+def test_a_frame_sends_only_what_moves_once_the_team_is_drawn(tmp_path):
+    """The robots' numbers and colours go to the page once; each frame after carries their
+    positions, headings and counters only (the columns of its ColumnDataChanged event)."""
+    from bokeh.document import Document
+    from bokeh.document.events import ColumnDataChangedEvent
+
+    app = _by_hand(tmp_path)
+    doc = Document()
+    doc.add_root(app.robot_src)
+    events = []
+    doc.on_change(lambda event: events.append(event))
+    app.step()
+    app.step()
+    assert list(app.robot_src.data["label"]) == ["1", "2", "3", "4", "5"]
+    moved = [e for e in events if isinstance(e, ColumnDataChangedEvent)]
+    assert moved and set(moved[-1].cols) == {"x", "y", "hx", "hy", "seq", "gen"}
+    row = app.session.logged().log[-1]
+    np.testing.assert_allclose(app.robot_src.data["x"], row[:, 0], rtol=1e-6)
+    assert app.robot_src.data["x"].dtype == np.float32  # drawn, never computed with
+
+
+def _state(app) -> str:
+    s = app.session
+    return f"{app.message.object!r} tick {s.tick} finished {s.finished} owed {app._owed_ticks}"
+
+
+def test_frames_go_on_after_a_change_answered_ahead_of_the_clock(tmp_path):
+    """The frame answering a change runs to the next logged row, ahead of the clock: the next
+    frames run nothing until the clock catches up, then go on (they used to ask the session
+    for a negative number of ticks, which it refused: the page paused itself, 4fdb38b)."""
+    import formationlab as fl
+
+    app = _by_hand(tmp_path, fl.get_scenario("line-forward").with_overrides(
+        {"integration.log_every": 20}))  # fmt: skip
+    app._show_verdict = lambda **_: None  # computed elsewhere on a server (it takes a while)
+    app.step()  # tick 0, a logged row
+    for _ in range(5):
+        app._last_wall = time.perf_counter()  # no tick owed at 1x
+        app.change("law.kf", 1.5)  # answered at once: up to 20 ticks ahead
+        assert app._owed_ticks < 0
+        tick, sent = app.session.tick, app._sent
+        time.sleep(0.02)
+        app.frame()  # 2 ticks owed back: still ahead, nothing runs
+        assert app.playing and not app.message.visible, _state(app)
+        assert app.session.tick == tick
+        for _ in range(200):  # ... until the clock has caught up (~0.2 s), then on to the
+            time.sleep(0.02)  # next logged row, drawn (~0.2 s more)
+            app.frame()
+            assert app.playing and not app.message.visible, _state(app)
+            if app._sent > sent:
+                break
+        assert app.session.tick > tick and app._sent > sent, _state(app)
+        assert app._owed_ticks >= 0
+        app.painted.seq = app._sent  # the browser paints them
+
+
+def test_a_due_answer_goes_out_despite_the_flow_control(tmp_path):
+    """On a server a change marks its answer due; the next frame sends it even though the
+    browser has IN_FLIGHT frames unpainted (and holds the frames after it again)."""
+    from formationlab.dashboard.app import IN_FLIGHT
+
+    app = _by_hand(tmp_path)
+    for _ in range(IN_FLIGHT + 3):
+        time.sleep(0.02)
+        app.frame()
+    assert app._sent == IN_FLIGHT  # held: the browser has painted none
+    app.session.set("law.kf", 1.5)
+    app._changes += 1
+    app._answer_due = True  # what change() does on a server
+    time.sleep(0.02)
+    app.frame()
+    assert app._sent == IN_FLIGHT + 1 and not app._answer_due
+    assert app.robot_src.data["gen"][0] == 1
+    time.sleep(0.02)
+    app.frame()
+    assert app._sent == IN_FLIGHT + 1  # held again
+
+
+def test_the_partial_update_keeps_every_column_the_same_length(tmp_path):
+    """Frames replace the moving columns only; the robots' source keeps every column as
+    long as the team (after changes, a robot gone, and a team of another size loaded)."""
+
+    def lengths(app):
+        data = app.robot_src.data
+        sizes = {name: len(column) for name, column in data.items()}
+        assert set(sizes.values()) == {app.session.loaded.n_robots}, sizes
+        assert len(app.slot_src.data["x"]) == len(app.slot_src.data["y"]) == sizes["x"]
+        assert len(app.edge_src.data["xs"]) == len(app.edge_src.data["ys"])
+        assert all(len(e) == 2 for e in app.edge_src.data["xs"])
+
+    app = _by_hand(tmp_path)
+    app._show_verdict = lambda **_: None
+    app.step()
+    lengths(app)
+    for k in range(5):
+        app.change("law.kf", 1.0 + 0.1 * k)
+        lengths(app)
+    app.fail(5, "vanish")
+    for _ in range(3):
+        app.step()
+    lengths(app)
+    edges = len(app.edge_src.data["xs"])
+    assert 0 < edges < len(app.edges)  # the robot gone has no links
+    app.load("large-team")  # 200 robots: the source is replaced whole
+    app._show_verdict = lambda **_: None
+    app.step()
+    lengths(app)
+    assert list(app.robot_src.data["label"][:2]) == ["1", "2"]
+
+
+def test_frames_keep_coming_after_many_changes_in_a_real_browser(server, page):
+    """A scenario logging every 20th tick (as large-team logs every 10th: each change's frame
+    runs ahead of the clock), twenty changes while it plays at 1x: each one's frame comes,
+    the page goes on playing, and nothing is reported wrong."""
+    import formationlab as fl
+
+    _open(page, server["url"])
+    long_run = fl.get_scenario("line-forward").with_overrides(
+        {"integration.duration": 600.0, "integration.log_every": 20}
+    )
+    _click(page, "fl-step")  # t = 0.01: the load below is seen when t is 0 again
+    _wait(lambda: _sim_time(page) > 0.0)
+    _set(page, "fl-yaml", yaml.safe_dump(long_run.resolved(), sort_keys=False))
+    _click(page, "fl-load-yaml")
+    _wait(lambda: _sim_time(page) == 0.0)
+    _click(page, "fl-play")
+    _wait(lambda: _sim_time(page) > 0.5)
+    _reveal(page, "fl-comms-latency-own")
+    answered = """
+const done = arguments[arguments.length - 1];
+let robots = null, control = null;
+for (const doc of Bokeh.documents) for (const m of doc.all_models) {
+  if (m.type === 'ColumnDataSource' && m.data && 'label' in m.data) robots = m;
+  if (m.css_classes && m.css_classes.includes('fl-comms-latency-own')) control = m;
+}
+const gen = robots.data.gen[0], t0 = performance.now();
+robots.connect(robots.properties.data.change, () => {
+  if (robots.data.gen[0] > gen) done(performance.now() - t0);
+});
+control.value = arguments[0];
+setTimeout(() => done(null), 10000);"""
+    page.set_script_timeout(30)
+    waits = []
+    for k in range(20):
+        waits.append(page.execute_async_script(answered, 0.2 + 0.05 * (k % 2)))
+        time.sleep(0.05 * (k % 4))  # at different phases of the logged rows
+    assert None not in waits, waits
+    assert "playing" in _text(page, "fl-status"), _text(page, "fl-status")
+    t0 = _sim_time(page)
+    _wait(lambda: _sim_time(page) > t0 + 1.0, timeout=30)
+    assert "error" not in _text(page, "fl-message")
+    assert _severe(page) == []
+
+
+def test_the_frame_answering_a_change_carries_the_team_only(tmp_path):
+    """The answer to a change is the team drawn with it, at once; the metrics (tens to
+    hundreds of ms for a long run of 200 robots) and the series wait for the next frame."""
+    app = _by_hand(tmp_path)
+    app._show_verdict = lambda **_: None
+    time.sleep(0.02)
+    app.frame()
+    app.painted.seq = app._sent
+    app._metrics_due = 0.0  # the metrics are due
+    app.metrics.object = "not yet"
+    series = len(app.err_src.data["t"])
+    app._series_at = 0.0  # ... and so are the series
+    app.change("law.kf", 1.5)
+    assert app.robot_src.data["gen"][0] == 1  # the answer is out
+    assert app.metrics.object == "not yet" and len(app.err_src.data["t"]) == series
+    time.sleep(0.02)
+    app.frame()  # the next frame brings them
+    assert "final_error_m" in app.metrics.object and len(app.err_src.data["t"]) > series
