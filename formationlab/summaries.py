@@ -157,6 +157,7 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
     radius = np.stack([team.radius for team in teams]).astype(np.float64)
     model = teams[0].model
     on_limit = np.zeros(n_teams, dtype=np.int64)  # logged robot-rows on an actuator limit
+    saturation = None if model.saturation is None else _Saturation(model, teams)
     ends = np.full((n_teams, 2, n, N_LOG), np.nan)  # the first and the last row logged
 
     carry = start_carry(inputs)
@@ -184,8 +185,8 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
         acc.rows += valid
         if r0 == 0:
             ends[:, 0] = buffer[:, 0]
-        if model.saturation is not None:
-            on_limit += _saturated_counts(model, teams, buffer, valid)
+        if saturation is not None:
+            on_limit += saturation.counts(buffer, valid)
     ends[:, 1] = acc.last
     errors = formation_error(ends.reshape(-1, n, N_LOG)).reshape(n_teams, 2)
 
@@ -221,27 +222,34 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
     return summaries
 
 
-def _saturated_counts(model: Any, teams: list[CompiledScenario], buffer: np.ndarray,
-                      valid: np.ndarray) -> np.ndarray:  # fmt: skip
-    """Per team, the robot-rows of a chunk whose logged command sat on an actuator limit
-    (``model.saturation`` is written for one team's arrays: teams with the same parameters
-    and every row valid go through it together, as one long run)."""
-    counts = np.zeros(len(teams), dtype=np.int64)
-    rows = buffer.shape[1]
-    full = [b for b in range(len(teams)) if valid[b] == rows]
-    groups: dict[bytes, list[int]] = {}
-    for b in full:
-        groups.setdefault(teams[b].robot_par.tobytes(), []).append(b)
-    for members in groups.values():
-        block = buffer[members] if len(members) < len(teams) else buffer
-        flat = block.reshape(-1, *block.shape[2:])
-        cut = saturated_rows(model, teams[members[0]].robot_par, flat)
-        counts[members] = np.count_nonzero(cut.reshape(len(members), -1), axis=1)
-    for b in range(len(teams)):
-        if 0 < valid[b] < rows:
-            cut = saturated_rows(model, teams[b].robot_par, buffer[b, : valid[b]])
+class _Saturation:
+    """The robot-rows of each chunk whose logged command sat on an actuator limit, per team.
+    ``model.saturation`` is written for one team's arrays: the teams with the same parameters
+    (grouped once) and every row of the chunk valid go through it together, as one long run."""
+
+    def __init__(self, model: Any, teams: list[CompiledScenario]):
+        self.model = model
+        groups: dict[bytes, list[int]] = {}
+        for b, team in enumerate(teams):
+            groups.setdefault(team.robot_par.tobytes(), []).append(b)
+        self.groups = [np.array(members) for members in groups.values()]
+        self.par = [teams[members[0]].robot_par for members in groups.values()]
+        self.teams = teams
+
+    def counts(self, buffer: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        counts = np.zeros(len(self.teams), dtype=np.int64)
+        rows = buffer.shape[1]
+        for members, par in zip(self.groups, self.par, strict=True):
+            full = members[valid[members] == rows]
+            if full.size == 0:
+                continue
+            block = buffer if full.size == buffer.shape[0] else buffer[full]
+            cut = saturated_rows(self.model, par, block.reshape(-1, *block.shape[2:]))
+            counts[full] = np.count_nonzero(cut.reshape(full.size, -1), axis=1)
+        for b in np.flatnonzero((valid > 0) & (valid < rows)):  # a team that stopped
+            cut = saturated_rows(self.model, self.teams[b].robot_par, buffer[b, : valid[b]])
             counts[b] = np.count_nonzero(cut)
-    return counts
+        return counts
 
 
 class _Worlds:
