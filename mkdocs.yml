@@ -180,6 +180,7 @@ nav:
           - formationlab.rundir: api/formationlab.rundir.md
           - formationlab.compare: api/formationlab.compare.md
           - formationlab.sweep: api/formationlab.sweep.md
+          - formationlab.summaries: api/formationlab.summaries.md
       - Analysis:
           - formationlab.analysis: api/formationlab.analysis.md
           - formationlab.analysis.stability: api/formationlab.analysis.stability.md

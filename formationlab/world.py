@@ -380,7 +380,15 @@ def _signed_distance(points, segments, ring_xy, ring_ptr, out):
 def point_distance(x, y, segments, ring_xy, ring_ptr):
     """Signed distance of the point (x, y) to the world of :func:`geometry_arrays` (negative
     inside an obstacle; NaN for a non-finite point): what :func:`clearance` computes for each
-    point, for compiled callers (formationlab.summaries)."""
+    point, for compiled callers (formationlab.summaries).
+
+    Examples
+    --------
+    >>> box = World.model_validate({"obstacles": [{"name": "b", "center": [0, 0], "size": [2, 2]}]})
+    >>> arrays = geometry_arrays(compile_world(box))
+    >>> point_distance(3.0, 0.0, *arrays), point_distance(0.5, 0.0, *arrays)  # outside, inside
+    (2.0, -0.5)
+    """
     if not (np.isfinite(x) and np.isfinite(y)):
         return np.nan
     best = np.inf

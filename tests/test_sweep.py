@@ -230,26 +230,27 @@ def test_a_killed_sweep_resumes_where_it_stopped(tmp_path):
     """A sweep in a subprocess, killed once some shards are written, rerun: the finished
     shards are not run again and the table is the uninterrupted sweep's."""
     out = tmp_path / "killed"
+    # 20 shards of 3 one-minute runs: long enough to be killed midway, short enough to rerun
     cmd = [sys.executable, "-m", "formationlab", "sweep", "line-forward", "--grid",
-           "law.kf=0.1:2:8", "--seeds", "2", "--shard-size", "2", "--predict", "none",
-           "--set", "integration.duration=6", "--out", str(out)]  # fmt: skip
+           "law.kf=0.1:2:20", "--seeds", "3", "--shard-size", "3", "--predict", "none",
+           "--set", "integration.duration=60", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     parts = out / "runs"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list(parts.glob("part-*.parquet"))) < 2:
-        time.sleep(0.05)
+        time.sleep(0.002)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     written = {p: p.stat().st_mtime_ns for p in parts.glob("part-*.parquet")}
-    assert 2 <= len(written) < 8, "the sweep was to be killed midway"
+    assert 2 <= len(written) < 20, "the sweep was to be killed midway"
     res = CliRunner().invoke(app, cmd[3:])
     assert res.exit_code == 0, res.output
-    assert f"({8 - len(written)} shards run, {len(written)} reused)" in res.output
+    assert f"({20 - len(written)} shards run, {len(written)} reused)" in res.output
     assert all(p.stat().st_mtime_ns == t for p, t in written.items())
     assert not list(parts.glob(".*.tmp"))  # what the killed one was writing is gone
-    clean = sweep(get_scenario("line-forward").with_overrides({"integration.duration": 6.0}),
-                  [parse_axis("law.kf=0.1:2:8", "--grid")], tmp_path / "clean", seeds=2,
-                  shard_size=2, predict="none")  # fmt: skip
+    clean = sweep(get_scenario("line-forward").with_overrides({"integration.duration": 60.0}),
+                  [parse_axis("law.kf=0.1:2:20", "--grid")], tmp_path / "clean", seeds=3,
+                  shard_size=3, predict="none")  # fmt: skip
     assert _same(_rows(read_table(out)), _rows(clean.table()))
 
 

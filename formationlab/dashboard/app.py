@@ -25,7 +25,7 @@ import panel as pn
 import yaml
 from bokeh.core.properties import Int
 from bokeh.model import DataModel
-from bokeh.models import ColumnDataSource, CustomJS, LabelSet, Span
+from bokeh.models import ColumnDataSource, CustomJS, HoverTool, LabelSet, Span
 from bokeh.plotting import figure
 
 from formationlab.catalogue import scenario_names
@@ -63,6 +63,9 @@ FAST_CHUNK_S = 0.004  # wall time of one engine call in "as fast as possible"
 PARAMETER_TABS = {"noise": "noise & limits", "limits": "noise & limits",
                   "integration": "run", "metrics": "run"}  # fmt: skip
 TRAIL = 600  # points kept per trail
+# Above this many robots their numbers are shown on hover, not drawn: 200 numbers are a blur
+# at the plan's scale, and drawing them is most of a software-rendered browser's paint
+NUMBERED_MAX = 50
 SERIES = 4000  # points kept per time series
 COL = {name: k for k, name in enumerate(LOG_COLUMNS)}
 PALETTE = (
@@ -364,7 +367,7 @@ class DashboardApp:
                 "requestAnimationFrame(() => { painted.seq = seq; });",
             ),
         )
-        plan.circle(
+        discs = plan.circle(
             "x",
             "y",
             radius="r",
@@ -374,17 +377,20 @@ class DashboardApp:
             line_color="c",
         )
         plan.segment("x", "y", "hx", "hy", source=self.robot_src, color="black", line_width=2)
-        plan.add_layout(
-            LabelSet(
-                x="x",
-                y="y",
-                text="label",
-                source=self.robot_src,
-                x_offset=6,
-                y_offset=6,
-                text_font_size="9pt",
+        if n <= NUMBERED_MAX:
+            plan.add_layout(
+                LabelSet(
+                    x="x",
+                    y="y",
+                    text="label",
+                    source=self.robot_src,
+                    x_offset=6,
+                    y_offset=6,
+                    text_font_size="9pt",
+                )
             )
-        )
+        else:
+            plan.add_tools(HoverTool(renderers=[discs], tooltips=[("robot", "@label")]))
         self._sent = 0
         self._paints = (0, 0.0)  # the new robots' source counts its frames from 0 again
         self.edges = cs.topology.edges()
@@ -954,7 +960,15 @@ def _prediction(scenario: Any) -> Any:
 
 def warm_predictor(scenario: Any = None) -> int:
     """A predictor process's first job: import the analysis, and predict ``scenario`` (kept:
-    the page that opens it asks for that verdict next). Returns the process id."""
+    the page that opens it asks for that verdict next). Returns the process id.
+
+    Examples
+    --------
+    >>> import os
+    >>> import formationlab as fl
+    >>> warm_predictor(fl.get_scenario("line-forward")) == os.getpid()  # here, in this process
+    True
+    """
     import os
 
     import formationlab.analysis.bounds
