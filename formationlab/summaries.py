@@ -179,7 +179,7 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
             buffer, valid, r0, t, psi, frame_of, radius, acc.edges, acc.pairs, acc.e,
             acc.shape, acc.heading, acc.gaps, acc.turn, acc.effort, acc.last, acc.peaks,
             acc.counts, acc.touching, acc.closest, world.of, world.segment_ptr,
-            world.segments, world.ringset_ptr, world.ring_ptr, world.ring_xy,
+            world.segments, world.ringset_ptr, world.ring_ptr, world.ring_xy, world.box,
             acc.lowest_clearance, acc.in_contact, acc.world_collisions,
         )  # fmt: skip
         acc.rows += valid
@@ -281,13 +281,21 @@ class _Worlds:
         self.ring_ptr = np.array(ring_ptr, dtype=np.int64)
         self.segment_ptr = np.array(segment_ptr, dtype=np.int64)
         self.ringset_ptr = np.array(ringset_ptr, dtype=np.int64)
+        # each world's bounding box (x0, x1, y0, y1): segments and the rings' vertices
+        self.box = np.zeros((max(1, len(index)), 4))
+        for w in range(len(index)):
+            seg = self.segments[self.segment_ptr[w] : self.segment_ptr[w + 1]]
+            first, last = self.ring_ptr[self.ringset_ptr[w]], self.ring_ptr[self.ringset_ptr[w + 1]]
+            xs = np.concatenate([seg[:, 0], seg[:, 2], self.ring_xy[first:last, 0]])
+            ys = np.concatenate([seg[:, 1], seg[:, 3], self.ring_xy[first:last, 1]])
+            self.box[w] = xs.min(), xs.max(), ys.min(), ys.max()
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _accumulate_team(
     b, buffer, valid, k0, t, psi, frame_of, radius, edges, pairs, e, shape, heading, gaps, turn,
     effort, last, peaks, counts, touching, closest, world_of, segment_ptr, segments,
-    ringset_ptr, ring_ptr, ring_xy, lowest, in_contact, world_events,
+    ringset_ptr, ring_ptr, ring_xy, box, lowest, in_contact, world_events,
 ):  # fmt: skip
     """Team b's rows of a chunk into its accumulators (TeamAccumulator's arrays, and the world
     clearances of :func:`~formationlab.world.clearance` with the contact rule of the
@@ -305,13 +313,25 @@ def _accumulate_team(
         return
     seg = segments[segment_ptr[w] : segment_ptr[w + 1]]
     ptr = ring_ptr[ringset_ptr[w] : ringset_ptr[w + 1] + 1]
+    x0, x1, y0, y1 = box[w, 0], box[w, 1], box[w, 2], box[w, 3]
     best = lowest[b]
     events = 0
     touch_before = in_contact[b]
     for j in range(rows):
         for i in range(log.shape[1]):
-            c = point_distance(log[j, i, LOG_X], log[j, i, LOG_Y], seg, ring_xy, ptr)
-            c -= radius[b, i]
+            x, y, r = log[j, i, LOG_X], log[j, i, LOG_Y], radius[b, i]
+            # A disc farther from the world's bounding box than the least clearance so far
+            # (and than touching) changes neither: its exact clearance, at least that far
+            # (to rounding: the margin), is not computed. Most rows of a run are far.
+            dx = max(x0 - x, x - x1, 0.0)
+            dy = max(y0 - y, y - y1, 0.0)
+            if best == best:  # a least clearance to beat (not NaN)
+                reach = max(best, 0.0) + r
+                if reach >= 0.0 and (dx * dx + dy * dy) * (1.0 - 1e-9) > reach * reach:
+                    touch_before[i] = False
+                    continue
+            c = point_distance(x, y, seg, ring_xy, ptr)
+            c -= r
             best = _fmin(best, c)
             touch = c < 0.0
             if touch and not touch_before[i]:
