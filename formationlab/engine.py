@@ -232,6 +232,18 @@ def _desired(row, c, s, off, out):
     out[5] = row[FR_AY] + wd * rx - w * w * ry + 2.0 * w * qx + ay
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _reference_error(i, row, c, s, off, ref, ref_now, hand_now):
+    """Robot i's desired hand point, velocity and acceleration (:func:`_desired`) into
+    ``ref_now[i]``; returns its squared hand-point error (a term of the formation error)."""
+    _desired(row, c, s, off, ref)
+    for q in range(6):
+        ref_now[i, q] = ref[q]
+    ex = hand_now[i, 0] - ref[0]
+    ey = hand_now[i, 1] - ref[1]
+    return ex * ex + ey * ey
+
+
 @nb.njit(cache=True, error_model="numpy")
 def desired_rows(frame, offsets):
     """Desired hand point, velocity, acceleration ``(R, N, 6)`` for static offsets ``(N, 2)``
@@ -610,12 +622,7 @@ def _resilient_tick(
         if working[i]:
             _view_offset(t, i, mcur[i], vt, vi, n_stages, reform, period, shapes_b, swi, swf,
                          fire_b, n_fired, off, tmp)  # fmt: skip
-            _desired(row, c_psi, s_psi, off, ref)
-            for q in range(6):
-                ref_now[i, q] = ref[q]
-            ex = hand_now[i, 0] - ref[0]
-            ey = hand_now[i, 1] - ref[1]
-            err2 += ex * ex + ey * ey
+            err2 += _reference_error(i, row, c_psi, s_psi, off, ref, ref_now, hand_now)
             n_in += 1
         else:
             for q in range(6):
@@ -846,12 +853,7 @@ def _run_team(
             view(rp, st, 0, n, body)
         for i in range(n):
             _offset_at(t, i, shapes_b, swi, swf, fire_b, n_fired, off)
-            _desired(row, c_psi, s_psi, off, ref)
-            for q in range(6):
-                ref_now[i, q] = ref[q]
-            ex = hand_now[i, 0] - ref[0]
-            ey = hand_now[i, 1] - ref[1]
-            err2 += ex * ex + ey * ey
+            err2 += _reference_error(i, row, c_psi, s_psi, off, ref, ref_now, hand_now)
             if logging:
                 for q in range(5):
                     log[b, r, i, LOG_BODY + q] = body[i, q]

@@ -5,7 +5,7 @@ would run: *observe* (planning, true hand points and references, divergence, eve
 delayed and noisy measurement, the messages delivered over each edge) and *act* (feed-forward,
 the robot model's linearization and limits, the held-tick integration and the measurements it
 records). It is assembled from the engine's own compiled pieces (``_sample``, ``_receive``,
-``_actuate``, ``_integrate``, ``_store_measurement``, ``_offset_at``, ``_desired``,
+``_actuate``, ``_integrate``, ``_store_measurement``, ``_offset_at``, ``_reference_error``,
 ``_trigger_met``) and the robot model's four functions passed as first-class function values,
 in the engine's order, so the arithmetic is the engine's operation for operation:
 ``tests/test_envs.py`` checks a rollout of a registered law through the environment against
@@ -41,10 +41,10 @@ from numba import types
 
 from formationlab.engine import (
     _actuate,
-    _desired,
     _integrate,
     _offset_at,
     _receive,
+    _reference_error,
     _sample,
     _store_measurement,
     _trigger_met,
@@ -279,12 +279,7 @@ def _tick_one(
     view(rp, st, 0, n, body)
     for i in range(n):
         _offset_at(t, i, shapes_b, swi, swf, fire_b, n_fired, off)
-        _desired(row, c_psi, s_psi, off, ref)
-        for q in range(6):
-            ref_now[i, q] = ref[q]
-        ex = hand_now[i, 0] - ref[0]
-        ey = hand_now[i, 1] - ref[1]
-        d2 = ex * ex + ey * ey
+        d2 = _reference_error(i, row, c_psi, s_psi, off, ref, ref_now, hand_now)
         err_sq[b, i] = d2
         err2 += d2
         _sample(
