@@ -6,7 +6,9 @@ the reference's feed-forward, the coupled law (Eq. 3, full 2 × 2 gains), actuat
 fixed formation following a frame table — written for speed and for nothing else:
 
 * structure of arrays, one ``(N, B)`` array per quantity, the batch innermost, so every
-  operation is a loop over teams that LLVM vectorises;
+  operation is a loop over teams that LLVM vectorises (each loop reads and writes a few
+  one-dimensional rows, robot i's across the teams: past a handful of arrays LLVM cannot
+  check at run time that they do not overlap and leaves the loop scalar);
 * ``cos θ, sin θ`` carried with the state and rotated by the tick's small turn (Taylor
   series), so the hot loop calls no trigonometric function, and one quadrature piece per tick
   without a branch (the tick's turn is checked afterwards: the run raises if one piece was not
@@ -221,28 +223,23 @@ def run_limit(s, cs, par, offsets, p, nbr_ptr, nbr_idx, frame, dt, steps, n_tick
 @nb.njit(cache=True, error_model="numpy")
 def _run_chunk(s, cs, par, off, p, nbr_ptr, nbr_idx, frame, steps, n_ticks, h, n_frame, n,
                worst):  # fmt: skip
+    # Each pass over the teams is a loop of its own over a few one-dimensional rows (robot i's
+    # x, its cos θ, …): LLVM vectorises a loop only when it can check at run time that the
+    # arrays it stores to overlap none it reads, and gives up past a handful of them — one
+    # loop over every array of the tick ran scalar, 3.4× slower (docs/benchmarks.md).
     width = s.shape[2]
     err = np.empty((4, n, width))
     d = np.empty((4, width))
+    nu = np.empty((2, width))
     for k in range(n_ticks):
         row = frame[min(k * steps, n_frame)]
         c_psi = math.cos(row[FR_PSI])
         s_psi = math.sin(row[FR_PSI])
-        w = row[FR_PSI_DOT]
-        wd = row[FR_PSI_DDOT]
-        px, py, vx, vy = row[FR_PX], row[FR_PY], row[FR_VX], row[FR_VY]
-        ax, ay = row[FR_AX], row[FR_AY]
         for i in range(n):
-            for q in range(width):
-                L = par[2, i, q]
-                c = cs[0, i, q]
-                sn = cs[1, i, q]
-                rx = c_psi * off[0, i, q] - s_psi * off[1, i, q]
-                ry = s_psi * off[0, i, q] + c_psi * off[1, i, q]
-                err[0, i, q] = s[0, i, q] + L * c - (px + rx)
-                err[1, i, q] = s[1, i, q] + L * sn - (py + ry)
-                err[2, i, q] = s[3, i, q] * c - L * s[4, i, q] * sn - (vx - w * ry)
-                err[3, i, q] = s[3, i, q] * sn + L * s[4, i, q] * c - (vy + w * rx)
+            _errors_row(
+                s[0, i], s[1, i], s[3, i], s[4, i], cs[0, i], cs[1, i], par[2, i], off[0, i],
+                off[1, i], err[0, i], err[1, i], err[2, i], err[3, i], row, c_psi, s_psi,
+            )  # fmt: skip
         for i in range(n):
             deg = nbr_ptr[i + 1] - nbr_ptr[i]
             for a in range(4):
@@ -253,48 +250,79 @@ def _run_chunk(s, cs, par, off, p, nbr_ptr, nbr_idx, frame, steps, n_ticks, h, n
                 for a in range(4):
                     for q in range(width):
                         d[a, q] -= err[a, j, q]
-            for q in range(width):
-                ex = err[0, i, q]
-                ey = err[1, i, q]
-                evx = err[2, i, q]
-                evy = err[3, i, q]
-                nu_x = -(
-                    p[0] * ex + p[1] * ey + p[4] * evx + p[5] * evy
-                    + p[8] * d[0, q] + p[9] * d[1, q] + p[12] * d[2, q] + p[13] * d[3, q]
-                )  # fmt: skip
-                nu_y = -(
-                    p[2] * ex + p[3] * ey + p[6] * evx + p[7] * evy
-                    + p[10] * d[0, q] + p[11] * d[1, q] + p[14] * d[2, q] + p[15] * d[3, q]
-                )  # fmt: skip
-                rx = c_psi * off[0, i, q] - s_psi * off[1, i, q]
-                ry = s_psi * off[0, i, q] + c_psi * off[1, i, q]
-                nu_x += ax - wd * ry - w * w * rx
-                nu_y += ay + wd * rx - w * w * ry
-                # Eq. 2 with the limits, then the held tick solved exactly
-                c = cs[0, i, q]
-                sn = cs[1, i, q]
-                v0 = s[3, i, q]
-                w0 = s[4, i, q]
-                la = par[7, i, q]
-                force = par[5, i, q] * (nu_x * c + nu_y * sn + la * w0 * w0)
-                torque = (par[6, i, q] / la) * (-nu_x * sn + nu_y * c - v0 * w0)
-                force = min(par[3, i, q], max(-par[3, i, q], force))
-                torque = min(par[4, i, q], max(-par[4, i, q], torque))
-                acc = force / par[0, i, q]
-                alpha = torque / par[1, i, q]
-                # one quadrature piece, no branch (so the loop over teams vectorises); the
-                # tick's turn and bend are checked against the piece's limits afterwards
-                dxs, dys = _held_piece(c, sn, w0, v0, acc, alpha, h)
-                worst[q] = max(
-                    worst[q], abs(w0) * h / MAX_PIECE_TURN,
-                    0.5 * abs(alpha) * h * h / MAX_PIECE_BEND,
-                )  # fmt: skip
-                turn = h * (w0 + 0.5 * alpha * h)
-                s[0, i, q] += dxs
-                s[1, i, q] += dys
-                s[2, i, q] += turn
-                s[3, i, q] = v0 + acc * h
-                s[4, i, q] = w0 + alpha * h
-                cd, sd = _small_angle_cos_sin(turn)
-                cs[0, i, q] = c * cd - sn * sd
-                cs[1, i, q] = sn * cd + c * sd
+            _law_row(
+                p, err[0, i], err[1, i], err[2, i], err[3, i], d[0], d[1], d[2], d[3],
+                off[0, i], off[1, i], nu[0], nu[1], row, c_psi, s_psi,
+            )  # fmt: skip
+            _move_row(
+                s[0, i], s[1, i], s[2, i], s[3, i], s[4, i], cs[0, i], cs[1, i], par[0, i],
+                par[1, i], par[3, i], par[4, i], par[5, i], par[6, i], par[7, i], nu[0], nu[1],
+                worst, h,
+            )  # fmt: skip
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _errors_row(x, y, v, w, c_, s_, L_, ox, oy, ex_, ey_, evx_, evy_, row, c_psi, s_psi):
+    """Robot i's hand-point errors in every team (Eq. 2's hand point against its slot)."""
+    px, py, vx, vy, wf = row[FR_PX], row[FR_PY], row[FR_VX], row[FR_VY], row[FR_PSI_DOT]
+    for q in range(x.shape[0]):
+        L = L_[q]
+        c = c_[q]
+        sn = s_[q]
+        rx = c_psi * ox[q] - s_psi * oy[q]
+        ry = s_psi * ox[q] + c_psi * oy[q]
+        ex_[q] = x[q] + L * c - (px + rx)
+        ey_[q] = y[q] + L * sn - (py + ry)
+        evx_[q] = v[q] * c - L * w[q] * sn - (vx - wf * ry)
+        evy_[q] = v[q] * sn + L * w[q] * c - (vy + wf * rx)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _law_row(p, ex, ey, evx, evy, d0, d1, d2, d3, ox, oy, nux, nuy, row, c_psi, s_psi):
+    """Eq. 3 (full 2 × 2 gains) and the slot's feed-forward acceleration, every team."""
+    w, wd, ax, ay = row[FR_PSI_DOT], row[FR_PSI_DDOT], row[FR_AX], row[FR_AY]
+    for q in range(ex.shape[0]):
+        nu_x = -(
+            p[0] * ex[q] + p[1] * ey[q] + p[4] * evx[q] + p[5] * evy[q]
+            + p[8] * d0[q] + p[9] * d1[q] + p[12] * d2[q] + p[13] * d3[q]
+        )  # fmt: skip
+        nu_y = -(
+            p[2] * ex[q] + p[3] * ey[q] + p[6] * evx[q] + p[7] * evy[q]
+            + p[10] * d0[q] + p[11] * d1[q] + p[14] * d2[q] + p[15] * d3[q]
+        )  # fmt: skip
+        rx = c_psi * ox[q] - s_psi * oy[q]
+        ry = s_psi * ox[q] + c_psi * oy[q]
+        nux[q] = nu_x + (ax - wd * ry - w * w * rx)
+        nuy[q] = nu_y + (ay + wd * rx - w * w * ry)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _move_row(x, y, th, v, w, c_, s_, m, J, fmax, tmax, ma, ja, la_, nux, nuy, worst, h):
+    """Eq. 2 with the limits, then the held tick solved exactly, every team."""
+    for q in range(x.shape[0]):
+        c = c_[q]
+        sn = s_[q]
+        v0 = v[q]
+        w0 = w[q]
+        la = la_[q]
+        force = ma[q] * (nux[q] * c + nuy[q] * sn + la * w0 * w0)
+        torque = (ja[q] / la) * (-nux[q] * sn + nuy[q] * c - v0 * w0)
+        force = min(fmax[q], max(-fmax[q], force))
+        torque = min(tmax[q], max(-tmax[q], torque))
+        acc = force / m[q]
+        alpha = torque / J[q]
+        # one quadrature piece, no branch (so the loop over teams vectorises); the tick's
+        # turn and bend are checked against the piece's limits afterwards
+        dxs, dys = _held_piece(c, sn, w0, v0, acc, alpha, h)
+        worst[q] = max(
+            worst[q], abs(w0) * h / MAX_PIECE_TURN, 0.5 * abs(alpha) * h * h / MAX_PIECE_BEND
+        )
+        turn = h * (w0 + 0.5 * alpha * h)
+        x[q] += dxs
+        y[q] += dys
+        th[q] += turn
+        v[q] = v0 + acc * h
+        w[q] = w0 + alpha * h
+        cd, sd = _small_angle_cos_sin(turn)
+        c_[q] = c * cd - sn * sd
+        s_[q] = sn * cd + c * sd
