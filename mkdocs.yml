@@ -142,6 +142,7 @@ nav:
       - Simulation:
           - formationlab.simulation: api/formationlab.simulation.md
           - formationlab.engine: api/formationlab.engine.md
+          - formationlab.lanes: api/formationlab.lanes.md
           - formationlab.limit_kernel: api/formationlab.limit_kernel.md
           - formationlab.layout: api/formationlab.layout.md
           - formationlab.rng: api/formationlab.rng.md

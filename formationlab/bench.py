@@ -353,6 +353,9 @@ def position_error(case: Case, law: str) -> float:
 def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict[str, Any]:
     import numba
 
+    from formationlab.engine import start_carry
+    from formationlab.lanes import lanes_apply
+
     inp = engine_inputs(case, law)
     timing = _time_engine(inp, budget_s, max_repeats)
     return {
@@ -364,6 +367,8 @@ def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict
         "log_rows": inp.n_rows,
         "threads": min(case.batch, numba.get_num_threads()),
         "options": ", ".join(f"{k}={v:g}" for k, v in case.comms.items()),
+        # which kernel ran the case: the teams in SIMD lanes (formationlab.lanes) or general
+        "kernel": "lanes" if lanes_apply(inp, start_carry(inp)) else "general",
         "diverged": timing.diverged,
     }
 

@@ -210,26 +210,42 @@ def _offset_at(t, j, shapes_b, sw_int_b, sw_float_b, fire_b, n_fired, out):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _desired(row, c, s, off, out):
-    """Desired hand point, velocity, acceleration from the frame row and a slot offset.
+def desired_point(px, py, vx, vy, ax_f, ay_f, w, wd, c, s, d0, d1, d2, d3, d4, d5):
+    """Desired hand point, velocity, acceleration ``(6 values)`` of the frame point ``p`` with
+    its velocity and acceleration, heading ``ψ`` (``c, s = cos ψ, sin ψ``), turn rate and
+    acceleration ``w, wd``, and a slot offset ``d`` with its two time derivatives:
 
     h^d = p + R d;  ḣ^d = ṗ + ψ̇ R J d + R ḋ;
     ḧ^d = p̈ + ψ̈ R J d − ψ̇² R d + 2 ψ̇ R J ḋ + R d̈   (J = rotation by +90°).
+
+    The one formula of the plain tick (:func:`_desired`) and of the lanes' tick
+    (:mod:`formationlab.lanes`).
     """
-    rx = c * off[0] - s * off[1]
-    ry = s * off[0] + c * off[1]
-    qx = c * off[2] - s * off[3]
-    qy = s * off[2] + c * off[3]
-    ax = c * off[4] - s * off[5]
-    ay = s * off[4] + c * off[5]
-    w = row[FR_PSI_DOT]
-    wd = row[FR_PSI_DDOT]
-    out[0] = row[FR_PX] + rx
-    out[1] = row[FR_PY] + ry
-    out[2] = row[FR_VX] - w * ry + qx
-    out[3] = row[FR_VY] + w * rx + qy
-    out[4] = row[FR_AX] - wd * ry - w * w * rx - 2.0 * w * qy + ax
-    out[5] = row[FR_AY] + wd * rx - w * w * ry + 2.0 * w * qx + ay
+    rx = c * d0 - s * d1
+    ry = s * d0 + c * d1
+    qx = c * d2 - s * d3
+    qy = s * d2 + c * d3
+    ax = c * d4 - s * d5
+    ay = s * d4 + c * d5
+    return (
+        px + rx,
+        py + ry,
+        vx - w * ry + qx,
+        vy + w * rx + qy,
+        ax_f - wd * ry - w * w * rx - 2.0 * w * qy + ax,
+        ay_f + wd * rx - w * w * ry + 2.0 * w * qx + ay,
+    )
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _desired(row, c, s, off, out):
+    """Desired hand point, velocity, acceleration from the frame row and a slot offset
+    (:func:`desired_point`) → ``out[0:6]``."""
+    out[0], out[1], out[2], out[3], out[4], out[5] = desired_point(
+        row[FR_PX], row[FR_PY], row[FR_VX], row[FR_VY], row[FR_AX], row[FR_AY],
+        row[FR_PSI_DOT], row[FR_PSI_DDOT], c, s, off[0], off[1], off[2], off[3], off[4],
+        off[5],
+    )  # fmt: skip
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -1262,6 +1278,34 @@ def run_engine(
         # more than the kernel itself (a 125-run door-crossing shard logs 0.9 GB)
         log = np.empty((n_teams, r1 - r0, n, N_LOG))
     was_diverged = carry.status[:, ST_DIVERGED] > 0
+    from formationlab.lanes import lanes_apply, run_lanes  # (lanes reads this module)
+
+    if lanes_apply(inp, carry):
+        run_lanes(inp, carry, log, k0, k1, r0)
+    else:
+        _run_kernel(inp, carry, log, k0, k1, r0)
+    carry.step += (k1 - k0) * inp.steps_per_tick
+    carry.tick = k1
+    status = carry.status
+    if fresh:
+        _mark_unwritten(log, status, was_diverged, r0, inp)
+    return EngineOutputs(
+        state=carry.state.copy(),
+        law_state=carry.law_state.copy(),
+        log=log,
+        rows=status[:, ST_ROWS].astype(np.int64),
+        diverged=status[:, ST_DIVERGED] > 0,
+        diverged_at=status[:, ST_DIVERGED_AT].copy(),
+        fire_time=carry.fire_time.copy(),
+        carry=carry,
+    )
+
+
+def _run_kernel(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k1: int,
+                r0: int) -> None:  # fmt: skip
+    """Ticks ``k0 ≤ k < k1`` of the batch in the general kernel, ``carry`` moved on in place
+    (but for its tick and step)."""
+    n_teams, n = carry.state.shape[:2]
     model = inp.model
     views, roster, radius, draws = inp.views, inp.roster, inp.radius, inp.edge_draw
     if views is None:  # nobody fails or joins: one view each, never read
@@ -1320,18 +1364,3 @@ def run_engine(
             _run_teams(*args)
         finally:
             nb.set_num_threads(threads)
-    carry.step += (k1 - k0) * inp.steps_per_tick
-    carry.tick = k1
-    status = carry.status
-    if fresh:
-        _mark_unwritten(log, status, was_diverged, r0, inp)
-    return EngineOutputs(
-        state=carry.state.copy(),
-        law_state=carry.law_state.copy(),
-        log=log,
-        rows=status[:, ST_ROWS].astype(np.int64),
-        diverged=status[:, ST_DIVERGED] > 0,
-        diverged_at=status[:, ST_DIVERGED_AT].copy(),
-        fire_time=carry.fire_time.copy(),
-        carry=carry,
-    )

@@ -22,7 +22,7 @@ from formationlab.laws.base import (
     register_law,
 )
 
-__all__ = ["COUPLED", "GAINS", "coupled_kernel"]
+__all__ = ["COUPLED", "GAINS", "coupled_kernel", "coupled_nu"]
 
 GAINS = (
     GainSpec("kg", 1.0, True, "pd", "K_G, stiffness towards the own slot [1/s²]"),
@@ -30,6 +30,32 @@ GAINS = (
     GainSpec("kf", 0.5, True, "psd", "K_F, stiffness towards the neighbours [1/s²]"),
     GainSpec("df", 0.5, True, "psd", "D_F, damping of velocity differences [1/s]"),
 )
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def coupled_nu(p, hx, hy, vx, vy, dx, dy, dvx, dvy):
+    """Eq. 3 of one robot: ``ν`` from the packed gains ``p`` (K_G, D_G, K_F, D_F, each 2 × 2
+    row by row), its own errors and the sums ``d = Σ_j (e_i − e_j)`` over its neighbours (the
+    law kernel's and the lanes' tick's one formula, :mod:`formationlab.lanes`).
+
+    Examples
+    --------
+    The default gains (K_G = I): a robot 1 m ahead of its slot along x, alone.
+
+    >>> p = COUPLED.pack(COUPLED.parse_gains({}), 0.01)
+    >>> [float(v) for v in coupled_nu(p, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)]
+    [-1.0, -0.0]
+    """
+    return (
+        -(
+            p[0] * hx + p[1] * hy + p[4] * vx + p[5] * vy
+            + p[8] * dx + p[9] * dy + p[12] * dvx + p[13] * dvy
+        ),
+        -(
+            p[2] * hx + p[3] * hy + p[6] * vx + p[7] * vy
+            + p[10] * dx + p[11] * dy + p[14] * dvx + p[15] * dvy
+        ),
+    )  # fmt: skip
 
 
 @nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
@@ -63,18 +89,8 @@ def coupled_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
             dy -= nh[e, 1]
             dvx -= nv[e, 0]
             dvy -= nv[e, 1]
-        hx = eh[i, 0]
-        hy = eh[i, 1]
-        vx = ev[i, 0]
-        vy = ev[i, 1]
-        nu[i, 0] = -(
-            p[0] * hx + p[1] * hy + p[4] * vx + p[5] * vy
-            + p[8] * dx + p[9] * dy + p[12] * dvx + p[13] * dvy
-        )  # fmt: skip
-        nu[i, 1] = -(
-            p[2] * hx + p[3] * hy + p[6] * vx + p[7] * vy
-            + p[10] * dx + p[11] * dy + p[14] * dvx + p[15] * dvy
-        )  # fmt: skip
+        nu[i, 0], nu[i, 1] = coupled_nu(p, eh[i, 0], eh[i, 1], ev[i, 0], ev[i, 1], dx, dy, dvx,
+                                        dvy)  # fmt: skip
 
 
 def _pack(gains: dict, control_period: float) -> np.ndarray:

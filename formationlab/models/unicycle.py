@@ -349,13 +349,26 @@ def cos_sin(par, theta):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def hand_kinematics(x, y, v, w, L, c, sn):
+    """Hand point and its velocity ``(hx, hy, hvx, hvy)`` of a unicycle at ``(x, y)`` heading
+    ``θ`` (``c, sn = cos θ, sin θ``) with speed ``v``, turn rate ``w`` and hand distance
+    ``L`` (the model's and the lanes' tick's one formula, :mod:`formationlab.lanes`)."""
+    return x + L * c, y + L * sn, v * c - L * w * sn, v * sn + L * w * c
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def inversion(nu_x, nu_y, v, w, c, sn, m, j, L):
+    """Eq. 2: force and torque ``(F, τ)`` that give the hand the acceleration ``ν`` (before
+    the actuator limits), for the mass, inertia and hand distance ``m, j, L`` assumed."""
+    force = m * (nu_x * c + nu_y * sn + L * w * w)
+    torque = (j / L) * (-nu_x * sn + nu_y * c - v * w)
+    return force, torque
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _unicycle_hand_one(par, s, out):
-    L = par[P_L]
     c, sn = cos_sin(par, s[2])
-    out[0] = s[0] + L * c
-    out[1] = s[1] + L * sn
-    out[2] = s[3] * c - L * s[4] * sn
-    out[3] = s[3] * sn + L * s[4] * c
+    out[0], out[1], out[2], out[3] = hand_kinematics(s[0], s[1], s[3], s[4], par[P_L], c, sn)
 
 
 @nb.njit(HAND_SIGNATURE, cache=True, error_model="numpy")
@@ -369,9 +382,7 @@ def _unicycle_actuate_one(par, s, nu_x, nu_y, u):
     v = s[3]
     w = s[4]
     c, sn = cos_sin(par, s[2])
-    L = par[P_LA]
-    force = par[P_MA] * (nu_x * c + nu_y * sn + L * w * w)
-    torque = (par[P_JA] / L) * (-nu_x * sn + nu_y * c - v * w)
+    force, torque = inversion(nu_x, nu_y, v, w, c, sn, par[P_MA], par[P_JA], par[P_LA])
     f_max = par[P_FMAX]
     t_max = par[P_TMAX]
     u[U_IN0] = min(f_max, max(-f_max, force))
