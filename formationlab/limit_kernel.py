@@ -29,6 +29,7 @@ import numba as nb
 import numpy as np
 
 from formationlab.engine import EngineInputs
+from formationlab.laws.coupled import coupled_nu
 from formationlab.layout import (
     FR_AX,
     FR_AY,
@@ -62,6 +63,8 @@ from formationlab.models.unicycle import (
     P_TMAX,
     _held_piece,
     _small_angle_cos_sin,
+    hand_kinematics,
+    inversion,
 )
 
 __all__ = ["LimitRun", "limit_inputs", "run_limit"]
@@ -266,15 +269,13 @@ def _errors_row(x, y, v, w, c_, s_, L_, ox, oy, ex_, ey_, evx_, evy_, row, c_psi
     """Robot i's hand-point errors in every team (Eq. 2's hand point against its slot)."""
     px, py, vx, vy, wf = row[FR_PX], row[FR_PY], row[FR_VX], row[FR_VY], row[FR_PSI_DOT]
     for q in range(x.shape[0]):
-        L = L_[q]
-        c = c_[q]
-        sn = s_[q]
+        hx, hy, hvx, hvy = hand_kinematics(x[q], y[q], v[q], w[q], L_[q], c_[q], s_[q])
         rx = c_psi * ox[q] - s_psi * oy[q]
         ry = s_psi * ox[q] + c_psi * oy[q]
-        ex_[q] = x[q] + L * c - (px + rx)
-        ey_[q] = y[q] + L * sn - (py + ry)
-        evx_[q] = v[q] * c - L * w[q] * sn - (vx - wf * ry)
-        evy_[q] = v[q] * sn + L * w[q] * c - (vy + wf * rx)
+        ex_[q] = hx - (px + rx)
+        ey_[q] = hy - (py + ry)
+        evx_[q] = hvx - (vx - wf * ry)
+        evy_[q] = hvy - (vy + wf * rx)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -282,14 +283,7 @@ def _law_row(p, ex, ey, evx, evy, d0, d1, d2, d3, ox, oy, nux, nuy, row, c_psi, 
     """Eq. 3 (full 2 × 2 gains) and the slot's feed-forward acceleration, every team."""
     w, wd, ax, ay = row[FR_PSI_DOT], row[FR_PSI_DDOT], row[FR_AX], row[FR_AY]
     for q in range(ex.shape[0]):
-        nu_x = -(
-            p[0] * ex[q] + p[1] * ey[q] + p[4] * evx[q] + p[5] * evy[q]
-            + p[8] * d0[q] + p[9] * d1[q] + p[12] * d2[q] + p[13] * d3[q]
-        )  # fmt: skip
-        nu_y = -(
-            p[2] * ex[q] + p[3] * ey[q] + p[6] * evx[q] + p[7] * evy[q]
-            + p[10] * d0[q] + p[11] * d1[q] + p[14] * d2[q] + p[15] * d3[q]
-        )  # fmt: skip
+        nu_x, nu_y = coupled_nu(p, ex[q], ey[q], evx[q], evy[q], d0[q], d1[q], d2[q], d3[q])
         rx = c_psi * ox[q] - s_psi * oy[q]
         ry = s_psi * ox[q] + c_psi * oy[q]
         nux[q] = nu_x + (ax - wd * ry - w * w * rx)
@@ -305,8 +299,7 @@ def _move_row(x, y, th, v, w, c_, s_, m, J, fmax, tmax, ma, ja, la_, nux, nuy, w
         v0 = v[q]
         w0 = w[q]
         la = la_[q]
-        force = ma[q] * (nux[q] * c + nuy[q] * sn + la * w0 * w0)
-        torque = (ja[q] / la) * (-nux[q] * sn + nuy[q] * c - v0 * w0)
+        force, torque = inversion(nux[q], nuy[q], v0, w0, c, sn, ma[q], ja[q], la)
         force = min(fmax[q], max(-fmax[q], force))
         torque = min(tmax[q], max(-tmax[q], torque))
         acc = force / m[q]
