@@ -162,8 +162,8 @@ def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k
     """
     n_teams, n, size = carry.state.shape
     threads = nb.get_num_threads()
-    # as many groups for every thread, of at most WIDTH lanes, a multiple of 8 (a vector of
-    # AVX-512): the padding lanes (computed, never kept) are fewer than 8 a group
+    # as many groups for every thread, of at most WIDTH lanes, a multiple of 8 (one AVX-512
+    # vector, two of AVX2): the padding lanes (computed, never kept) are fewer than 8 a group
     groups = threads * -(-n_teams // (threads * WIDTH))
     width = -(-n_teams // groups // 8) * 8
     groups = -(-n_teams // width)
