@@ -1,22 +1,22 @@
 """The engine's plain tick with the teams side by side in SIMD lanes, for the common batch.
 
 :func:`~formationlab.engine.run_engine` runs a batch here instead of through the general
-kernel when every team is a unicycle team (each tick solved exactly) under the coupled law,
-without latency, message loss, sensor noise, sequential updates, failures or joins: what a
-Monte Carlo over seeds or a sweep of the coupled law's gains and formations mostly is. Planned
-formation switches, feed-forward on or off, per-team gains, robots, frames and divergence are
-all kept.
+kernel when every team is a unicycle team (each tick solved exactly) under a built-in law
+(coupled, passivity, saturated), without latency, message loss, sensor noise, sequential
+updates, failures or joins: what a Monte Carlo over seeds or a sweep of a law's gains and
+formations mostly is. Planned formation switches, feed-forward on or off, per-team gains,
+robots, frames and divergence are all kept.
 
 The state of up to :data:`WIDTH` teams is held as one ``(…, N, W)`` array per quantity, the
 teams innermost, and every pass over them is a loop over a few one-dimensional rows (robot
 i's x across the teams, …) that LLVM vectorises. What cannot vectorise runs lane by lane
-beside it: the cosine and sine of each heading (libm, as the general kernel), the slot offsets
-of a morph, the triggers of a switch and the log's stores.
+beside it: the cosine and sine of each heading (libm, as the general kernel), the saturated
+law's tanh, the slot offsets of a morph, the triggers of a switch and the log's stores.
 
 The results are the general kernel's, bit for bit (``tests/test_lanes.py``): each value goes
 through the same operations in the same order, mostly through the same compiled formulas
-(:func:`~formationlab.engine.desired_point`, :func:`~formationlab.laws.coupled.coupled_nu`,
-:func:`~formationlab.models.unicycle.hand_kinematics`,
+(:func:`~formationlab.engine.desired_point`, the laws' ``coupled_nu``, ``passivity_nu`` and
+``saturated_nu``, :func:`~formationlab.models.unicycle.hand_kinematics`,
 :func:`~formationlab.models.unicycle.inversion` and the unicycle's exact tick). A run can
 therefore move between the two kernels from one chunk to the next (a live session whose
 latency is set to zero) without a trace.
@@ -31,6 +31,8 @@ import numpy as np
 
 from formationlab.engine import EngineCarry, EngineInputs, _offset_at, _trigger_met, desired_point
 from formationlab.laws.coupled import coupled_nu
+from formationlab.laws.passivity import passivity_nu
+from formationlab.laws.saturated import saturated_nu
 from formationlab.layout import (
     FR_AX,
     FR_AY,
@@ -91,15 +93,17 @@ MIN_TEAMS = 8
 # the robot parameters a lane group reads, in this order
 _PAR = (P_M, P_J, P_L, P_FMAX, P_TMAX, P_MA, P_JA, P_LA)
 _M, _J, _L, _FMAX, _TMAX, _MA, _JA, _LA = range(len(_PAR))
+# the laws the lanes run, by their number in the kernel (_law_row)
+_LAWS = ("coupled", "passivity", "saturated")
 # the frame row's columns a lane group reads, in this order
 _FRAME = (FR_PX, FR_PY, FR_VX, FR_VY, FR_AX, FR_AY, FR_PSI_DOT, FR_PSI_DDOT)
 
 
 def lanes_apply(inp: EngineInputs, carry: EngineCarry) -> bool:
     """Whether the batch ``inp``, resumed from ``carry``, runs in lanes (see the module
-    docstring): at least :data:`MIN_TEAMS` unicycle teams with exact ticks under the coupled
-    law, no latency, loss, noise, sequential updates, failures or joins, and a measurement ring
-    of one slot (no latency earlier in the run either).
+    docstring): at least :data:`MIN_TEAMS` unicycle teams with exact ticks under a built-in
+    law (coupled, passivity, saturated), no latency, loss, noise, sequential updates, failures
+    or joins, and a measurement ring of one slot (no latency earlier in the run either).
 
     Examples
     --------
@@ -109,19 +113,18 @@ def lanes_apply(inp: EngineInputs, carry: EngineCarry) -> bool:
     ...                       "coupled")
     >>> lanes_apply(batch, start_carry(batch))
     True
-    >>> passivity = engine_inputs(Case("batch", n_robots=5, batch=16, duration=0.1,
-    ...                                log_every=1), "passivity")
-    >>> lanes_apply(passivity, start_carry(passivity))
+    >>> alone = engine_inputs(Case("batch", n_robots=5, batch=4, duration=0.1, log_every=1),
+    ...                       "coupled")
+    >>> lanes_apply(alone, start_carry(alone))  # fewer than MIN_TEAMS teams
     False
     """
-    from formationlab.laws import get_law
     from formationlab.models import get_model
 
     ti, tf = inp.team_int, inp.team_float
     return bool(
         ti.shape[0] >= MIN_TEAMS
         and inp.model is get_model("unicycle")
-        and inp.law is get_law("coupled").kernel
+        and _law_kind(inp.law) >= 0
         and carry.history.shape[1] == 1
         and inp.robot_par.shape[2] > P_EXACT
         and np.all(inp.robot_par[..., P_EXACT] == 1.0)
@@ -129,6 +132,16 @@ def lanes_apply(inp: EngineInputs, carry: EngineCarry) -> bool:
         and not np.any(tf[:, TF_LOSS])
         and not np.any(tf[:, TF_NOISE : TF_NOISE + carry.state.shape[2]])
     )
+
+
+def _law_kind(kernel) -> int:
+    """The lanes' number for a law's kernel: 0 coupled, 1 passivity, 2 saturated, -1 none."""
+    from formationlab.laws import get_law
+
+    for kind, name in enumerate(_LAWS):
+        if kernel is get_law(name).kernel:
+            return kind
+    return -1
 
 
 def _grouped(a: np.ndarray, lanes: np.ndarray) -> np.ndarray:
@@ -172,11 +185,13 @@ def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k
     state = _grouped(np.transpose(carry.state, (0, 2, 1)), lanes)  # (G, S, N, W)
     par = _grouped(np.transpose(inp.robot_par[:, :, list(_PAR)], (0, 2, 1)), lanes)
     gains = np.ascontiguousarray(np.asarray(inp.law_params, dtype=np.float64)[lanes])
+    law_state = _grouped(np.transpose(carry.law_state, (0, 2, 1)), lanes)  # (G, L, N, W)
     fire = np.ascontiguousarray(carry.fire_time)
     nb.set_num_threads(max(1, min(threads, groups)))  # idle threads would spin
     try:
         _run_groups(
-            state, par, gains, lanes, real, np.ascontiguousarray(inp.nbr_ptr, dtype=np.int64),
+            state, par, gains, law_state, _law_kind(inp.law), lanes, real,
+            np.ascontiguousarray(inp.nbr_ptr, dtype=np.int64),
             np.ascontiguousarray(inp.nbr_idx, dtype=np.int64),
             np.ascontiguousarray(inp.frames, dtype=np.float64),
             np.ascontiguousarray(inp.shapes, dtype=np.float64),
@@ -193,32 +208,93 @@ def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k
         nb.set_num_threads(threads)
     flat = np.moveaxis(state, -1, 1).reshape(groups * width, size, n)[:n_teams]
     carry.state[:] = np.transpose(flat, (0, 2, 1))
+    flat = np.moveaxis(law_state, -1, 1).reshape(groups * width, -1, n)[:n_teams]
+    carry.law_state[:] = np.transpose(flat, (0, 2, 1))
     carry.history[:, 0] = carry.state  # the latest measurement: the true state (no noise)
     carry.fire_time[:] = fire
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def _run_groups(
-    state, par, gains, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
+    state, par, gains, law_state, law_kind, lanes, real, nbr_ptr, nbr_idx, frames, shapes,
+    sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks,
+    log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+):  # fmt: skip
+    for g in nb.prange(state.shape[0]):
+        st, par_g, gains_g, ls = state[g], par[g], gains[g], law_state[g]
+        if law_kind == 0:
+            _run_coupled(
+                st, par_g, gains_g, ls, lanes[g], real[g], nbr_ptr, nbr_idx, frames, shapes,
+                sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick,
+                n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+            )  # fmt: skip
+        elif law_kind == 1:
+            _run_passivity(
+                st, par_g, gains_g, ls, lanes[g], real[g], nbr_ptr, nbr_idx, frames, shapes,
+                sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick,
+                n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+            )  # fmt: skip
+        else:
+            _run_saturated(
+                st, par_g, gains_g, ls, lanes[g], real[g], nbr_ptr, nbr_idx, frames, shapes,
+                sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick,
+                n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+            )  # fmt: skip
+
+
+# One compiled group runner per law: the law is a constant in each, so the other laws' code is
+# gone from its loops (one runner for the three ran the coupled law 10-15 % slower).
+@nb.njit(cache=True, error_model="numpy")
+def _run_coupled(
+    st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
     sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0, k1,
     step0, r0, log, recv_h, recv_v, status, fire,
 ):  # fmt: skip
-    for g in nb.prange(state.shape[0]):
-        _run_group(
-            state[g], par[g], gains[g], lanes[g], real[g], nbr_ptr, nbr_idx, frames, shapes,
-            sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick,
-            n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
-        )  # fmt: skip
+    _run_group(
+        0, st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
+        sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0,
+        k1, step0, r0, log, recv_h, recv_v, status, fire,
+    )  # fmt: skip
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _run_passivity(
+    st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
+    sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0, k1,
+    step0, r0, log, recv_h, recv_v, status, fire,
+):  # fmt: skip
+    _run_group(
+        1, st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
+        sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0,
+        k1, step0, r0, log, recv_h, recv_v, status, fire,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _run_saturated(
+    st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
+    sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0, k1,
+    step0, r0, log, recv_h, recv_v, status, fire,
+):  # fmt: skip
+    _run_group(
+        2, st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
+        sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0,
+        k1, step0, r0, log, recv_h, recv_v, status, fire,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _run_group(
-    st, par, gains, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float, sw_geom,
-    sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0, k1, step0, r0,
-    log, recv_h, recv_v, status, fire,
+    law_kind, st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int,
+    sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every,
+    k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
 ):  # fmt: skip
     """One group of lanes (teams ``lanes``, ``real`` marking those not padding) through the
-    ticks, in the general kernel's order of operations (engine._run_team's plain tick)."""
+    ticks under law ``law_kind`` (:data:`_LAWS`), in the general kernel's order of operations
+    (engine._run_team's plain tick).
+
+    Inlined into one runner per law, ``law_kind`` a constant there.
+    """
     n, width = st.shape[1], st.shape[2]
     n_rows = log.shape[1]
     n_frame_steps = frames.shape[1] - 1
@@ -370,19 +446,40 @@ def _run_group(
         # messages (every one arrives: no loss), Eq. 3, Eq. 2, the held tick
         integrate = k < n_ticks
         for i in range(n):
-            deg = nbr_ptr[i + 1] - nbr_ptr[i]
-            for a in range(4):
-                for q in range(width):
-                    d[a, q] = deg * err[a, i, q]
-            for e in range(nbr_ptr[i], nbr_ptr[i + 1]):
-                j = nbr_idx[e]
+            if law_kind == 2:  # Σ_j tanh(k (h̃_i − h̃_j)), per axis
+                for a in range(2):
+                    for q in range(width):
+                        d[a, q] = 0.0
+                for e in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                    j = nbr_idx[e]
+                    for a in range(2):
+                        for q in range(width):
+                            d[a, q] += math.tanh(gains[q, 3] * (err[a, i, q] - err[a, j, q]))
+            else:  # Σ_j (e_i − e_j) = deg·e_i − Σ_j e_j
+                deg = nbr_ptr[i + 1] - nbr_ptr[i]
                 for a in range(4):
                     for q in range(width):
-                        d[a, q] -= err[a, j, q]
-            _law_row(
-                gains, err[0, i], err[1, i], err[2, i], err[3, i], d[0], d[1], d[2], d[3],
-                ref[4, i], ref[5, i], feedforward, nu[0, i], nu[1, i],
-            )  # fmt: skip
+                        d[a, q] = deg * err[a, i, q]
+                for e in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                    j = nbr_idx[e]
+                    for a in range(4):
+                        for q in range(width):
+                            d[a, q] -= err[a, j, q]
+            if law_kind == 0:
+                _coupled_row(
+                    gains, err[0, i], err[1, i], err[2, i], err[3, i], d[0], d[1], d[2], d[3],
+                    ref[4, i], ref[5, i], feedforward, nu[0, i], nu[1, i],
+                )  # fmt: skip
+            elif law_kind == 1:
+                _passivity_row(
+                    gains, err[0, i], err[1, i], err[2, i], err[3, i], d[0], d[1], ls[0, i],
+                    ls[1, i], ref[4, i], ref[5, i], feedforward, active, nu[0, i], nu[1, i],
+                )  # fmt: skip
+            else:
+                _saturated_row(
+                    gains, err[0, i], err[1, i], err[2, i], err[3, i], d[0], d[1], ref[4, i],
+                    ref[5, i], feedforward, nu[0, i], nu[1, i],
+                )  # fmt: skip
             _actuate_row(
                 st[3, i], st[4, i], cs[0, i], cs[1, i], par[_MA, i], par[_JA, i], par[_LA, i],
                 par[_FMAX, i], par[_TMAX, i], nu[0, i], nu[1, i], u[0, i], u[1, i],
@@ -483,10 +580,38 @@ def _errors_row(hx, hy, hvx, hvy, r0, r1, r2, r3, feedforward, e0, e1, e2, e3, e
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _law_row(gains, e0, e1, e2, e3, d0, d1, d2, d3, ax, ay, feedforward, nux, nuy):
+def _coupled_row(gains, e0, e1, e2, e3, d0, d1, d2, d3, ax, ay, feedforward, nux, nuy):
     """Eq. 3 for robot i in every lane, its lane's gains, then the feed-forward."""
     for q in range(e0.shape[0]):
         nx, ny = coupled_nu(gains[q], e0[q], e1[q], e2[q], e3[q], d0[q], d1[q], d2[q], d3[q])
+        ff = feedforward[q]
+        nux[q] = nx + ax[q] if ff else nx
+        nuy[q] = ny + ay[q] if ff else ny
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _passivity_row(gains, e0, e1, e2, e3, d0, d1, x0, x1, ax, ay, feedforward, active, nux,
+                   nuy):  # fmt: skip
+    """Eq. 4 for robot i in every lane, its lane's gains, then the feed-forward; the filter
+    state moves on in the lanes still running (a team stopped at this tick ran no law)."""
+    for q in range(e0.shape[0]):
+        nx, ny, y0, y1 = passivity_nu(gains[q], e0[q], e1[q], e2[q], e3[q], d0[q], d1[q], x0[q],
+                                      x1[q])  # fmt: skip
+        ff = feedforward[q]
+        nux[q] = nx + ax[q] if ff else nx
+        nuy[q] = ny + ay[q] if ff else ny
+        run = active[q]
+        x0[q] = y0 if run else x0[q]
+        x1[q] = y1 if run else x1[q]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _saturated_row(gains, e0, e1, e2, e3, c0, c1, ax, ay, feedforward, nux, nuy):
+    """Eq. 5 for robot i in every lane (``c`` the neighbour sums of tanh per axis), its lane's
+    gains, then the feed-forward."""
+    for q in range(e0.shape[0]):
+        nx = saturated_nu(gains[q], e0[q], e2[q], c0[q])
+        ny = saturated_nu(gains[q], e1[q], e3[q], c1[q])
         ff = feedforward[q]
         nux[q] = nx + ax[q] if ff else nx
         nuy[q] = ny + ay[q] if ff else ny

@@ -7,12 +7,16 @@ status, the messages each edge last delivered and the measurement ring.
 
 from __future__ import annotations
 
+import dataclasses
+
+import numba as nb
 import numpy as np
 import pytest
 
 import formationlab as fl
 import formationlab.lanes as lanes
 from formationlab.engine import run_engine, start_carry
+from formationlab.laws import LAW_SIGNATURE, get_law, register_law
 from formationlab.models.unicycle import MAX_PIECE_BEND, MAX_PIECE_TURN
 from formationlab.simulation import engine_inputs, prepare
 
@@ -62,22 +66,33 @@ def test_every_catalogue_scenario_runs_in_lanes_as_in_the_general_kernel(name, m
     sc = fl.get_scenario(name)
     inp = _inputs(_seeds(sc))
     if not _qualifies(inp):
-        assert sc.law.name != "coupled" or sc.comms.latency_own or sc.comms.latency_neighbour
+        assert sc.law.name not in lanes._LAWS or sc.comms.latency_own or sc.comms.latency_neighbour
         return
     _assert_same(run_engine(inp), _general(monkeypatch, inp))
 
 
-def test_per_team_settings_in_one_batch(monkeypatch):
+_VARIANTS = {  # gains that differ from lane to lane, per law
+    "coupled": [{"law.kf": 2.0, "law.df": 1.5}, {"law.kg": 3.0, "law.dg": 0.5}],
+    "passivity": [{"law.kf": 2.0, "law.d": 0.5, "law.A": -8.0}, {"law.kg": 3.0, "law.Q": 50.0}],
+    "saturated": [{"law.kf": 2.0, "law.k": 2.0}, {"law.kg": 3.0, "law.d": 1.0}],
+}
+
+
+@pytest.mark.parametrize("law", sorted(_VARIANTS))
+def test_per_team_settings_in_one_batch(law, monkeypatch):
     """Gains, feed-forward, robots and actuator limits differ from lane to lane, and some
     robots saturate."""
-    base = fl.get_scenario("line-turn-left").with_overrides({"integration.duration": 12.0})
+    base = fl.get_scenario("line-turn-left").with_overrides(
+        {"integration.duration": 12.0, "law.name": law}
+    )
+    first, second = _VARIANTS[law]
     variants = [
         {},
-        {"law.kf": 2.0, "law.df": 1.5},
+        first,
         {"law.feedforward": False},
         {"robots.m": 4.0, "robots.J": 0.3, "robots.L": 0.25},
         {"limits.force": 2.0, "limits.torque": 0.3},
-        {"law.kg": 3.0, "law.dg": 0.5},
+        second,
     ]
     scenarios = [base.with_overrides({**v, "seed": 3 + k}) for k, v in enumerate(variants * 2)]
     inp = _inputs(scenarios)
@@ -105,8 +120,11 @@ def test_fast_turns_take_the_several_piece_tick(monkeypatch):
     assert turn > MAX_PIECE_TURN or bend > MAX_PIECE_BEND
 
 
-def test_diverging_lanes_stop_and_the_others_go_on(monkeypatch):
-    base = fl.get_scenario("line-forward").with_overrides({"integration.duration": 20.0})
+@pytest.mark.parametrize("law", ["coupled", "passivity", "saturated"])
+def test_diverging_lanes_stop_and_the_others_go_on(law, monkeypatch):
+    base = fl.get_scenario("line-forward").with_overrides(
+        {"integration.duration": 20.0, "law.name": law}
+    )
     scenarios = [
         base.with_overrides({"seed": k, **({"law.kf": 400.0} if k % 3 == 0 else {})})
         for k in range(TEAMS)
@@ -141,10 +159,14 @@ def test_teams_following_different_frames(monkeypatch):
     _assert_same(run_engine(inp), _general(monkeypatch, inp))
 
 
-def test_chunks_and_a_switch_of_kernel_between_them(monkeypatch):
+@pytest.mark.parametrize(
+    "name", ["door-crossing", "door-crossing-passivity", "door-crossing-saturated"]
+)
+def test_chunks_and_a_switch_of_kernel_between_them(name, monkeypatch):
     """In lanes chunk by chunk, and lanes then the general kernel then lanes: the whole run in
-    the general kernel, to the bit (the door crossing: its switches fire across chunks)."""
-    inp = _inputs(_seeds(fl.get_scenario("door-crossing")))
+    the general kernel, to the bit (the door crossing: its switches fire across chunks; the
+    passivity law's filter states go through the carry)."""
+    inp = _inputs(_seeds(fl.get_scenario(name)))
     whole = _general(monkeypatch, inp)
     parts, carry, k = [], start_carry(inp), 0
     while carry.tick <= inp.n_ticks:
@@ -158,6 +180,7 @@ def test_chunks_and_a_switch_of_kernel_between_them(monkeypatch):
     assert np.array_equal(np.concatenate(parts, axis=1), whole.log, equal_nan=True)
     assert np.array_equal(out.state, whole.state)
     assert np.array_equal(out.fire_time, whole.fire_time, equal_nan=True)
+    assert np.array_equal(out.law_state, whole.law_state)
 
 
 @pytest.mark.parametrize(
@@ -168,7 +191,7 @@ def test_chunks_and_a_switch_of_kernel_between_them(monkeypatch):
         {"comms.loss": 0.1},
         {"noise.position": 0.01},
         {"comms.order": "sequential"},
-        {"law.name": "passivity"},
+        {"model.name": "diff_drive"},
         {"model.integrator": "rk4"},
     ],
 )
@@ -184,3 +207,28 @@ def test_small_batches_and_a_ring_from_a_run_with_latency_stay_in_the_general_ke
     inp = _inputs(_seeds(sc))
     deep = start_carry(inp, depth=16)  # a chunk of the run had latency
     assert not lanes.lanes_apply(inp, deep)
+
+
+@nb.njit(LAW_SIGNATURE, cache=True)
+def _own_p(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
+    for i in range(i0, i1):
+        nu[i, 0] = -params[0] * eh[i, 0]
+        nu[i, 1] = -params[0] * eh[i, 1]
+
+
+def test_a_law_registered_at_run_time_runs_in_the_general_kernel():
+    """The lanes run the built-in laws' formulas; a plug-in's kernel is the general kernel's
+    to call (the registration is undone after the test, tests/conftest.py)."""
+    template = get_law("coupled")
+    register_law(
+        dataclasses.replace(
+            template, name="test-lanes-own-p",
+            gains=(dataclasses.replace(template.gains[0], name="g", default=0.7),),
+            kernel=_own_p, pack=lambda gains, period: np.array([gains["g"]]), check=None,
+            resolve=None, linear=None,
+        )
+    )  # fmt: skip
+    sc = fl.get_scenario("line-forward").with_overrides(
+        {"integration.duration": 1.0, "law": {"name": "test-lanes-own-p", "g": 0.7}}
+    )
+    assert not _qualifies(_inputs(_seeds(sc)))

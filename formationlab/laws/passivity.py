@@ -32,7 +32,7 @@ from formationlab.laws.base import (
     register_law,
 )
 
-__all__ = ["GAINS", "PASSIVITY", "passivity_kernel", "solve_p"]
+__all__ = ["GAINS", "PASSIVITY", "passivity_kernel", "passivity_nu", "solve_p"]
 
 GAINS = (
     GainSpec("kg", 1.0, True, "pd", "K_G, stiffness towards the own slot [1/s²]"),
@@ -67,6 +67,35 @@ def solve_p(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return P
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def passivity_nu(p, hx, hy, vx, vy, dx, dy, x0, x1):
+    """Eq. 4 of one robot: ``(ν_x, ν_y)`` and its filter state after the period ``(x̂₀, x̂₁)``,
+    from the packed gains ``p`` (K_G + P, D, K_F, P A, Φ, Γ, each 2 × 2 row by row), its own
+    errors, the sums ``d = Σ_j (h̃_i − h̃_j)`` over its neighbours and its filter state (the law
+    kernel's and the lanes' tick's one formula, :mod:`formationlab.lanes`).
+
+    Examples
+    --------
+    The default gains, a robot 1 m ahead of its slot along x, its filter at rest:
+
+    >>> p = PASSIVITY.pack(PASSIVITY.parse_gains({}), 0.01)
+    >>> [round(float(v), 6) for v in passivity_nu(p, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)]
+    [-11.0, -0.0, 0.009754, 0.0]
+    """
+    return (
+        -(
+            p[0] * hx + p[1] * hy + p[4] * vx + p[5] * vy
+            + p[8] * dx + p[9] * dy + p[12] * x0 + p[13] * x1
+        ),
+        -(
+            p[2] * hx + p[3] * hy + p[6] * vx + p[7] * vy
+            + p[10] * dx + p[11] * dy + p[14] * x0 + p[15] * x1
+        ),
+        p[16] * x0 + p[17] * x1 + p[20] * hx + p[21] * hy,
+        p[18] * x0 + p[19] * x1 + p[22] * hx + p[23] * hy,
+    )  # fmt: skip
+
+
 @nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
 def passivity_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
     """Eq. 4 for robots ``i0 ≤ i < i1`` of a team at one control tick (see
@@ -97,22 +126,9 @@ def passivity_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
         for e in range(ptr[i], ptr[i + 1]):
             dx -= nh[e, 0]
             dy -= nh[e, 1]
-        hx = eh[i, 0]
-        hy = eh[i, 1]
-        vx = ev[i, 0]
-        vy = ev[i, 1]
-        x0 = state[i, 0]
-        x1 = state[i, 1]
-        nu[i, 0] = -(
-            p[0] * hx + p[1] * hy + p[4] * vx + p[5] * vy
-            + p[8] * dx + p[9] * dy + p[12] * x0 + p[13] * x1
-        )  # fmt: skip
-        nu[i, 1] = -(
-            p[2] * hx + p[3] * hy + p[6] * vx + p[7] * vy
-            + p[10] * dx + p[11] * dy + p[14] * x0 + p[15] * x1
-        )  # fmt: skip
-        state[i, 0] = p[16] * x0 + p[17] * x1 + p[20] * hx + p[21] * hy
-        state[i, 1] = p[18] * x0 + p[19] * x1 + p[22] * hx + p[23] * hy
+        nu[i, 0], nu[i, 1], state[i, 0], state[i, 1] = passivity_nu(
+            p, eh[i, 0], eh[i, 1], ev[i, 0], ev[i, 1], dx, dy, state[i, 0], state[i, 1]
+        )
 
 
 def _check(gains: dict, prefix: str) -> dict:

@@ -16,7 +16,7 @@ import numpy as np
 
 from formationlab.laws.base import LAW_SIGNATURE, GainSpec, Law, LinearLaw, register_law
 
-__all__ = ["GAINS", "SATURATED", "saturated_kernel"]
+__all__ = ["GAINS", "SATURATED", "saturated_kernel", "saturated_nu"]
 
 GAINS = (
     GainSpec("kg", 1.0, False, "positive", "k_g, saturated pull to the own slot [m/s²]"),
@@ -24,6 +24,22 @@ GAINS = (
     GainSpec("kf", 0.5, False, "nonnegative", "k_f, saturated neighbour coupling [m/s²]"),
     GainSpec("k", 1.0, False, "positive", "k, slope of tanh [1/m, 1/(m/s)]", False),
 )
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def saturated_nu(p, h, v, coupling):
+    """Eq. 5 of one robot along one axis: ``ν`` from the packed gains ``p`` (k_g, d, k_f, k),
+    its own errors ``h, v`` along the axis and ``coupling = Σ_j tanh(k (h_i − h_j))`` over its
+    neighbours (the law kernel's and the lanes' tick's one formula, :mod:`formationlab.lanes`).
+
+    Examples
+    --------
+    >>> p = SATURATED.pack(SATURATED.parse_gains({}), 0.01)
+    >>> round(float(saturated_nu(p, 1.0, 0.0, 0.0)), 6)  # −k_g tanh(1)
+    -0.761594
+    """
+    k = p[3]
+    return -p[0] * math.tanh(k * h) - p[1] * math.tanh(k * v) - p[2] * coupling
 
 
 @nb.njit(LAW_SIGNATURE, cache=True, error_model="numpy")
@@ -44,16 +60,13 @@ def saturated_kernel(params, eh, ev, ptr, idx, nh, nv, state, nu, i0, i1):
     >>> nu[:, 0].round(6).tolist()  # −(k_g + k_f)·tanh(1), k_f·tanh(1)
     [-1.142391, 0.380797]
     """
-    kg = params[0]
-    d = params[1]
-    kf = params[2]
     k = params[3]
     for i in range(i0, i1):
         for a in range(2):
             coupling = 0.0
             for e in range(ptr[i], ptr[i + 1]):
                 coupling += math.tanh(k * (eh[i, a] - nh[e, a]))
-            nu[i, a] = -kg * math.tanh(k * eh[i, a]) - d * math.tanh(k * ev[i, a]) - kf * coupling
+            nu[i, a] = saturated_nu(params, eh[i, a], ev[i, a], coupling)
 
 
 def _pack(gains: dict, control_period: float) -> np.ndarray:
