@@ -58,6 +58,19 @@ def _qualifies(inp) -> bool:
     return lanes.lanes_apply(inp, start_carry(inp))
 
 
+def test_run_engine_takes_the_lanes_for_a_batch_they_run_and_only_then(monkeypatch):
+    """The comparisons below would pass trivially if run_engine never took the lanes."""
+    calls = []
+    run = lanes.run_lanes
+    monkeypatch.setattr(lanes, "run_lanes", lambda *a, **k: (calls.append(1), run(*a, **k)))
+    sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    run_engine(_inputs(_seeds(sc)), ticks=30)
+    assert len(calls) == 1
+    run_engine(_inputs(_seeds(sc.with_overrides({"comms.latency_own": 0.02}))), ticks=30)
+    run_engine(_inputs(_seeds(sc, lanes.MIN_TEAMS - 1)), ticks=30)
+    assert len(calls) == 1
+
+
 @pytest.mark.parametrize("name", fl.scenario_names())
 def test_every_catalogue_scenario_runs_in_lanes_as_in_the_general_kernel(name, monkeypatch):
     """Every scenario of the catalogue the lanes take (whole runs, planned switches and
