@@ -14,6 +14,11 @@ $(STAMP): pyproject.toml
 	@# compile and cache the kernels once, before anything runs in parallel
 	$(BIN)/python -m compileall -q formationlab
 	$(BIN)/python -c "import formationlab.simulation, formationlab.envs"
+	@# the lanes' kernels compile on first use: one batch per law (not once per test worker)
+	$(BIN)/python -c "from formationlab.bench import Case, engine_inputs; \
+	from formationlab.engine import run_engine; \
+	[run_engine(engine_inputs(Case('batch', n_robots=3, batch=8, duration=0.02, log_every=1), law)) \
+	 for law in ('coupled', 'passivity', 'saturated')]"
 	touch $(STAMP)
 
 venv: $(STAMP)
