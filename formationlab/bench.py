@@ -640,6 +640,7 @@ _COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
     ("case", lambda r: str(r["case"])),
     ("law", lambda r: str(r["law"])),
     ("N×batch", lambda r: f"{r['n_robots']}×{r['batch']}"),
+    ("kernel", lambda r: str(r.get("kernel") or "—")),  # lanes or general (engine rows)
     ("sim\ns", lambda r: _num(r.get("sim_time_s"), "g")),
     ("wall\ns", lambda r: _num(r.get("wall_s"), ".3f")),
     ("steps\n/s", lambda r: _si(r["steps_per_s"])),
@@ -672,8 +673,9 @@ def format_table(rows: Sequence[dict[str, Any]]) -> Table:
         pad_edge=False,
         collapse_padding=True,
     )
-    for k, (title, _) in enumerate(_COLUMNS):
-        table.add_column(title, justify="left" if k < 2 else "right", no_wrap=True)
+    for title, _ in _COLUMNS:
+        text = title in ("case", "law", "kernel")
+        table.add_column(title, justify="left" if text else "right", no_wrap=True)
     for row in rows:
         table.add_row(*(get(row) for _, get in _COLUMNS))
     return table

@@ -128,6 +128,8 @@ def test_format_table_renders_every_row(run):
     for row in rows:
         assert row["case"] in text
     assert "robot-" in text and "—" in text  # the startup row has no step figures
+    kernels = {row.get("kernel") for row in rows} - {None}
+    assert kernels and all(kernel in text for kernel in kernels)  # which kernel ran each case
 
 
 def _documented_cases() -> dict[str, tuple[int, int, float, int, str]]:
