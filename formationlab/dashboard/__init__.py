@@ -165,7 +165,10 @@ def serve(
             # workers at exit): stop them (no public way before Python 3.14's terminate_workers)
             for process in list(getattr(executor, "_processes", {}).values()):
                 process.terminate()
-            executor.shutdown(wait=False, cancel_futures=True)
+            # and wait for the executor's thread (quick: its workers are gone): left running,
+            # it races the interpreter's exit hook, which then writes to the pipe the thread
+            # has just closed ("OSError: Bad file descriptor" on stderr, CPython 3.11)
+            executor.shutdown(wait=True, cancel_futures=True)
 
 
 def _predictor_process(parent: int, niceness: int) -> None:
