@@ -9,6 +9,13 @@ Examples
 True
 """
 
+from pathlib import Path as _Path
+
+from formationlab import _numba_cache
+
+# before the first compiled function: its cache must be keyed by what it depends on
+_numba_cache.install(__name__, _Path(__file__).parent)
+
 from formationlab.catalogue import get_scenario, scenario_names
 from formationlab.compiled import CompiledScenario, compile_scenario
 from formationlab.errors import ConfigError, FormationLabError, UnknownNameError
