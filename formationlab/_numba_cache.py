@@ -43,13 +43,12 @@ def install(package: str, root: str | os.PathLike[str]) -> bool:
     """
     from numba.core import caching
 
-    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)  # (renamed)
+    # CacheImpl was _CacheImpl in older numba
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
     _CacheLocator = getattr(caching, "_CacheLocator", None)
     classes = getattr(impl, "_locator_classes", None)
-    if _CacheLocator is None:  # pragma: no cover - another numba layout
-        return False
-    if not isinstance(classes, list):  # pragma: no cover - another numba layout
-        return False
+    if _CacheLocator is None or not isinstance(classes, list):  # pragma: no cover
+        return False  # another layout of numba's cache
     if any(getattr(c, "package", None) == package for c in classes):
         return True
     defaults = [c for c in classes if getattr(c, "package", None) is None]
