@@ -333,7 +333,7 @@ def _trigger_holds(s, t, pos, robots, sw_int_b, sw_float_b, sw_geom_b):
     return True
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _integrate(i0, i1, st, rp, u, advance, dt, steps, step, hist, depth, trace, buffered, noise,
                noisy, seed):  # fmt: skip
     """Advance robots i0…i1−1 over one control period with their inputs held (zero-order
