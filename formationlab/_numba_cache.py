@@ -115,7 +115,7 @@ def dependency_files(module: str, package: str, root: str | os.PathLike[str]) ->
     todo = [own] if own else []
     while todo:
         path = todo.pop()
-        for name in _top_imports(path, *_stat(path)):
+        for name in _top_imports(path):
             if not _inside(name, package):
                 continue
             found = _module_file(name, package, root)
@@ -131,11 +131,10 @@ _IMPORT = re.compile(
 )
 
 
-@functools.cache
-def _top_imports(path: str, mtime: float, size: int) -> tuple[str, ...]:
+@functools.cache  # once per process, as the compiled code in memory is
+def _top_imports(path: str) -> tuple[str, ...]:
     """The modules a file imports at its top level (``from a import b`` gives ``a`` and
-    ``a.b``: b may be a module), keyed by mtime and size too (a file changed while the
-    process runs is read again)."""
+    ``a.b``: b may be a module)."""
     try:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
@@ -156,11 +155,13 @@ def _top_imports(path: str, mtime: float, size: int) -> tuple[str, ...]:
 def _module_file(name: str, package: str, root: str | os.PathLike[str]) -> str | None:
     """The source file of module ``name`` of ``package`` under ``root`` (None: not one)."""
     parts = name.split(".")[1:]
+    if not parts:  # the package itself: its __init__ holds no compiled code
+        return None
     base = Path(root).joinpath(*parts)
     for candidate in (base.with_suffix(".py"), base / "__init__.py"):
-        if parts and candidate.is_file():
+        if candidate.is_file():
             return os.path.realpath(candidate)
-    return None  # the package itself (its __init__ holds no compiled code) or not a module
+    return None  # a name imported from a module, not a module
 
 
 def _inside(module: str, package: str) -> bool:
@@ -171,22 +172,10 @@ def _digest(files: tuple[str, ...]) -> str:
     h = hashlib.sha256()
     for path in files:
         h.update(path.encode())
-        h.update(_file_hash(path, *_stat(path)))
+        h.update(_file_hash(path))
     return h.hexdigest()
 
 
-def _stat(path: str) -> tuple[float, int]:
-    try:
-        st = os.stat(path)
-    except OSError:
-        return 0.0, -1
-    return st.st_mtime, st.st_size
-
-
-@functools.cache
-def _file_hash(path: str, mtime: float, size: int) -> bytes:
-    # keyed by mtime and size too: a file changed while the process runs is read again
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).digest()
-    except OSError:
-        return b""
+@functools.cache  # a file many modules import is read once
+def _file_hash(path: str) -> bytes:
+    return hashlib.sha256(Path(path).read_bytes()).digest()
