@@ -1181,6 +1181,16 @@ class TeamAccumulator:
         self.world_collisions = np.zeros(b, dtype=np.int64)
         self.in_contact = np.zeros((b, n), dtype=np.bool_)  # with the world, at the last row
 
+    def reserve(self, rows: int) -> None:
+        """Room for ``rows`` rows per run (at least twice as much as before when it grows)."""
+        have = self.e.shape[1]
+        if rows <= have:
+            return
+        more = max(rows, 2 * have) - have
+        for name in ("e", "shape", "heading", "gaps"):
+            old = getattr(self, name)
+            setattr(self, name, np.concatenate([old, np.full((old.shape[0], more), np.nan)], 1))
+
     def add(
         self,
         log: np.ndarray,
@@ -1194,6 +1204,7 @@ class TeamAccumulator:
         N)`` (None: no world); ``t`` and ``psi`` the run's, for every row (indexed by row)."""
         b = team
         log = np.ascontiguousarray(log, dtype=np.float64)
+        self.reserve(int(self.rows[b]) + len(log))
         _team_rows(
             log, len(log), self.rows[b], np.ascontiguousarray(t, dtype=np.float64),
             np.ascontiguousarray(psi, dtype=np.float64),

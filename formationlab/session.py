@@ -36,10 +36,13 @@ import numpy as np
 from formationlab.compiled import CompiledScenario, event_field_error
 from formationlab.engine import EngineCarry, history_depth, log_rows, run_engine, start_carry
 from formationlab.errors import ConfigError
-from formationlab.layout import N_LOG, ST_DIVERGED, ST_DIVERGED_AT
+from formationlab.layout import FRAME_COLUMNS, N_LOG, ST_DIVERGED, ST_DIVERGED_AT
 from formationlab.scenario import Scenario, normalise_path, parse_scenario
+from formationlab.summaries import RunningMetrics
 
 __all__ = ["MAX_PINS", "Change", "Chunk", "Control", "Pin", "Session", "controls"]
+
+_PSI = FRAME_COLUMNS.index("psi")
 
 #: Pinned runs kept for comparison.
 MAX_PINS = 4
@@ -151,15 +154,59 @@ class Session:
         self._events: list[dict[str, Any]] = []
         self._frames = engine_inputs([self._base]).frames
         self._inputs = self._inputs_for(self._base, 0, 0)
-        # Every step's measurement is kept (a ring of HISTORY_S), so that a latency set later
-        # reads what an uninterrupted run with that event would read: counter-based noise
-        # makes the kept ring and a run's own ring hold the same numbers.
+        # A latency set later must read what an uninterrupted run with that event would read:
+        # the measurements of up to HISTORY_S back. Keeping every physics step's measurement
+        # costs a team without latency two thirds of its tick (each step of the exact tick
+        # solved and stored), so such a team runs with the latest measurement only, and keeps
+        # marks to run its last HISTORY_S again with the whole ring when a latency comes
+        # (_deepen; counter-based noise makes the two rings hold the same numbers).
         g = self._base.timing
         self._capacity = max(self._need(self._base), round(HISTORY_S / g.dt) + 1)
-        self._carry: EngineCarry = start_carry(self._inputs, depth=self._capacity)
+        depth = self._capacity if self._need(self._base) > 1 else 1
+        self._carry: EngineCarry = start_carry(self._inputs, depth=depth)
+        self._marks: list[_Mark] = [_Mark(self._carry.copy(), self._inputs)]
         self._logs: list[np.ndarray] = []
         self._row_steps: list[np.ndarray] = []
+        self._rows = _Rows(max(1, self._inputs.n_rows), self._frames.shape[-1])
+        self._running = RunningMetrics([self._base], max(1, self._inputs.n_rows))
         self._out: Any = None
+
+    @property
+    def _shallow(self) -> bool:
+        """The run keeps only its latest measurement (no latency in force)."""
+        return self._carry.history.shape[1] == 1
+
+    def _mark(self, inputs: Any) -> None:
+        """Note where the run is and the inputs in force from here, and forget the marks
+        _deepen can no longer need (those before the last one a ring's length back)."""
+        carry = self._carry
+        if self._marks[-1].carry.tick == carry.tick:  # two changes at one tick
+            self._marks[-1] = _Mark(self._marks[-1].carry, inputs)
+        else:
+            self._marks.append(_Mark(carry.copy(), inputs))
+        back = carry.step - (self._capacity - 1)
+        first = max((k for k, m in enumerate(self._marks) if m.carry.step <= back), default=0)
+        del self._marks[:first]
+
+    def _deepen(self) -> None:
+        """Give the run its whole measurement ring, as if it had kept it all along: run again
+        from the first mark (at least a ring's length back, or the start) with it, through
+        the inputs each mark put in force. The run's state must come out the same, bit for
+        bit; a difference is a bug of the engine's resumption, not of the user's input."""
+        now = self._carry
+        carry = _with_depth(self._marks[0].carry, self._capacity)
+        ends = [m.carry.tick for m in self._marks[1:]] + [now.tick]
+        for mark, end in zip(self._marks, ends, strict=True):
+            if end > carry.tick:
+                run_engine(mark.inputs, carry=carry, ticks=end - carry.tick, advance_carry=True)
+        same = (carry.tick, carry.step) == (now.tick, now.step) and all(
+            np.array_equal(getattr(carry, name), getattr(now, name), equal_nan=True)
+            for name in ("state", "law_state", "recv_h", "recv_v", "status", "fire_time")
+        )
+        if not same:  # pragma: no cover - would be a bug of the engine's resumption
+            raise RuntimeError(f"run again to t = {self.time:g} s, the session differs")
+        self._carry = carry
+        self._marks = []  # none is needed while the ring is whole
 
     @staticmethod
     def _need(compiled: CompiledScenario) -> int:
@@ -235,6 +282,8 @@ class Session:
             empty = np.empty((0, self._base.n_robots, N_LOG))
             return Chunk(np.empty(0), empty, np.empty((0, self._frames.shape[-1])))
         k0, s0 = self._carry.tick, self._carry.step
+        if self._shallow and s0 - self._marks[-1].carry.step >= self._capacity // 2:
+            self._mark(self._inputs)
         out = run_engine(self._inputs, carry=self._carry, ticks=ticks, advance_carry=True)
         self._out, self._carry = out, out.carry
         r0, r1 = log_rows(k0, self._carry.tick, g.log_every)
@@ -244,7 +293,14 @@ class Session:
         self._logs.append(log)
         self._row_steps.append(steps)
         frame = self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
-        return Chunk(steps * g.dt, log, frame)
+        t = steps * g.dt
+        if rows:
+            r0 = self._rows.n
+            self._rows.extend(t, frame)
+            one = np.zeros(1, dtype=np.int64)  # the session's one team, on frame table 0
+            self._running.add(np.ascontiguousarray(log[None]), one + rows, r0, self._rows.t,
+                              self._rows.psi, one)  # fmt: skip
+        return Chunk(t, log, frame)
 
     def reset(self) -> None:
         """Back to t = 0 with the scenario as loaded (the changes, the failures made with
@@ -283,6 +339,15 @@ class Session:
             )  # fmt: skip
         self._current = new
         self._inputs = self._inputs_for(new, self._carry.tick, self._carry.step)
+        if self._need(new) > 1 and self._shallow:
+            self._deepen()
+        elif self._need(new) == 1 and not self._shallow:
+            # the latest measurement is all the setting reads; the whole ring stays as the
+            # first mark, for a latency set again soon
+            self._marks = [_Mark(self._carry, self._inputs)]
+            self._carry = _with_depth(self._carry, 1)
+        elif self._shallow:
+            self._mark(self._inputs)
         if self._events and self._events[-1]["at"] == at:
             self._events[-1]["set"][norm] = value  # two changes at one tick: one event
         else:
@@ -367,6 +432,27 @@ class Session:
         times = [e["at"] for e in self.scenario_data()["events"]]
         return _result(team, log, self._frames[0], steps, self._out, 0, times)
 
+    def team_metrics(self) -> dict[str, Any]:
+        """The run's team metrics so far: ``result().team_metrics()``, bit for bit, kept up
+        to date as the run goes (each advance reads its own rows once), so that asking costs
+        a few passes over the per-row errors instead of the whole log's metrics (seconds,
+        an hour into a run).
+
+        Examples
+        --------
+        >>> s = Session("line-forward")
+        >>> _ = s.advance(150)
+        >>> s.team_metrics() == s.result().team_metrics()
+        True
+        """
+        if self._out is None:
+            raise ConfigError("session", "not started", "at least one advance() first")
+        n = self._rows.n
+        return self._running.team_metrics(
+            0, self._rows.t[:n], self._rows.frame[:n], diverged=self.diverged,
+            diverged_at=self.diverged_at,
+        )  # fmt: skip
+
     def scenario_data(self) -> dict[str, Any]:
         """The session as a scenario: the loaded one with every change as a timed event
         (``formationlab run`` of it reproduces the session's trajectory)."""
@@ -385,6 +471,49 @@ class Session:
         pin = Pin(label or f"run {len(self.pins) + 1}", so_far.t, so_far.log)
         self.pins = [*self.pins, pin][-MAX_PINS:]
         return pin
+
+
+class _Rows:
+    """The times, frame rows and frame headings of a session's rows logged so far, in
+    buffers that double as they fill (the running metrics read them by row)."""
+
+    def __init__(self, capacity: int, frame_columns: int):
+        self.n = 0
+        self.t = np.empty(capacity)
+        self.frame = np.empty((capacity, frame_columns))
+        self.psi = np.empty((1, capacity))  # (frame tables, rows): the session has one
+
+    def extend(self, t: np.ndarray, frame: np.ndarray) -> None:
+        end = self.n + len(t)
+        if end > len(self.t):
+            size = max(end, 2 * len(self.t))
+            self.t = np.resize(self.t, size)
+            self.frame = np.resize(self.frame, (size, self.frame.shape[1]))
+            self.psi = np.resize(self.psi, (1, size))
+        self.t[self.n : end] = t
+        self.frame[self.n : end] = frame
+        self.psi[0, self.n : end] = frame[:, _PSI]
+        self.n = end
+
+
+@dataclass(frozen=True)
+class _Mark:
+    """Where a session's run stood (a copy of its carry) and the inputs in force from there."""
+
+    carry: EngineCarry
+    inputs: Any
+
+
+def _with_depth(carry: EngineCarry, depth: int) -> EngineCarry:
+    """A copy of ``carry`` whose measurement ring has ``depth`` slots, holding what the old
+    ring held of the last ``min(old, new)`` physics steps (slot ``step % depth``)."""
+    old = carry.history
+    ring = np.zeros((old.shape[0], depth, *old.shape[2:]))
+    for step in range(max(0, carry.step - min(old.shape[1], depth) + 1), carry.step + 1):
+        ring[:, step % depth] = old[:, step % old.shape[1]]
+    return EngineCarry(carry.tick, carry.step, carry.state.copy(), carry.law_state.copy(), ring,
+                       carry.recv_h.copy(), carry.recv_v.copy(), carry.status.copy(),
+                       carry.fire_time.copy())  # fmt: skip
 
 
 @dataclass(frozen=True)

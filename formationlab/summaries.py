@@ -44,7 +44,7 @@ from formationlab.simulation import (
 )
 from formationlab.world import geometry_arrays, point_distance
 
-__all__ = ["CHUNK_ROBOT_ROWS", "RunSummary", "summarize_batch"]
+__all__ = ["CHUNK_ROBOT_ROWS", "RunSummary", "RunningMetrics", "summarize_batch"]
 
 #: Logged robot-rows per kernel call (all teams): large enough that a call's fixed cost and
 #: starting the threads are small next to it, small enough that the chunk's log (30 MB)
@@ -151,13 +151,7 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
     psi = np.zeros((int(frame_of.max()) + 1, total_rows))
     for f, frame in frames.items():
         psi[f] = frame[:, _PSI]
-    acc = TeamAccumulator(total_rows, n, teams[0].topology.edges(), pairs=True, teams=n_teams)
-    world = _Worlds(teams)
-    acc.world[:] = world.of >= 0
-    radius = np.stack([team.radius for team in teams]).astype(np.float64)
-    model = teams[0].model
-    on_limit = np.zeros(n_teams, dtype=np.int64)  # logged robot-rows on an actuator limit
-    saturation = None if model.saturation is None else _Saturation(model, teams)
+    running = RunningMetrics(teams, total_rows)
     ends = np.full((n_teams, 2, n, N_LOG), np.nan)  # the first and the last row logged
 
     carry = start_carry(inputs)
@@ -173,40 +167,23 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
         out = run_engine(inputs, buffer, carry=carry, ticks=ticks, advance_carry=True)
         # a team that diverged stopped logging
         valid = np.clip(np.minimum(r1, out.rows) - r0, 0, r1 - r0).astype(np.int64)
-        accumulate = _accumulate_parallel if valid.sum() * n >= PARALLEL_ROBOT_ROWS else (
-            _accumulate_serial)  # fmt: skip
-        accumulate(
-            buffer, valid, r0, t, psi, frame_of, radius, acc.edges, acc.pairs, acc.e,
-            acc.shape, acc.heading, acc.gaps, acc.turn, acc.effort, acc.last, acc.peaks,
-            acc.counts, acc.touching, acc.closest, world.of, world.segment_ptr,
-            world.segments, world.ringset_ptr, world.ring_ptr, world.ring_xy, world.box,
-            acc.lowest_clearance, acc.in_contact, acc.world_collisions,
-        )  # fmt: skip
-        acc.rows += valid
+        running.add(buffer, valid, r0, t, psi, frame_of)
         if r0 == 0:
             ends[:, 0] = buffer[:, 0]
-        if saturation is not None:
-            on_limit += saturation.counts(buffer, valid)
-    ends[:, 1] = acc.last
+    ends[:, 1] = running.acc.last
     errors = formation_error(ends.reshape(-1, n, N_LOG)).reshape(n_teams, 2)
 
     summaries: list[Any] = []
     for b, team in enumerate(teams):
-        rows = int(acc.rows[b])
-        if rows == 0:
+        if running.acc.rows[b] == 0:
             summaries.append(None)
             continue
         diverged = bool(out.diverged[b])
         diverged_at = float(out.diverged_at[b]) if diverged else None
-        own = team.thresholds
         f = int(frame_of[b])
-        metrics = acc.result(
-            t, frames[f], team=b, diverged=diverged, diverged_at=diverged_at,
-            band=own.settle_band, threshold=own.stable_threshold, path=paths[f],
-        )  # fmt: skip
-        saturated = None if model.saturation is None else float(on_limit[b] / (rows * n))
-        metrics["saturated_fraction"] = saturated
         n_switch = len(team.scenario.plan)
+        metrics = running.team_metrics(b, t, frames[f], diverged=diverged,
+                                       diverged_at=diverged_at, path=paths[f])  # fmt: skip
         summaries.append(
             RunSummary(
                 team=team,
@@ -220,6 +197,87 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
             )
         )
     return summaries
+
+
+class RunningMetrics:
+    """The team metrics of runs that share a kernel call, read a chunk of logged rows at a
+    time: :class:`~formationlab.metrics.TeamAccumulator`, with the clearances to the world
+    and the actuator saturation. What a sweep keeps of its runs (:func:`summarize_batch`) and
+    what a live session shows while it runs (:meth:`Session.team_metrics
+    <formationlab.session.Session.team_metrics>`): each costs the rows it is given, not the
+    run so far, and gives the whole log's :meth:`SimulationResult.team_metrics
+    <formationlab.result.SimulationResult.team_metrics>` bit for bit.
+
+    Parameters
+    ----------
+    teams : list of CompiledScenario
+        Teams with one batch key (robots, topology, robot model).
+    rows : int
+        Rows per run to make room for (:meth:`add` makes more as they come).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import prepare
+    >>> run = fl.simulate("line-forward", integration__duration=1.0)
+    >>> running = RunningMetrics([prepare(fl.get_scenario("line-forward"))], rows=10)
+    >>> psi = run.frame[None, :, 6]  # per frame table: the heading at each row
+    >>> for r0 in range(0, run.n_rows, 40):  # three chunks of at most 40 rows
+    ...     chunk = run.log[r0 : r0 + 40]
+    ...     running.add(chunk[None], np.array([len(chunk)]), r0, run.t, psi, np.zeros(1, int))
+    >>> running.team_metrics(0, run.t, run.frame) == run.team_metrics()
+    True
+    """
+
+    def __init__(self, teams: Sequence[CompiledScenario], rows: int):
+        self.teams = list(teams)
+        self.n = n = self.teams[0].n_robots
+        self.acc = TeamAccumulator(rows, n, self.teams[0].topology.edges(), pairs=True,
+                                   teams=len(self.teams))  # fmt: skip
+        self.world = _Worlds(self.teams)
+        self.acc.world[:] = self.world.of >= 0
+        self.radius = np.stack([team.radius for team in self.teams]).astype(np.float64)
+        model = self.teams[0].model
+        self.on_limit = np.zeros(len(self.teams), dtype=np.int64)  # robot-rows on a limit
+        self.saturation = None if model.saturation is None else _Saturation(model, self.teams)
+
+    def add(self, buffer: np.ndarray, valid: np.ndarray, r0: int, t: np.ndarray,
+            psi: np.ndarray, frame_of: np.ndarray) -> None:  # fmt: skip
+        """Rows ``r0 …`` of every run: ``buffer (B, rows, N, N_LOG)``, of which ``valid[b]``
+        rows are run b's (one that diverged stopped logging); ``t`` the runs' times and
+        ``psi[f]`` frame table f's heading, by row (as far as this chunk at least), and
+        ``frame_of[b]`` run b's frame table."""
+        a = self.acc
+        a.reserve(r0 + buffer.shape[1])
+        w = self.world
+        many = len(self.teams) > 1 and valid.sum() * self.n >= PARALLEL_ROBOT_ROWS
+        accumulate = _accumulate_parallel if many else _accumulate_serial
+        accumulate(
+            buffer, valid, r0, t, psi, frame_of, self.radius, a.edges, a.pairs, a.e, a.shape,
+            a.heading, a.gaps, a.turn, a.effort, a.last, a.peaks, a.counts, a.touching,
+            a.closest, w.of, w.segment_ptr, w.segments, w.ringset_ptr, w.ring_ptr, w.ring_xy,
+            w.box, a.lowest_clearance, a.in_contact, a.world_collisions,
+        )  # fmt: skip
+        a.rows += valid
+        if self.saturation is not None:
+            self.on_limit += self.saturation.counts(buffer, valid)
+
+    def team_metrics(self, b: int, t: np.ndarray, frame: np.ndarray, *, diverged: bool = False,
+                     diverged_at: float | None = None,
+                     path: np.ndarray | None = None) -> dict[str, Any]:  # fmt: skip
+        """Run b's team metrics so far, with its own thresholds; ``t`` and ``frame`` the
+        run's logged times and frame rows (at least as far as read), ``path`` their
+        :func:`~formationlab.metrics.reference_distance` if known."""
+        own = self.teams[b].thresholds
+        metrics = self.acc.result(
+            t, frame, team=b, diverged=diverged, diverged_at=diverged_at,
+            band=own.settle_band, threshold=own.stable_threshold, path=path,
+        )  # fmt: skip
+        rows = int(self.acc.rows[b])
+        metrics["saturated_fraction"] = (
+            None if self.saturation is None else float(self.on_limit[b] / (rows * self.n))
+        )
+        return metrics
 
 
 class _Saturation:

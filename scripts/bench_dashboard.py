@@ -36,7 +36,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_dashboard import _browser, _click, _reveal, _set, _sim_time, _text
+from test_dashboard import _browser, _click, _reveal, _set, _text
 
 
 def _free_port() -> int:
@@ -183,6 +183,32 @@ def _wait_for_url(log: Path, proc: subprocess.Popen) -> str:
         time.sleep(0.01)
 
 
+def _next_status(driver, after: str) -> tuple[str, float]:
+    """The status line once it differs from ``after``, and when it changed (the page shows
+    the simulated time a few times a second: timing from change to change, not from a
+    sleep, takes that step out of the rate)."""
+    while (text := _text(driver, "fl-status")) == after:
+        time.sleep(0.002)
+    return text, time.perf_counter()
+
+
+def _fast_speed(driver, window: float = 0.75) -> float:
+    """Simulated seconds per wall second over about ``window`` s of status updates, before
+    the run ends (it must not end inside the window: the run is made long enough)."""
+    text, w0 = _next_status(driver, _text(driver, "fl-status"))
+    t0 = _sim_time_of(text)
+    last, w1 = text, w0
+    while w1 - w0 < window:
+        last, w1 = _next_status(driver, last)
+        if "playing" not in last:
+            raise RuntimeError(f"the run stopped while it was measured: {last}")
+    return (_sim_time_of(last) - t0) / (w1 - w0)
+
+
+def _sim_time_of(status: str) -> float:
+    return float(status.split("t = ")[1].split(" s")[0])
+
+
 def measure(scenario: str, debug: Path | None = None) -> dict:
     import yaml
 
@@ -191,9 +217,12 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
     work = Path(tempfile.mkdtemp(prefix="dashbench-"))
     # "as fast as possible" is measured on the same scenario loaded (pasted) with a duration
     # long enough not to finish while it is measured
-    # (and small enough for the session's log to fit in memory: 4 000 s of 5 robots, 300 s of 200)
+    # (and small enough for the session's log to fit in memory: 8 000 s of 5 robots logged
+    # every tick, 2 000 s of 200 logged every 10th)
     base = fl.get_scenario(scenario)
-    fast_duration = min(4000.0, 60_000.0 / base.n_robots)
+    g = base.compile().timing
+    rows_per_s = 1.0 / (g.dt * g.steps_per_tick * g.log_every)
+    fast_duration = min(8000.0, 4e6 / (base.n_robots * rows_per_s))  # 4e6 robot-rows: 0.6 GB
     long_run = base.with_overrides({"integration.duration": fast_duration})
     long_yaml = yaml.safe_dump(long_run.resolved(), sort_keys=False)
     port = _free_port()
@@ -261,12 +290,12 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
                     flush=True,
                 )
             time.sleep(0.3)
-        # as fast as possible, on the long run
+        # as fast as possible, on the long run with its own latency again (the changes above
+        # set one): what formationlab bench's single-team figure measures
+        driver.execute_async_script(_CHANGE_JS, "fl-comms-latency-own", long_run.comms.latency_own)
         _set(driver, "fl-speed", "as fast as possible")
-        time.sleep(0.5)
-        t0, w0 = _sim_time(driver), time.perf_counter()
-        time.sleep(1.5)
-        fast = (_sim_time(driver) - t0) / (time.perf_counter() - w0)
+        time.sleep(0.2)
+        fast = _fast_speed(driver)
         _click(driver, "fl-pause")
         n = int(_text(driver, "fl-status").split(" robots")[0].split("·")[-1])
         done = [v for v in verdicts if v is not None]

@@ -67,6 +67,76 @@ def test_save_then_the_command_line_reproduces_the_session(tmp_path):
     assert again.event_times == mine.event_times
 
 
+def _depth(session: Session) -> int:
+    return session._carry.history.shape[1]  # the measurement ring the kernel keeps
+
+
+@pytest.mark.parametrize("chunk", [7, 400])
+def test_a_latency_set_later_reads_the_past_a_run_without_latency_did_not_keep(chunk):
+    # Without latency the session keeps only the latest measurement (every physics step's
+    # would cost two thirds of the tick); a latency set later must still read what the
+    # uninterrupted run with that event reads, noise included.
+    over = {"integration.duration": 16.0, "noise.position": 0.003, "noise.heading": 0.002}
+    sc = fl.get_scenario("door-crossing").with_overrides(over)
+    session = Session(sc)
+    assert _depth(session) == 1
+    for _ in range(3 * 250 // chunk + 1):  # past HISTORY_S a few times, in small steps
+        session.advance(chunk)
+    assert 2 <= len(session._marks) <= 3  # those a ring's length back, and the ones after
+    session.set("law.kf", 1.5)
+    session.advance(40)
+    session.set("comms.latency_own", 0.05)
+    session.set("comms.loss", 0.1)
+    assert _depth(session) > 250  # the whole ring, filled as if kept all along
+    session.advance(200)
+    session.set("comms.latency_own", 0.0)
+    assert _depth(session) == 1
+    session.advance(50)
+    session.set("comms.latency_neighbour", 0.3)  # back further than the last change
+    session.advance(100)
+    session.set("comms.latency_neighbour", 0.0)
+    session.set("integration.control_period", 0.02)
+    session.advance(20)
+    session.set("comms.latency_own", 0.07)
+    assert len(session.scenario_data()["events"]) == 6
+    session.advance(100_000)
+    again = fl.simulate(sc.with_overrides({"events": session.scenario_data()["events"]}))
+    np.testing.assert_array_equal(again.log, session.result().log)
+
+
+@pytest.mark.parametrize(
+    "name, over, steps",
+    [
+        # a world (clearances), actuator limits (saturation), a shorter control period than
+        # the loaded one (more rows than the session made room for)
+        ("door-crossing", {"integration.duration": 12.0, "limits.force": 2.0}, "period"),
+        ("line-forward", {"integration.duration": 6.0}, "diverge"),
+        ("wedge-forward", {"integration.duration": 8.0}, "fail"),
+        # more robots than the dense pair scan's limit of the whole-log metrics (KD-tree)
+        ("large-team", {"integration.duration": 1.5}, "plain"),
+    ],
+)
+def test_the_running_team_metrics_are_the_whole_log_s(name, over, steps):
+    session = Session(fl.get_scenario(name).with_overrides(over))
+    for k, ticks in enumerate((1, 5, 90, 13, 40, 200, 700, 10_000)):
+        session.advance(ticks)
+        if k == 2 and steps == "period":
+            session.set("integration.control_period", 0.005)
+        if k == 2 and steps == "diverge":
+            session.set("comms.latency_own", 0.6)
+            session.set("comms.latency_neighbour", 0.6)
+            session.set("law.kf", 6.0)
+        if k == 3 and steps == "fail":
+            session.fail(2)
+        assert session.team_metrics() == session.result().team_metrics()
+    team = session.team_metrics()
+    assert session.finished
+    if steps == "period":
+        assert session._rows.n > fl.get_scenario(name).with_overrides(over).compile().timing.n_rows
+        assert team["saturated_fraction"] > 0 and team["min_clearance_m"] is not None
+    assert team["diverged"] == (steps == "diverge")
+
+
 def test_a_field_fixed_for_a_run_restarts_the_session_with_it():
     session = Session(door())
     session.advance(100)

@@ -57,8 +57,8 @@ SERIES_S = 0.1  # wall seconds between updates of the time-series plots
 SERIES_POINTS = 3  # points per series update (a few are enough to draw a line)
 STATUS_S = 0.25  # wall seconds between updates of the status line
 METRICS_S = 2.0  # seconds between updates of the metrics table (at least)
-FAST_BUDGET_S = 0.040  # wall time per frame simulating "as fast as possible" (~20 frames/s)
-FAST_CHUNK_S = 0.004  # wall time of one engine call in "as fast as possible"
+FAST_BUDGET_S = 0.080  # wall time per frame simulating "as fast as possible" (~10 frames/s)
+FAST_CHUNK_S = 0.010  # wall time of one engine call in "as fast as possible"
 #: The parameter tab each scenario section's controls are in.
 PARAMETER_TABS = {"noise": "noise & limits", "limits": "noise & limits",
                   "integration": "run", "metrics": "run"}  # fmt: skip
@@ -890,7 +890,7 @@ class DashboardApp:
 
     def _show_metrics(self) -> None:
         """The run's metrics so far (a few headline ones; the files have them all)."""
-        team = self.session.result().metrics()["team"]
+        team = self.session.team_metrics()
         keys = (
             "final_error_m",
             "max_error_m",
