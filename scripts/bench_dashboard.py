@@ -293,6 +293,7 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
         # as fast as possible, on the long run with its own latency again (the changes above
         # set one): what formationlab bench's single-team figure measures
         driver.execute_async_script(_CHANGE_JS, "fl-comms-latency-own", long_run.comms.latency_own)
+        time.sleep(2.0)  # the predictor's processes finish the change's bounds (T*, τ*) first
         _set(driver, "fl-speed", "as fast as possible")
         time.sleep(0.2)
         fast = _fast_speed(driver)
