@@ -242,9 +242,9 @@ class Session:
         """Every row logged so far (None before the first advance)."""
         if not self._logs:
             return None
-        steps = np.concatenate(self._row_steps)
-        frame = self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
-        return Chunk(steps * self._base.timing.dt, np.concatenate(self._logs, axis=0), frame)
+        n = self._rows.n
+        return Chunk(self._rows.t[:n].copy(), np.concatenate(self._logs, axis=0),
+                     self._rows.frame[:n].copy())  # fmt: skip
 
     @property
     def tick(self) -> int:
