@@ -104,6 +104,26 @@ def test_a_latency_set_later_reads_the_past_a_run_without_latency_did_not_keep(c
     np.testing.assert_array_equal(again.log, session.result().log)
 
 
+def test_a_latency_taken_away_and_set_again_soon_reads_the_ring_kept_before():
+    # loaded with a latency (the whole ring), set to none (the ring kept as the first mark),
+    # then a latency again within a ring's length: the past comes from the ring kept
+    sc = door()
+    session = Session(sc)
+    assert _depth(session) > 1
+    session.advance(300)
+    session.set("comms.latency_neighbour", 0.0)
+    assert _depth(session) == 1
+    session.advance(10)  # 0.1 s: the latency below reads 0.1 s from before the change
+    session.set("comms.latency_own", 0.2)
+    session.advance(200)
+    session.set("comms.latency_own", 0.0)
+    session.advance(400)
+    session.set("comms.latency_neighbour", 0.1)
+    session.advance(100_000)
+    again = fl.simulate(sc.with_overrides({"events": session.scenario_data()["events"]}))
+    np.testing.assert_array_equal(again.log, session.result().log)
+
+
 @pytest.mark.parametrize(
     "name, over, steps",
     [
