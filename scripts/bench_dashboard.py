@@ -10,8 +10,10 @@ chromium (Selenium) the way tests/test_dashboard.py does. Figures, as JSON lines
 - ``change_to_frame_ms``: from setting a control in the page (while it plays at 1×) to the
   first frame computed with it arriving (median of 10, and the maximum);
 - ``change_to_verdict_ms``: ... to the page showing the new verdict;
-- ``fast_sim_speed``: simulated seconds per wall second in "as fast as possible", and the same
-  as robot-seconds per second next to ``formationlab bench``'s single-team figure.
+- ``fast_sim_speed``: simulated seconds per wall second in "as fast as possible" (the scenario's
+  own latency set back after the change test, the predictor left 2 s to finish, timed from one
+  update of the status line to another ≥ 0.75 s later on a run long enough not to end inside),
+  and the same as robot-seconds per second next to ``formationlab bench``'s single-team figure.
 
 Usage: ``.venv/bin/python scripts/bench_dashboard.py [--cases line-forward large-team]
 [--runs N] [--debug DIR]``. With ``--debug``, each case also leaves in DIR the page's console
