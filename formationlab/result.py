@@ -400,7 +400,31 @@ class SimulationResult:
             section.params(),
             Limits.model_validate(sc.get("limits") or {}),
         )
-        return saturated_rows(model, par, self.log)
+        cut = saturated_rows(model, par, self.log)
+        # a timed event that changed the limits (or the robots' parameters) judges the rows
+        # from its tick on by the parameters then in force
+        for fired, later in self._changed_parameters():
+            rows = self.t >= fired
+            cut[rows] = saturated_rows(model, later, self.log[rows])
+        return cut
+
+    def _changed_parameters(self) -> list[tuple[float, np.ndarray]]:
+        """``(time it acted, packed robot parameters from then on)`` of each timed event that
+        set a limit, a model or a robot parameter and acted, in time order."""
+        events = self.scenario.get("events") or []
+        order = sorted(range(len(events)), key=lambda k: (events[k]["at"], k))
+        sets = [k for k in order if events[k].get("set") is not None]
+        touched = ("limits.", "model.", "robots.")
+        if not any(p.startswith(touched) for k in sets for p in events[k]["set"]):
+            return []
+        from formationlab.scenario import parse_scenario
+
+        acted = dict(zip(order, self.event_times, strict=False))  # in time order, as `order`
+        data = {**self.scenario, "law": dict(self.scenario["law"])}
+        data["law"].pop("P", None)  # derived from the gains, which the events may change
+        segments = parse_scenario(data).compile().segments  # the set events, in time order
+        return [(acted[k], team.robot_par) for k, (_, team) in zip(sets, segments, strict=True)
+                if acted.get(k) is not None]  # fmt: skip
 
     def metrics(self, band: float | None = None, threshold: float | None = None) -> dict[str, Any]:
         """Team and per-robot metrics (:mod:`formationlab.metrics`).
@@ -418,7 +442,9 @@ class SimulationResult:
         dict
             ``{"team": team_metrics(...), "robots": robot_metrics(...)}``, each with
             ``saturated_fraction``: the share of logged ticks whose command an actuator limit
-            cut (None when the robot model cannot tell); with robot failures or joins also
+            cut, by the limits in force at that tick (a timed event that changes them counts
+            from its tick on; None when the robot model cannot tell); with robot failures or
+            joins also
             ``"failures"``: :func:`formationlab.failures.failure_report`.
         """
         own = self.thresholds

@@ -299,7 +299,7 @@ class Session:
             self._rows.extend(t, frame)
             one = np.zeros(1, dtype=np.int64)  # the session's one team, on frame table 0
             self._running.add(np.ascontiguousarray(log[None]), one + rows, r0, self._rows.t,
-                              self._rows.psi, one)  # fmt: skip
+                              self._rows.psi, one, self._current.robot_par)  # fmt: skip
         return Chunk(t, log, frame)
 
     def reset(self) -> None:

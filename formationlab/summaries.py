@@ -242,11 +242,14 @@ class RunningMetrics:
         self.saturation = None if model.saturation is None else _Saturation(model, self.teams)
 
     def add(self, buffer: np.ndarray, valid: np.ndarray, r0: int, t: np.ndarray,
-            psi: np.ndarray, frame_of: np.ndarray) -> None:  # fmt: skip
+            psi: np.ndarray, frame_of: np.ndarray,
+            robot_par: np.ndarray | None = None) -> None:  # fmt: skip
         """Rows ``r0 …`` of every run: ``buffer (B, rows, N, N_LOG)``, of which ``valid[b]``
         rows are run b's (one that diverged stopped logging); ``t`` the runs' times and
         ``psi[f]`` frame table f's heading, by row (as far as this chunk at least), and
-        ``frame_of[b]`` run b's frame table."""
+        ``frame_of[b]`` run b's frame table. ``robot_par``: one run's packed robot parameters
+        in force for these rows, when they are no longer its scenario's (a live session's
+        limits changed)."""
         a = self.acc
         a.reserve(r0 + buffer.shape[1])
         w = self.world
@@ -259,8 +262,13 @@ class RunningMetrics:
             w.box, a.lowest_clearance, a.in_contact, a.world_collisions,
         )  # fmt: skip
         a.rows += valid
-        if self.saturation is not None:
+        if self.saturation is None:
+            return
+        if robot_par is None:
             self.on_limit += self.saturation.counts(buffer, valid)
+        else:
+            cut = saturated_rows(self.saturation.model, robot_par, buffer[0, : valid[0]])
+            self.on_limit[0] += np.count_nonzero(cut)
 
     def team_metrics(self, b: int, t: np.ndarray, frame: np.ndarray, *, diverged: bool = False,
                      diverged_at: float | None = None,

@@ -132,6 +132,8 @@ def test_a_latency_taken_away_and_set_again_soon_reads_the_ring_kept_before():
         ("door-crossing", {"integration.duration": 12.0, "limits.force": 2.0}, "period"),
         ("line-forward", {"integration.duration": 6.0}, "diverge"),
         ("wedge-forward", {"integration.duration": 8.0}, "fail"),
+        # an actuator limit set while it runs: the rows from then on judged by it
+        ("door-crossing", {"integration.duration": 12.0}, "limit"),
         # more robots than the dense pair scan's limit of the whole-log metrics (KD-tree)
         ("large-team", {"integration.duration": 1.5}, "plain"),
     ],
@@ -148,6 +150,8 @@ def test_the_running_team_metrics_are_the_whole_log_s(name, over, steps):
             session.set("law.kf", 6.0)
         if k == 3 and steps == "fail":
             session.fail(2)
+        if k == 2 and steps == "limit":
+            session.set("limits.force", 2.0)
         assert session.team_metrics() == session.result().team_metrics()
     team = session.team_metrics()
     assert session.finished
@@ -155,6 +159,12 @@ def test_the_running_team_metrics_are_the_whole_log_s(name, over, steps):
         assert session._rows.n > fl.get_scenario(name).with_overrides(over).compile().timing.n_rows
         assert team["saturated_fraction"] > 0 and team["min_clearance_m"] is not None
     assert team["diverged"] == (steps == "diverge")
+    if steps == "limit":
+        saved = fl.simulate(fl.get_scenario(name).with_overrides(
+            {**over, "events": session.scenario_data()["events"]}))  # fmt: skip
+        cut = saved.saturated()
+        assert not cut[saved.t < 0.96].any() and cut[saved.t >= 0.96].any()  # set at t = 0.96
+        assert team == saved.team_metrics() and team["saturated_fraction"] > 0
 
 
 def test_a_field_fixed_for_a_run_restarts_the_session_with_it():
