@@ -116,7 +116,8 @@ def summarize_batch(scenarios: Sequence[Any], chunk_rows: int | None = None) -> 
     >>> a.diverged, a.end_errors[1] < a.end_errors[0]  # the error fell from start to end
     (False, True)
     """
-    if chunk_rows is not None and not (isinstance(chunk_rows, int) and chunk_rows >= 1):
+    counted = isinstance(chunk_rows, int) and not isinstance(chunk_rows, bool)  # True is no size
+    if chunk_rows is not None and not (counted and chunk_rows >= 1):
         raise ConfigError("chunk_rows", chunk_rows, "an integer ≥ 1 (or None)")
     teams = [s if isinstance(s, CompiledScenario) else prepare(to_scenario(s)) for s in scenarios]
     out: list[Any] = [None] * len(teams)

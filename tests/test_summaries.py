@@ -89,9 +89,10 @@ def test_runs_it_cannot_follow_chunk_by_chunk_come_back_whole():
         assert _same(summary.team_metrics(), fl.simulate(scenario).team_metrics())
 
 
-def test_a_chunk_size_below_one_is_refused():
+@pytest.mark.parametrize("bad", [0, -3, True, 2.0])
+def test_a_chunk_size_that_is_not_a_whole_number_of_rows_is_refused(bad):
     with pytest.raises(ConfigError, match="chunk_rows"):
-        summarize_batch(["line-forward"], chunk_rows=0)
+        summarize_batch(["line-forward"], chunk_rows=bad)
 
 
 def test_the_accumulator_over_random_chunks_is_team_metrics():
