@@ -458,7 +458,9 @@ class SimulationResult:
                 row["saturated_fraction"] = (
                     None if saturated is None else float(saturated[:, k].mean())
                 )
-            self._metrics[key] = {"team": self.team_metrics(band, threshold), "robots": robots}
+            # the saturated rows once for both (with timed events they compile the scenario)
+            team = run_team_metrics(self, saturated, band=band, threshold=threshold)
+            self._metrics[key] = {"team": team, "robots": robots}
             if any(ev.get("set") is None for ev in self.scenario.get("events") or []):
                 from formationlab.failures import failure_report
 

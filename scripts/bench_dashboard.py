@@ -38,7 +38,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_dashboard import _browser, _click, _reveal, _set, _text
+from test_dashboard import _browser, _click, _reveal, _set, _text, _time_in
 
 
 def _free_port() -> int:
@@ -198,17 +198,13 @@ def _fast_speed(driver, window: float = 0.75) -> float:
     """Simulated seconds per wall second over about ``window`` s of status updates, before
     the run ends (it must not end inside the window: the run is made long enough)."""
     text, w0 = _next_status(driver, _text(driver, "fl-status"))
-    t0 = _sim_time_of(text)
+    t0 = _time_in(text)
     last, w1 = text, w0
     while w1 - w0 < window:
         last, w1 = _next_status(driver, last)
         if "playing" not in last:
             raise RuntimeError(f"the run stopped while it was measured: {last}")
-    return (_sim_time_of(last) - t0) / (w1 - w0)
-
-
-def _sim_time_of(status: str) -> float:
-    return float(status.split("t = ")[1].split(" s")[0])
+    return (_time_in(last) - t0) / (w1 - w0)
 
 
 def measure(scenario: str, debug: Path | None = None) -> dict:

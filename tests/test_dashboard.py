@@ -208,8 +208,12 @@ def _click(driver, cls: str) -> None:
 
 
 def _sim_time(driver) -> float:
-    text = _text(driver, "fl-status")
-    return float(text.split("t = ")[1].split(" s")[0]) if "t = " in text else -1.0
+    return _time_in(_text(driver, "fl-status"))
+
+
+def _time_in(status: str) -> float:
+    """The simulated time a status line shows (-1 if none)."""
+    return float(status.split("t = ")[1].split(" s")[0]) if "t = " in status else -1.0
 
 
 def _severe(driver) -> list[str]:
