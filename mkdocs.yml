@@ -143,6 +143,7 @@ nav:
           - formationlab.simulation: api/formationlab.simulation.md
           - formationlab.engine: api/formationlab.engine.md
           - formationlab.lanes: api/formationlab.lanes.md
+          - formationlab.solo: api/formationlab.solo.md
           - formationlab.limit_kernel: api/formationlab.limit_kernel.md
           - formationlab.layout: api/formationlab.layout.md
           - formationlab.rng: api/formationlab.rng.md

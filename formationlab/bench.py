@@ -353,8 +353,7 @@ def position_error(case: Case, law: str) -> float:
 def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict[str, Any]:
     import numba
 
-    from formationlab.engine import start_carry
-    from formationlab.lanes import lanes_apply
+    from formationlab.engine import kernel_for, start_carry
 
     inp = engine_inputs(case, law)
     timing = _time_engine(inp, budget_s, max_repeats)
@@ -367,8 +366,8 @@ def _engine_row(case: Case, law: str, budget_s: float, max_repeats: int) -> dict
         "log_rows": inp.n_rows,
         "threads": min(case.batch, numba.get_num_threads()),
         "options": ", ".join(f"{k}={v:g}" for k, v in case.comms.items()),
-        # which kernel ran the case: the teams in SIMD lanes (formationlab.lanes) or general
-        "kernel": "lanes" if lanes_apply(inp, start_carry(inp)) else "general",
+        # which kernel ran the case: lanes, solo or general (engine.kernel_for)
+        "kernel": kernel_for(inp, start_carry(inp)),
         "diverged": timing.diverged,
     }
 
@@ -640,7 +639,7 @@ _COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
     ("case", lambda r: str(r["case"])),
     ("law", lambda r: str(r["law"])),
     ("N×batch", lambda r: f"{r['n_robots']}×{r['batch']}"),
-    ("kernel", lambda r: str(r.get("kernel") or "—")),  # lanes or general (engine rows)
+    ("kernel", lambda r: str(r.get("kernel") or "—")),  # lanes, solo or general (engine rows)
     ("sim\ns", lambda r: _num(r.get("sim_time_s"), "g")),
     ("wall\ns", lambda r: _num(r.get("wall_s"), ".3f")),
     ("steps\n/s", lambda r: _si(r["steps_per_s"])),

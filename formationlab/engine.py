@@ -113,6 +113,7 @@ __all__ = [
     "EngineOutputs",
     "desired_rows",
     "history_depth",
+    "kernel_for",
     "log_rows",
     "run_engine",
     "start_carry",
@@ -1232,6 +1233,33 @@ def _no_failures(n_teams: int, n: int, n_edges: int) -> tuple:
     return views, roster, np.zeros((n_teams, n, 2)), np.zeros((n_teams, n_edges), dtype=np.int64)
 
 
+def kernel_for(inp: EngineInputs, carry: EngineCarry) -> str:
+    """Which kernel :func:`run_engine` runs the batch ``inp`` in, resumed from ``carry``:
+    ``"lanes"`` (:mod:`formationlab.lanes`: ≥ 8 plain unicycle teams side by side),
+    ``"solo"`` (:mod:`formationlab.solo`: fewer such teams, one at a time) or ``"general"``
+    (this module's kernel: every feature). All three give the same numbers, bit for bit.
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import engine_inputs, prepare
+    >>> sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 1.0})
+    >>> inp = engine_inputs([prepare(sc)])
+    >>> kernel_for(inp, start_carry(inp))
+    'solo'
+    >>> lossy = engine_inputs([prepare(sc.with_overrides({"comms.loss": 0.1}))])
+    >>> kernel_for(lossy, start_carry(lossy))
+    'general'
+    """
+    from formationlab import lanes, solo
+
+    if lanes.lanes_apply(inp, carry):
+        return "lanes"
+    if solo.solo_apply(inp, carry):
+        return "solo"
+    return "general"
+
+
 def run_engine(
     inp: EngineInputs,
     log: np.ndarray | None = None,
@@ -1278,10 +1306,13 @@ def run_engine(
         # more than the kernel itself (a 125-run door-crossing shard logs 0.9 GB)
         log = np.empty((n_teams, r1 - r0, n, N_LOG))
     was_diverged = carry.status[:, ST_DIVERGED] > 0
-    from formationlab.lanes import lanes_apply, run_lanes  # (lanes reads this module)
+    from formationlab import lanes, solo  # (they read this module)
 
-    if lanes_apply(inp, carry):
-        run_lanes(inp, carry, log, k0, k1, r0)
+    kernel = kernel_for(inp, carry)
+    if kernel == "lanes":
+        lanes.run_lanes(inp, carry, log, k0, k1, r0)
+    elif kernel == "solo":
+        solo.run_solo(inp, carry, log, k0, k1, r0)
     else:
         _run_kernel(inp, carry, log, k0, k1, r0)
     carry.step += (k1 - k0) * inp.steps_per_tick

@@ -99,7 +99,7 @@ _LAWS = ("coupled", "passivity", "saturated")
 _FRAME = (FR_PX, FR_PY, FR_VX, FR_VY, FR_AX, FR_AY, FR_PSI_DOT, FR_PSI_DDOT)
 
 
-def lanes_apply(inp: EngineInputs, carry: EngineCarry) -> bool:
+def lanes_apply(inp: EngineInputs, carry: EngineCarry, min_teams: int = MIN_TEAMS) -> bool:
     """Whether the batch ``inp``, resumed from ``carry``, runs in lanes (see the module
     docstring): at least :data:`MIN_TEAMS` unicycle teams with exact ticks under a built-in
     law (coupled, passivity, saturated), no latency, loss, noise, sequential updates, failures
@@ -122,7 +122,7 @@ def lanes_apply(inp: EngineInputs, carry: EngineCarry) -> bool:
 
     ti, tf = inp.team_int, inp.team_float
     return bool(
-        ti.shape[0] >= MIN_TEAMS
+        ti.shape[0] >= min_teams
         and inp.model is get_model("unicycle")
         and _law_kind(inp.law) >= 0
         and carry.history.shape[1] == 1

@@ -107,6 +107,7 @@ def test_a_changed_function_of_an_imported_module_recompiles_its_callers(tmp_pat
     ("module", "needs"),
     [
         ("formationlab.lanes", {"engine.py", "layout.py", "coupled.py", "unicycle.py"}),
+        ("formationlab.solo", {"lanes.py", "engine.py", "layout.py", "coupled.py", "unicycle.py"}),
         ("formationlab.summaries", {"metrics.py", "world.py", "layout.py", "engine.py"}),
         ("formationlab.metrics", {"layout.py"}),
     ],
