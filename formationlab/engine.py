@@ -1253,11 +1253,9 @@ def kernel_for(inp: EngineInputs, carry: EngineCarry) -> str:
     """
     from formationlab import lanes, solo
 
-    if lanes.lanes_apply(inp, carry):
-        return "lanes"
-    if solo.solo_apply(inp, carry):
-        return "solo"
-    return "general"
+    if inp.team_int.shape[0] >= lanes.MIN_TEAMS:  # (one check of the batch: a live session
+        return "lanes" if lanes.lanes_apply(inp, carry) else "general"  # asks every frame)
+    return "solo" if solo.solo_apply(inp, carry) else "general"
 
 
 def run_engine(

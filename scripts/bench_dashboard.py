@@ -215,12 +215,12 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
     work = Path(tempfile.mkdtemp(prefix="dashbench-"))
     # "as fast as possible" is measured on the same scenario loaded (pasted) with a duration
     # long enough not to finish while it is measured
-    # (and small enough for the session's log to fit in memory: 40 000 s of 5 robots logged
-    # every tick, 10 000 s of 200 logged every 10th; 5 robots run ~10 000 s/s there)
+    # (and small enough for the session's log to fit in memory: 20 000 s of 5 robots logged
+    # every tick, 5 000 s of 200 logged every 10th; 5 robots run ~10 000 s/s there)
     base = fl.get_scenario(scenario)
     g = base.compile().timing
     rows_per_s = 1.0 / (g.dt * g.steps_per_tick * g.log_every)
-    fast_duration = min(40_000.0, 2e7 / (base.n_robots * rows_per_s))  # 2e7 robot-rows: 3 GB
+    fast_duration = min(20_000.0, 1e7 / (base.n_robots * rows_per_s))  # ≤ 1e7 robot-rows
     long_run = base.with_overrides({"integration.duration": fast_duration})
     long_yaml = yaml.safe_dump(long_run.resolved(), sort_keys=False)
     port = _free_port()
