@@ -18,7 +18,9 @@ fixed formation following a frame table — written for speed and for nothing el
 
 It answers one question — how far the engine is from what this machine can do with the same
 arithmetic — so it is checked against the engine (same final state to 1e-9 m on the
-benchmark's scenario, ``tests/test_bench.py``) and used nowhere else.
+benchmark's scenario, ``tests/test_bench.py``) and used nowhere else. It is written for
+batches: for one team each of its loops runs a single lane, and the engine's one-team path
+(:mod:`formationlab.solo`) is faster than it there.
 """
 
 from __future__ import annotations
