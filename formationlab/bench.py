@@ -463,14 +463,21 @@ def _recompile_row(repeats: int) -> dict[str, Any]:
 
     base = get_scenario("door-crossing")
     base.compile()
-
-    def median_ms(change: Callable[[int], Any]) -> float:
-        times = []
-        for k in range(repeats):
+    changes = {
+        "gain_change_ms": lambda k: base.with_overrides({"law.kg": 1.0 + 0.01 * k}).compile(),
+        "duration_change_ms": lambda k: base.with_overrides(
+            {"integration.duration": 50.0 + 0.01 * k}
+        ).compile(),
+        "fresh_compile_ms": lambda k: compile_scenario(base),
+    }
+    # the three in turn at each repeat, so that a busy moment of the machine falls on all of
+    # them alike (one after the other, a busy second could reverse their order)
+    times: dict[str, list[float]] = {name: [] for name in changes}
+    for k in range(repeats):
+        for name, change in changes.items():
             t0 = time.perf_counter()
             engine_inputs([change(k)])
-            times.append(time.perf_counter() - t0)
-        return 1e3 * statistics.median(times)
+            times[name].append(time.perf_counter() - t0)
 
     return {
         "case": "recompile",
@@ -482,13 +489,7 @@ def _recompile_row(repeats: int) -> dict[str, Any]:
         "ns_per_robot_step": None,
         "sim_robot_seconds_per_s": None,
         "max_position_error_m": None,
-        "gain_change_ms": median_ms(
-            lambda k: base.with_overrides({"law.kg": 1.0 + 0.01 * k}).compile()
-        ),
-        "duration_change_ms": median_ms(
-            lambda k: base.with_overrides({"integration.duration": 50.0 + 0.01 * k}).compile()
-        ),
-        "fresh_compile_ms": median_ms(lambda k: compile_scenario(base)),
+        **{name: 1e3 * statistics.median(t) for name, t in times.items()},
         "repeats": repeats,
         "options": "door-crossing: with_overrides → compile → engine_inputs, median",
     }

@@ -13,7 +13,7 @@ i's x across the teams, …) that LLVM vectorises. What cannot vectorise runs la
 beside it: the cosine and sine of each heading (libm, as the general kernel), the saturated
 law's tanh, the slot offsets of a morph, the triggers of a switch and the log's stores.
 
-The results are the general kernel's, bit for bit (``tests/test_lanes.py``): each value goes
+The results are the general kernel's, bit for bit (``tests/test_plain_kernels.py``): each value goes
 through the same operations in the same order, mostly through the same compiled formulas
 (:func:`~formationlab.engine.desired_point`, the laws' ``coupled_nu``, ``passivity_nu`` and
 ``saturated_nu``, :func:`~formationlab.models.unicycle.hand_kinematics`,

@@ -9,12 +9,13 @@ through function pointers, with arrays crossing each call (their reference count
 of a tick of five robots, docs/benchmarks.md); here every formula is inlined into one loop
 per robot, each robot's values held in registers.
 
-The results are the general kernel's (and the lanes'), bit for bit (``tests/test_solo.py``):
-each value goes through the same compiled formulas in the same order
-(:func:`~formationlab.engine.desired_point`, the laws' ``coupled_nu``, ``passivity_nu`` and
-``saturated_nu``, :func:`~formationlab.models.unicycle.hand_kinematics`,
-:func:`~formationlab.models.unicycle.inversion`, :func:`~formationlab.models.unicycle.held_xy`).
-A live session may therefore move between the kernels from one chunk to the next.
+The results are the general kernel's (and the lanes'), bit for bit
+(``tests/test_plain_kernels.py``): each value goes through the same compiled formulas in the
+same order (:func:`~formationlab.engine.desired_point`, the laws' ``coupled_nu``,
+``passivity_nu`` and ``saturated_nu``, :func:`~formationlab.models.unicycle.hand_kinematics`,
+:func:`~formationlab.models.unicycle.inversion`, the lanes' quadrature row and
+:func:`~formationlab.models.unicycle.held_xy`). A live session may therefore move between the
+kernels from one chunk to the next.
 """
 
 from __future__ import annotations
