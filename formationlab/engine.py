@@ -1273,10 +1273,10 @@ def run_engine(
     limits the run to that many control ticks (default: to the end, tick ``n_ticks``
     included). The result's ``carry`` continues it; running a run in chunks gives the same
     numbers as running it at once, bit for bit. ``log`` may be a preallocated
-    ``(B, rows, N, N_LOG)`` float64 array for the chunk's rows (e.g. to reuse memory in
-    benchmarks); rows a team did not reach stay NaN. ``advance_carry=True`` moves the given
-    carry on in place instead of copying it (a live session's carry: its measurement ring can
-    be tens of MB, copied every frame otherwise).
+    ``(B, rows, N, N_LOG)`` float64 array for the chunk's rows (a sweep reuses one); in it as in
+    a fresh log, the rows a team did not reach and the inputs of the row it diverged at are
+    NaN. ``advance_carry=True`` moves the given carry on in place instead of copying it (a live
+    session's carry: its measurement ring can be tens of MB, copied every frame otherwise).
 
     Examples
     --------
@@ -1316,7 +1316,7 @@ def run_engine(
     carry.step += (k1 - k0) * inp.steps_per_tick
     carry.tick = k1
     status = carry.status
-    if fresh:
+    if fresh or status[:, ST_DIVERGED].any():  # a team that stopped left rows unwritten
         _mark_unwritten(log, status, was_diverged, r0, inp)
     return EngineOutputs(
         state=carry.state.copy(),

@@ -639,3 +639,36 @@ def test_unwritten_log_cells_are_nan_as_with_a_prefilled_log(log_every):
         chunks.append(part.log)
         carry, tick = part.carry, part.carry.tick
     np.testing.assert_array_equal(np.concatenate(chunks, axis=1), want.log)
+
+
+def test_a_reused_log_buffer_gets_the_same_nans_as_a_fresh_log():
+    """A sweep runs its chunks into one reused buffer: what the kernel did not write there (the
+    rows after a team diverged, the inputs of the row it diverged at) must be NaN as in a fresh
+    log, not what an earlier chunk or run left (those would count in the peaks)."""
+    from formationlab.engine import log_rows, run_engine
+    from formationlab.layout import LOG_F, LOG_NU, N_LOG
+    from formationlab.simulation import engine_inputs, prepare, to_scenario
+
+    common = {"integration": {"control_period": 0.2, "duration": 20.0}}
+    teams = [
+        prepare(to_scenario(make(seed=1, **common))),
+        prepare(to_scenario(make(seed=3, law=coupled(20.0, 0.01, 0.0, 0.0), **common))),
+    ]
+    inp = engine_inputs(teams)
+    fresh = run_engine(inp)
+    row = fresh.rows[1] - 1  # the row of the tick team 1 diverged at: its inputs never computed
+    assert fresh.diverged.tolist() == [False, True]
+    assert np.isnan(fresh.log[1, row, :, LOG_F : LOG_NU + 2]).all()
+    n_teams, n = inp.state.shape[:2]
+    stale = np.full((n_teams, inp.n_rows, n, N_LOG), 1e6)  # what an earlier run left
+    np.testing.assert_array_equal(run_engine(inp, log=stale).log, fresh.log)
+    # in chunks of 9 rows through one buffer, as summaries.summarize_batch runs them
+    buffer = np.full((n_teams, 9, n, N_LOG), 1e6)
+    chunks, carry = [], None
+    while carry is None or carry.tick <= inp.n_ticks:
+        k0 = 0 if carry is None else carry.tick
+        r0, r1 = log_rows(k0, min(inp.n_ticks + 1, k0 + 9), inp.log_every)
+        out = buffer if r1 - r0 == 9 else np.full((n_teams, r1 - r0, n, N_LOG), 1e6)
+        carry = run_engine(inp, out, carry=carry, ticks=9).carry
+        chunks.append(out.copy())
+    np.testing.assert_array_equal(np.concatenate(chunks, axis=1), fresh.log)
