@@ -1253,8 +1253,9 @@ def kernel_for(inp: EngineInputs, carry: EngineCarry) -> str:
     """
     from formationlab import lanes, solo
 
-    if inp.team_int.shape[0] >= lanes.MIN_TEAMS:  # (one check of the batch: a live session
-        return "lanes" if lanes.lanes_apply(inp, carry) else "general"  # asks every frame)
+    # the team count first, so that the batch is checked once (a live session asks each frame)
+    if inp.team_int.shape[0] >= lanes.MIN_TEAMS:
+        return "lanes" if lanes.lanes_apply(inp, carry) else "general"
     return "solo" if solo.solo_apply(inp, carry) else "general"
 
 

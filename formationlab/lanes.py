@@ -101,9 +101,11 @@ _FRAME = (FR_PX, FR_PY, FR_VX, FR_VY, FR_AX, FR_AY, FR_PSI_DOT, FR_PSI_DDOT)
 
 def lanes_apply(inp: EngineInputs, carry: EngineCarry, min_teams: int = MIN_TEAMS) -> bool:
     """Whether the batch ``inp``, resumed from ``carry``, runs in lanes (see the module
-    docstring): at least :data:`MIN_TEAMS` unicycle teams with exact ticks under a built-in
-    law (coupled, passivity, saturated), no latency, loss, noise, sequential updates, failures
-    or joins, and a measurement ring of one slot (no latency earlier in the run either).
+    docstring): at least ``min_teams`` unicycle teams with exact ticks under a built-in law
+    (coupled, passivity, saturated), no latency, loss, noise, sequential updates, failures or
+    joins, and a measurement ring of one slot (no latency earlier in the run either). The
+    one-team path asks the same of a batch with ``min_teams=1``
+    (:func:`formationlab.solo.solo_apply`).
 
     Examples
     --------
