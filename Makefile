@@ -14,11 +14,12 @@ $(STAMP): pyproject.toml
 	@# compile and cache the kernels once, before anything runs in parallel
 	$(BIN)/python -m compileall -q formationlab
 	$(BIN)/python -c "import formationlab.simulation, formationlab.envs"
-	@# the lanes' kernels compile on first use: one batch per law (not once per test worker)
+	@# the lanes' and solo's kernels compile on first use: a batch of 8 teams (lanes) and one
+	@# team (solo) per law, here once (not once per test worker)
 	$(BIN)/python -c "from formationlab.bench import Case, engine_inputs; \
 	from formationlab.engine import run_engine; \
-	[run_engine(engine_inputs(Case('batch', n_robots=3, batch=8, duration=0.02, log_every=1), law)) \
-	 for law in ('coupled', 'passivity', 'saturated')]"
+	[run_engine(engine_inputs(Case('batch', n_robots=3, batch=b, duration=0.02, log_every=1), law)) \
+	 for law in ('coupled', 'passivity', 'saturated') for b in (8, 1)]"
 	touch $(STAMP)
 
 venv: $(STAMP)
