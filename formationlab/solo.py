@@ -109,11 +109,12 @@ def run_solo(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k1
     """
     par = np.ascontiguousarray(np.asarray(inp.robot_par, dtype=np.float64)[:, :, list(_PAR)])
     runner = _RUNNERS[_law_kind(inp.law)]
+    nbr_ptr = np.ascontiguousarray(inp.nbr_ptr, dtype=np.int64)  # (the teams share them)
+    nbr_idx = np.ascontiguousarray(inp.nbr_idx, dtype=np.int64)
     for b in range(carry.state.shape[0]):
         runner(
             carry.state[b], par[b], np.ascontiguousarray(inp.law_params[b], dtype=np.float64),
-            carry.law_state[b], np.ascontiguousarray(inp.nbr_ptr, dtype=np.int64),
-            np.ascontiguousarray(inp.nbr_idx, dtype=np.int64),
+            carry.law_state[b], nbr_ptr, nbr_idx,
             np.ascontiguousarray(inp.frames[int(inp.team_int[b, TI_FRAME])], dtype=np.float64),
             np.ascontiguousarray(inp.shapes[b], dtype=np.float64),
             np.ascontiguousarray(inp.sw_int[b], dtype=np.int64),
