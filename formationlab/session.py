@@ -36,11 +36,22 @@ import numpy as np
 from formationlab.compiled import CompiledScenario, event_field_error
 from formationlab.engine import EngineCarry, history_depth, log_rows, run_engine, start_carry
 from formationlab.errors import ConfigError
-from formationlab.layout import FRAME_COLUMNS, N_LOG, ST_DIVERGED, ST_DIVERGED_AT
+from formationlab.layout import (
+    FRAME_COLUMNS,
+    LOG_BODY,
+    LOG_HAND,
+    MODE_VANISH,
+    N_LOG,
+    RO_APPEAR,
+    RO_FAIL,
+    RO_MODE,
+    ST_DIVERGED,
+    ST_DIVERGED_AT,
+)
 from formationlab.scenario import Scenario, normalise_path, parse_scenario
 from formationlab.summaries import RunningMetrics
 
-__all__ = ["MAX_PINS", "Change", "Chunk", "Control", "Pin", "Session", "controls"]
+__all__ = ["MAX_PINS", "Change", "Chunk", "Control", "Pin", "Pose", "Session", "controls"]
 
 _PSI = FRAME_COLUMNS.index("psi")
 
@@ -71,6 +82,26 @@ class Chunk:
 
 
 @dataclass(frozen=True)
+class Pose:
+    """Where the team is at time ``t``: ``body (N, 5)`` (x, y, θ, v, ω: the robot model's
+    view of its state) and ``hand (N, 2)`` (the hand points); NaN for a robot not in the
+    world (not joined yet, or gone).
+
+    Examples
+    --------
+    >>> s = Session("large-team")  # logged every 10th tick
+    >>> _ = s.advance(3)
+    >>> pose = s.pose()  # the team after 3 ticks, though no row logged it
+    >>> round(pose.t, 2), pose.body.shape, pose.hand.shape
+    (0.03, (200, 5), (200, 2))
+    """
+
+    t: float
+    body: np.ndarray
+    hand: np.ndarray
+
+
+@dataclass(frozen=True)
 class Change:
     """What :meth:`Session.set` did: the field, its new value, the time it acts from, and
     whether the session had to restart (a field fixed for a run).
@@ -93,20 +124,21 @@ class Change:
 
 @dataclass(frozen=True)
 class Pin:
-    """A run kept for comparison: its label and its logged times and log so far.
+    """A run kept for comparison: its label, and its logged times and formation error so far
+    (what the page overlays; not its log, which an hour of a large team makes gigabytes).
 
     Examples
     --------
     >>> s = Session("line-forward")
     >>> _ = s.advance(20)
     >>> pin = s.pin("default gains")
-    >>> pin.label, pin.t.shape, pin.log.shape
-    ('default gains', (20,), (20, 5, 19))
+    >>> pin.label, pin.t.shape, pin.error.shape
+    ('default gains', (20,), (20,))
     """
 
     label: str
     t: np.ndarray
-    log: np.ndarray
+    error: np.ndarray
 
 
 class Session:
@@ -245,6 +277,32 @@ class Session:
         n = self._rows.n
         return Chunk(self._rows.t[:n].copy(), np.concatenate(self._logs, axis=0),
                      self._rows.frame[:n].copy())  # fmt: skip
+
+    def pose(self) -> Pose:
+        """The team where the run stands now: at the next control tick, logged or not (a
+        scenario logging every 10th tick is drawn at every tick), or at the last row logged
+        once the run has ended (it stops where it diverged, or at its duration)."""
+        if self.finished and self._logs:
+            last = self._logs[-1][-1] if len(self._logs[-1]) else np.concatenate(self._logs)[-1]
+            t = float(self._rows.t[self._rows.n - 1])
+            return Pose(t, last[:, LOG_BODY : LOG_BODY + 5].copy(),
+                        last[:, LOG_HAND : LOG_HAND + 2].copy())  # fmt: skip
+        cs = self._current
+        state = np.ascontiguousarray(self._carry.state[0])
+        par = np.array(cs.robot_par, dtype=np.float64)  # the kernel takes writable arrays
+        body = np.empty((len(state), 5))
+        cs.model.view_kernel(par, state, 0, len(state), body)
+        hand = cs.model.hand(par, state)[:, :2]
+        step = self._carry.step
+        roster = self._inputs.roster
+        if roster is not None:  # the engine's own rule for a logged row
+            ro = roster[0]
+            gone = (ro[:, RO_APPEAR] > step) | (
+                (step >= ro[:, RO_FAIL]) & (ro[:, RO_MODE] == MODE_VANISH)
+            )
+            body[gone] = np.nan
+            hand[gone] = np.nan
+        return Pose(self.time, body, hand)
 
     @property
     def tick(self) -> int:
@@ -465,10 +523,11 @@ class Session:
 
     def pin(self, label: str | None = None) -> Pin:
         """Keep the run so far for comparison (the oldest pin goes beyond :data:`MAX_PINS`)."""
-        so_far = self.logged()
-        if so_far is None:
+        if self._out is None:
             raise ConfigError("pin", "nothing run yet", "at least one advance() first")
-        pin = Pin(label or f"run {len(self.pins) + 1}", so_far.t, so_far.log)
+        n = self._rows.n  # the running metrics' formation error by row: the log is not read
+        pin = Pin(label or f"run {len(self.pins) + 1}", self._rows.t[:n].copy(),
+                  self._running.acc.e[0, :n].copy())  # fmt: skip
         self.pins = [*self.pins, pin][-MAX_PINS:]
         return pin
 

@@ -500,9 +500,10 @@ def test_a_change_while_playing_is_answered_by_a_frame_at_once(tmp_path):
     assert paused._sent == 0 and paused.session.tick == 0
 
 
-def test_the_frame_answering_a_change_runs_to_a_logged_row(tmp_path):
-    """The team drawn is a logged row: with a row every 10th tick (large-team logs so), the
-    frame that answers a change runs to the next one, so that it is computed with it."""
+def test_the_frame_answering_a_change_runs_one_tick_logged_or_not(tmp_path):
+    """The team is drawn where it stands at every tick, logged or not: with a row every 10th
+    tick (large-team logs so), the frame that answers a change runs the one tick that takes
+    it, and draws the team after it (a tick ahead of the clock)."""
     import formationlab as fl
 
     app = _by_hand(tmp_path, fl.get_scenario("line-forward").with_overrides(
@@ -511,10 +512,10 @@ def test_the_frame_answering_a_change_runs_to_a_logged_row(tmp_path):
     app._take(app.session.advance(3))  # ticks 1-3: none logged
     app._last_wall = time.perf_counter()  # no tick owed at 1x
     app.change("law.kf", 1.5)
-    assert app.session.tick == 11  # ran through tick 10, the next logged row
+    assert app.session.tick == 5  # ran tick 4 (not logged) with the change
     assert app.robot_src.data["gen"][0] == 1
     np.testing.assert_array_equal(
-        app.robot_src.data["x"], app.session.logged().log[-1][:, 0].astype(np.float32)
+        app.robot_src.data["x"], app.session.pose().body[:, 0].astype(np.float32)
     )
     assert app._owed_ticks < 0  # ahead of the clock: the next frames owe it back
 
@@ -556,8 +557,7 @@ def test_a_frame_sends_only_what_moves_once_the_team_is_drawn(tmp_path):
     assert list(app.robot_src.data["label"]) == ["1", "2", "3", "4", "5"]
     moved = [e for e in events if isinstance(e, ColumnDataChangedEvent)]
     assert moved and set(moved[-1].cols) == {"x", "y", "hx", "hy", "seq", "gen"}
-    row = app.session.logged().log[-1]
-    np.testing.assert_allclose(app.robot_src.data["x"], row[:, 0], rtol=1e-6)
+    np.testing.assert_allclose(app.robot_src.data["x"], app.session.pose().body[:, 0], rtol=1e-6)
     assert app.robot_src.data["x"].dtype == np.float32  # drawn, never computed with
 
 
@@ -567,9 +567,9 @@ def _state(app) -> str:
 
 
 def test_frames_go_on_after_a_change_answered_ahead_of_the_clock(tmp_path):
-    """The frame answering a change runs to the next logged row, ahead of the clock: the next
-    frames run nothing until the clock catches up, then go on (they used to ask the session
-    for a negative number of ticks, which it refused: the page paused itself, 4fdb38b)."""
+    """The frame answering a change runs a tick ahead of the clock: the next frames run
+    nothing until the clock catches up, then go on (they used to ask the session for a
+    negative number of ticks, which it refused: the page paused itself, 4fdb38b)."""
     import formationlab as fl
 
     app = _by_hand(tmp_path, fl.get_scenario("line-forward").with_overrides(
@@ -578,15 +578,15 @@ def test_frames_go_on_after_a_change_answered_ahead_of_the_clock(tmp_path):
     app.step()  # tick 0, a logged row
     for _ in range(5):
         app._last_wall = time.perf_counter()  # no tick owed at 1x
-        app.change("law.kf", 1.5)  # answered at once: up to 20 ticks ahead
+        app.change("law.kf", 1.5)  # answered at once: a tick ahead
         assert app._owed_ticks < 0
         tick, sent = app.session.tick, app._sent
-        time.sleep(0.02)
-        app.frame()  # 2 ticks owed back: still ahead, nothing runs
+        app._owed_ticks -= 2.0  # as if it had run 2 more ticks ahead
+        app.frame()  # still ahead: nothing runs
         assert app.playing and not app.message.visible, _state(app)
         assert app.session.tick == tick
-        for _ in range(200):  # ... until the clock has caught up (~0.2 s), then on to the
-            time.sleep(0.02)  # next logged row, drawn (~0.2 s more)
+        for _ in range(200):  # ... until the clock has caught up (~0.03 s), then on,
+            time.sleep(0.02)  # drawn
             app.frame()
             assert app.playing and not app.message.visible, _state(app)
             if app._sent > sent:
@@ -627,8 +627,8 @@ def test_the_partial_update_keeps_every_column_the_same_length(tmp_path):
         sizes = {name: len(column) for name, column in data.items()}
         assert set(sizes.values()) == {app.session.loaded.n_robots}, sizes
         assert len(app.slot_src.data["x"]) == len(app.slot_src.data["y"]) == sizes["x"]
-        assert len(app.edge_src.data["xs"]) == len(app.edge_src.data["ys"])
-        assert all(len(e) == 2 for e in app.edge_src.data["xs"])
+        links = {len(column) for column in app.edge_src.data.values()}
+        assert len(links) == 1 and set(app.edge_src.data) == {"x0", "y0", "x1", "y1"}
 
     app = _by_hand(tmp_path)
     app._show_verdict = lambda **_: None
@@ -641,7 +641,7 @@ def test_the_partial_update_keeps_every_column_the_same_length(tmp_path):
     for _ in range(3):
         app.step()
     lengths(app)
-    edges = len(app.edge_src.data["xs"])
+    edges = len(app.edge_src.data["x0"])
     assert 0 < edges < len(app.edges)  # the robot gone has no links
     app.load("large-team")  # 200 robots: the source is replaced whole
     app._show_verdict = lambda **_: None

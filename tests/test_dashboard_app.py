@@ -96,12 +96,12 @@ def test_a_series_update_due_after_the_team_was_drawn_still_has_its_rows(tmp_pat
     app._take(app.session.advance(3))
     app._series_at = time.perf_counter()  # series just updated: not due
     app._send()  # the team is drawn, the rows wait for the series
-    assert app._latest is None and app._pending
+    assert not app._moved and app._pending
     time.sleep(SERIES_S + 0.01)
     app._send()  # nothing new simulated, the series are due
     assert not app._pending
     assert app.err_src.data["t"][-1] == pytest.approx(app.session.time - 0.01)
-    assert len(app.trail_src.data["x"]) == 5
+    assert [len(x) for x in app.trail_src.data["xs"]] == [1] * 5  # a point per trail
 
 
 def test_the_verdict_comes_first_then_what_is_responsible_then_the_bounds():
@@ -166,7 +166,7 @@ def test_knocking_out_a_robot_keeps_what_ran_and_the_others_close_ranks(tmp_path
     assert np.array_equal(app.session.logged().log, shown)
     app.step()
     assert app.robot_src.data["gen"][0] == 1  # the frame after it knows of the failure
-    assert len(app.edge_src.data["xs"]) == len(app.edges) - 2  # robot 3's two ring links go
+    assert len(app.edge_src.data["x0"]) == len(app.edges) - 2  # robot 3's two ring links go
     app._take(app.session.advance(1500))
     (row,) = app.session.result().metrics()["failures"]
     assert row["robot"] == 3 and row["time_to_reform_s"] < 9.0 and row["min_separation_m"] > 0

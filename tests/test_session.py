@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 import formationlab as fl
 from formationlab.cli import app
+from formationlab.metrics import formation_error
 from formationlab.session import MAX_PINS, Session
 
 LIVE = {"integration.duration": 12.0, "comms.latency_neighbour": 0.04, "comms.loss": 0.1,
@@ -28,6 +29,38 @@ def test_advancing_in_steps_equals_one_run():
         session.advance(ticks)
     assert session.finished
     np.testing.assert_array_equal(session.result().log, fl.simulate(sc).log)
+
+
+@pytest.mark.parametrize("model", ["unicycle", "double_integrator"])
+def test_the_pose_between_logged_rows_is_the_row_a_run_logging_every_tick_has_there(model):
+    """What the page draws at every tick: the team where it stands, though the scenario logs
+    every 10th tick — the body and hand columns a run logging every tick logs there, bit for
+    bit; a robot that has vanished is NaN from the tick it went, not from the next row."""
+    sc = fl.get_scenario("wedge-forward").with_overrides(
+        {"model.name": model, "integration.duration": 3.0,
+         "events": [{"at": 0.5, "robot": 2, "fails": "vanish"}]}
+    )  # fmt: skip
+    every_tick = Session(sc.with_overrides({"integration.log_every": 1}))
+    sparse = Session(sc.with_overrides({"integration.log_every": 10}))
+    rows = every_tick.advance(300).log
+    for tick in (0, 3, 10, 47, 50, 51, 299):
+        sparse.advance(tick - sparse.tick) if tick > sparse.tick else None
+        pose = sparse.pose()
+        assert pose.t == pytest.approx(tick * 0.01)
+        np.testing.assert_array_equal(pose.body, rows[tick, :, :5])
+        np.testing.assert_array_equal(pose.hand, rows[tick, :, 9:11])
+    assert np.isnan(sparse.pose().body[1]).all() and np.isfinite(sparse.pose().body[0]).all()
+
+
+def test_an_ended_run_s_pose_is_its_last_row():
+    sc = door().with_overrides({"integration.duration": 1.0})
+    session = Session(sc)
+    session.advance(1_000)
+    assert session.finished
+    last = session.logged()
+    pose = session.pose()
+    assert pose.t == last.t[-1] == pytest.approx(1.0)
+    np.testing.assert_array_equal(pose.body, last.log[-1, :, :5])
 
 
 @pytest.mark.parametrize("law", fl.law_names())
@@ -205,7 +238,11 @@ def test_pins_keep_the_last_four_runs():
         session.advance(10)
         session.pin(f"p{k}")
     assert [p.label for p in session.pins] == [f"p{k}" for k in range(2, MAX_PINS + 2)]
-    assert session.pins[-1].log.shape[0] == 60
+    pin = session.pins[-1]
+    assert pin.t.shape == pin.error.shape == (60,)
+    # the formation error the metrics read by row, as the log's
+    np.testing.assert_array_equal(pin.error, formation_error(session.logged().log))
+    np.testing.assert_array_equal(pin.t, session.logged().t)
 
 
 def test_reset_goes_back_to_the_start():

@@ -63,6 +63,8 @@ FAST_CHUNK_S = 0.010  # wall time of one engine call in "as fast as possible"
 PARAMETER_TABS = {"noise": "noise & limits", "limits": "noise & limits",
                   "integration": "run", "metrics": "run"}  # fmt: skip
 TRAIL = 600  # points kept per trail
+TRAILS = 50  # trails drawn at most (every k-th robot's beyond)
+TRAIL_POINTS = 3000  # points of all trails together (a slow browser paints them every frame)
 # Above this many robots their numbers are shown on hover, not drawn: 200 numbers are a blur
 # at the plan's scale, and drawing them is most of a software-rendered browser's paint
 NUMBERED_MAX = 50
@@ -113,6 +115,45 @@ class PaintedFrame(DataModel):
     tried first, had its plot repainted at every report: a second paint per frame)."""
 
     seq = Int(0)
+
+
+class Trails:
+    """The recent paths of the hand points of up to :data:`TRAILS` robots (every k-th one
+    of a larger team), :data:`TRAIL_POINTS` points in all (at most :data:`TRAIL` each), as
+    one line per robot for a ``multi_line``.
+
+    Examples
+    --------
+    >>> trails = Trails(200)  # every 4th robot: 50 trails of 60 points
+    >>> len(trails.robots), trails.points
+    (50, 60)
+    >>> for k in range(70):
+    ...     trails.add(np.full((200, 2), float(k)))
+    >>> data = trails.data(["red"] * 50)
+    >>> len(data["xs"]), data["xs"][0][[0, -1]].tolist()  # the newest 60 points, oldest first
+    (50, [10.0, 69.0])
+    """
+
+    def __init__(self, n: int):
+        self.robots = np.arange(0, n, max(1, -(-n // TRAILS)))
+        self.points = max(2, min(TRAIL, TRAIL_POINTS // len(self.robots)))
+        self._ring = np.full((self.points, len(self.robots), 2), np.nan, dtype=np.float32)
+        self._added = 0
+
+    def add(self, hand: np.ndarray) -> None:
+        """One more point per trail: ``hand (N, 2)``, every robot's hand point."""
+        self._ring[self._added % self.points] = hand[self.robots]
+        self._added += 1
+
+    def data(self, colors: list[str]) -> dict[str, list[Any]]:
+        """The trails as a ColumnDataSource's data: ``xs``, ``ys`` (oldest point first), ``c``."""
+        k = self._added
+        ordered = self._ring[:k] if k < self.points else np.roll(self._ring, -(k % self.points), 0)
+        return {
+            "xs": [ordered[:, i, 0] for i in range(len(self.robots))],
+            "ys": [ordered[:, i, 1] for i in range(len(self.robots))],
+            "c": list(colors),
+        }
 
 
 class DashboardApp:
@@ -179,7 +220,8 @@ class DashboardApp:
         self._paints = (0, 0.0)  # the last frame the browser said it painted, and when
         self._paint_s = 0.0  # the browser's time per frame painted, smoothed (0: not known)
         self._pending: list[Any] = []  # chunks not yet in the time-series plots
-        self._latest: Any = None  # the last row simulated, not yet drawn
+        self._moved = False  # the team ran ticks it has not been drawn at
+        self._last_row: Any = None  # the last row logged (its desired points are drawn)
         self._predictor = predictor
         self._searcher = searcher if searcher is not None else predictor
         self._build()
@@ -343,10 +385,16 @@ class DashboardApp:
                 plan.patch(feature.vertices[:, 0], feature.vertices[:, 1], color="#bbb")
         self.frame_src = ColumnDataSource({"x": cs.frame[::200, 0], "y": cs.frame[::200, 1]})
         plan.line("x", "y", source=self.frame_src, color="#999", line_dash="dashed")
-        self.trail_src = ColumnDataSource({"x": [], "y": [], "c": []})
-        plan.scatter("x", "y", source=self.trail_src, size=2, color="c", alpha=0.4)
-        self.edge_src = ColumnDataSource({"xs": [], "ys": []})
-        plan.multi_line("xs", "ys", source=self.edge_src, color="#9ab", line_width=1)
+        # one line per trail, not a marker per point: 3 000 translucent markers were most of
+        # what a software-rendered browser painted each frame (200 robots: 13 → 22 frames/s)
+        self.colors = [PALETTE[i % len(PALETTE)] for i in range(n)]
+        self.trails = Trails(n)
+        self.trail_colors = [self.colors[i] for i in self.trails.robots]
+        self.trail_src = ColumnDataSource(self.trails.data(self.trail_colors))
+        plan.multi_line("xs", "ys", source=self.trail_src, line_color="c", line_alpha=0.5,
+                        line_width=1.5)  # fmt: skip
+        self.edge_src = ColumnDataSource({"x0": [], "y0": [], "x1": [], "y1": []})
+        plan.segment("x0", "y0", "x1", "y1", source=self.edge_src, color="#9ab", line_width=1)
         self.slot_src = ColumnDataSource({"x": [], "y": []})
         plan.scatter("x", "y", source=self.slot_src, marker="x", size=10, color="black")
         # seq numbers the frames sent, gen the changes they include (a benchmark reads both)
@@ -396,7 +444,6 @@ class DashboardApp:
         self.edges = cs.topology.edges()
         self._links = np.array(self.edges, dtype=int).reshape(-1, 2)
         self.radius = cs.radius
-        self.colors = [PALETTE[i % len(PALETTE)] for i in range(n)]
 
         self.err_src = ColumnDataSource({"t": [], "e": [], "shape": []})
         err = figure(
@@ -408,10 +455,9 @@ class DashboardApp:
         err.line("t", "e", source=self.err_src, legend_label="formation", line_width=2)
         err.line("t", "shape", source=self.err_src, legend_label="shape", color="#ff7f0e")
         for k, pin in enumerate(self.session.pins):
-            e = formation_error(pin.log)
             err.line(
                 pin.t,
-                np.maximum(e, 1e-12),
+                np.maximum(pin.error, 1e-12),
                 color=PALETTE[(k + 2) % len(PALETTE)],
                 line_dash="dotted",
                 legend_label=pin.label,
@@ -569,22 +615,19 @@ class DashboardApp:
             self._answer_due = True
 
     def _answer_frame(self) -> None:
-        """The frame that answers a change: the ticks owed at the speed chosen, and at least
-        up to the next logged row (the team drawn is a logged row: every 10th tick of
-        large-team), so that the frame shows the change at work (the clock stays real:
-        ticks run ahead are owed back by the next frames); drawn and sent whatever the flow
-        control says (one frame more for the browser)."""
+        """The frame that answers a change: the ticks owed at the speed chosen, at least one,
+        so that the frame shows the change at work (the clock stays real: a tick run ahead
+        is owed back by the next frames); drawn and sent whatever the flow control says (one
+        frame more for the browser)."""
         if not self.playing or self.session.finished:
             return
         now = time.perf_counter()
-        every, tick = self.session.loaded.timing.log_every, self.session.tick
-        to_row = -(-tick // every) * every - tick + 1  # ticks to the next logged row, its own
         if self.speed is None:
-            ticks = to_row
+            ticks = 1
         else:
             period = self.session.scenario.integration.control_period
             self._owed_ticks += (now - self._last_wall) * self.speed / period
-            ticks = max(to_row, min(int(self._owed_ticks), 20_000))
+            ticks = max(1, min(int(self._owed_ticks), 20_000))
             self._owed_ticks -= ticks
         self._last_wall = now
         self._take(self.session.advance(ticks))
@@ -686,9 +729,10 @@ class DashboardApp:
         """Keep a chunk's rows for the next frame sent (and stream them, with a stream)."""
         if self._stream is not None:
             self._stream.publish(self.session, chunk)
+        self._moved = True
         if len(chunk.t):
             self._pending.append(chunk)
-            self._latest = chunk.log[-1]
+            self._last_row = chunk.log[-1]
 
     def _push(self, chunk: Any) -> None:
         """Take a chunk and draw it now (a single step, a paused page)."""
@@ -704,19 +748,22 @@ class DashboardApp:
         now = time.perf_counter()
         done = force or self.session.finished or not self.playing
         if answer and not done:
-            if self._latest is not None:
-                self._draw_team(self._latest)
-                self._latest = None
+            if self._moved:
+                self._draw_team()
             return
+        trail = False
         if self._pending and (done or now - self._series_at >= SERIES_S):
             self._series_at = now
             self._stream_series(self._pending)
-            self._stream_trail(self._pending[-1].log[-1])
             self._pending = []
-        if self._latest is not None:
-            self._draw_team(self._latest)
-            self._latest = None
+            trail = True
+        pose = None
+        if self._moved:
+            pose = self._draw_team()
             self._mark_switches()
+        if trail:  # the trails grow with the series, where the team stands
+            self.trails.add((pose or self.session.pose()).hand)
+            self.trail_src.data = self.trails.data(self.trail_colors)
         if done or now - self._status_at >= STATUS_S:
             self._status_at = now
             self._show_status()
@@ -724,13 +771,6 @@ class DashboardApp:
             self._show_metrics()
             # the metrics of a long run cost more: never more than 5 % of the time on them
             self._metrics_due = now + max(METRICS_S, 20 * (time.perf_counter() - now))
-
-    def _stream_trail(self, last: np.ndarray) -> None:
-        every = slice(None, None, max(1, last.shape[0] // 50))  # 50 trails at most
-        self.trail_src.stream(
-            {"x": last[every, COL["hx"]], "y": last[every, COL["hy"]], "c": self.colors[every]},
-            rollover=TRAIL * 5,
-        )
 
     def _stream_series(self, chunks: list[Any], points: int = SERIES_POINTS) -> None:
         """Append a few rows of ``chunks`` (``points``, evenly spaced, the newest included)
@@ -767,10 +807,14 @@ class DashboardApp:
             rollover=SERIES,
         )
 
-    def _draw_team(self, last: np.ndarray) -> None:
-        """The team now: only what moves is sent once the team is on the page (its colours
-        and numbers stay), in single precision (drawn, never computed with)."""
-        x, y, th = last[:, COL["x"]], last[:, COL["y"]], last[:, COL["theta"]]
+    def _draw_team(self) -> Any:
+        """The team where the run stands (:meth:`Session.pose`: at every tick, logged or
+        not), with the desired points and links of the last row logged; only what moves is
+        sent once the team is on the page (its colours and numbers stay), in single precision
+        (drawn, never computed with). Returns the pose drawn."""
+        pose = self.session.pose()
+        self._moved = False
+        x, y, th = pose.body[:, 0], pose.body[:, 1], pose.body[:, 2]
         r = self.radius
         n = len(x)
         team = {
@@ -787,18 +831,22 @@ class DashboardApp:
             self.robot_src.data = {**team, "r": r, "c": self.colors,
                                    "label": [str(i + 1) for i in range(n)]}  # fmt: skip
         self._sent += 1
+        last = self._last_row
+        if last is None:
+            return pose
         self.slot_src.data = {
             "x": last[:, COL["hx_d"]].astype(np.float32),
             "y": last[:, COL["hy_d"]].astype(np.float32),
         }
-        hx, hy = last[:, COL["hx"]], last[:, COL["hy"]]
         # a robot out of the formation (failed, or not joined yet) has no slot and no links
         held = np.isfinite(last[:, COL["hx_d"]])
         ends = self._links[held[self._links[:, 0]] & held[self._links[:, 1]]]
+        hand = pose.hand.astype(np.float32)
         self.edge_src.data = {
-            "xs": hx[ends].round(4).tolist(),
-            "ys": hy[ends].round(4).tolist(),
-        }
+            "x0": hand[ends[:, 0], 0], "y0": hand[ends[:, 0], 1],
+            "x1": hand[ends[:, 1], 0], "y1": hand[ends[:, 1], 1],
+        }  # fmt: skip
+        return pose
 
     def _mark_switches(self) -> None:
         for t in self.session.switch_times[self._fired :]:
@@ -814,7 +862,8 @@ class DashboardApp:
         so_far = self.session.logged()
         if so_far is not None:
             self._stream_series([so_far], points=SERIES)
-            self._draw_team(so_far.log[-1])
+            self._last_row = so_far.log[-1]
+            self._draw_team()
 
     # ----------------------------------------------------------------------- text
 
