@@ -197,7 +197,11 @@ class Session:
         depth = self._capacity if self._need(self._base) > 1 else 1
         self._carry: EngineCarry = start_carry(self._inputs, depth=depth)
         self._marks: list[_Mark] = [_Mark(self._carry.copy(), self._inputs)]
-        self._logs: list[np.ndarray] = []
+        # No log is kept: 5 robots "as fast as possible" log ~600 MB a second, and writing
+        # fresh memory cost the kernel a third of its speed. What the rows were is what the
+        # inputs in force from each tick make of them again (logged(), result()).
+        self._history: list[_Segment] = [_Segment(0, self._inputs, self._need(self._base))]
+        self._last_row: np.ndarray | None = None
         self._row_steps: list[np.ndarray] = []
         self._rows = _Rows(max(1, self._inputs.n_rows), self._frames.shape[-1])
         self._running = RunningMetrics([self._base], max(1, self._inputs.n_rows))
@@ -271,19 +275,42 @@ class Session:
         return [float(t) for t in fired[~np.isnan(fired)]]
 
     def logged(self) -> Chunk | None:
-        """Every row logged so far (None before the first advance)."""
-        if not self._logs:
+        """Every row logged so far (None before the first advance): the session keeps no
+        log, so the run is made again from t = 0 with the inputs in force from each tick
+        (the same rows bit for bit: resuming is exact; about 0.1 s for an hour of 5 robots).
+        """
+        if self._out is None:
             return None
         n = self._rows.n
-        return Chunk(self._rows.t[:n].copy(), np.concatenate(self._logs, axis=0),
-                     self._rows.frame[:n].copy())  # fmt: skip
+        return Chunk(self._rows.t[:n].copy(), self._run_again()[0], self._rows.frame[:n].copy())
+
+    def _run_again(self) -> tuple[np.ndarray, Any]:
+        """The rows logged so far and the last kernel output, run again from t = 0 through
+        the inputs each change put in force, with the whole measurement ring when a latency
+        was ever set (a ring deeper than needed changes no number)."""
+        deep = max(segment.need for segment in self._history) > 1
+        carry = start_carry(self._history[0].inputs, depth=self._capacity if deep else 1)
+        every = self._base.timing.log_every
+        ends = [segment.tick for segment in self._history[1:]] + [self._carry.tick]
+        chunks, out = [], None
+        for segment, end in zip(self._history, ends, strict=True):
+            k0 = carry.tick
+            if end <= k0:
+                continue
+            out = run_engine(segment.inputs, carry=carry, ticks=end - k0, advance_carry=True)
+            r0, r1 = log_rows(k0, carry.tick, every)
+            chunks.append(out.log[0, : max(0, min(r1, int(out.rows[0])) - r0)])
+        log = np.concatenate(chunks, axis=0)
+        if len(log) != self._rows.n:  # pragma: no cover - would be a bug of the resumption
+            raise RuntimeError(f"run again to t = {self.time:g} s, the session differs")
+        return log, out
 
     def pose(self) -> Pose:
         """The team where the run stands now: at the next control tick, logged or not (a
         scenario logging every 10th tick is drawn at every tick), or at the last row logged
         once the run has ended (it stops where it diverged, or at its duration)."""
-        if self.finished and self._logs:
-            last = self._logs[-1][-1] if len(self._logs[-1]) else np.concatenate(self._logs)[-1]
+        if self.finished and self._last_row is not None:
+            last = self._last_row
             t = float(self._rows.t[self._rows.n - 1])
             return Pose(t, last[:, LOG_BODY : LOG_BODY + 5].copy(),
                         last[:, LOG_HAND : LOG_HAND + 2].copy())  # fmt: skip
@@ -348,11 +375,11 @@ class Session:
         rows = max(0, min(r1, int(out.rows[0])) - r0)
         steps = s0 + (np.arange(r0, r0 + rows) * g.log_every - k0) * self._inputs.steps_per_tick
         log = out.log[0, :rows]
-        self._logs.append(log)
         self._row_steps.append(steps)
         frame = self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
         t = steps * g.dt
         if rows:
+            self._last_row = log[-1].copy()
             r0 = self._rows.n
             self._rows.extend(t, frame)
             one = np.zeros(1, dtype=np.int64)  # the session's one team, on frame table 0
@@ -397,6 +424,11 @@ class Session:
             )  # fmt: skip
         self._current = new
         self._inputs = self._inputs_for(new, self._carry.tick, self._carry.step)
+        segment = _Segment(self._carry.tick, self._inputs, self._need(new))
+        if self._history[-1].tick == segment.tick:  # two changes at one tick
+            self._history[-1] = segment
+        else:
+            self._history.append(segment)
         if self._need(new) > 1 and self._shallow:
             self._deepen()
         elif self._need(new) == 1 and not self._shallow:
@@ -484,11 +516,11 @@ class Session:
 
         if self._out is None:
             raise ConfigError("session", "not started", "at least one advance() first")
-        log = np.concatenate(self._logs, axis=0)
+        log, out = self._run_again()
         steps = np.concatenate(self._row_steps)
         team = parse_scenario(self.scenario_data(), previous=self._base).compile()
         times = [e["at"] for e in self.scenario_data()["events"]]
-        return _result(team, log, self._frames[0], steps, self._out, 0, times)
+        return _result(team, log, self._frames[0], steps, out, 0, times)
 
     def team_metrics(self) -> dict[str, Any]:
         """The run's team metrics so far: ``result().team_metrics()``, bit for bit, kept up
@@ -553,6 +585,16 @@ class _Rows:
         self.frame[self.n : end] = frame
         self.psi[0, self.n : end] = frame[:, _PSI]
         self.n = end
+
+
+@dataclass(frozen=True)
+class _Segment:
+    """The kernel inputs in force from control tick ``tick`` on, and the measurement ring
+    slots they need (what :meth:`Session._run_again` runs through)."""
+
+    tick: int
+    inputs: Any
+    need: int
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,21 @@ def door() -> fl.Scenario:
     return fl.get_scenario("door-crossing").with_overrides(LIVE)
 
 
+def _live_rows(session: Session) -> list[np.ndarray]:
+    """The rows each ``session.advance`` returns from now on, kept as they come (the session
+    itself keeps no log: ``logged()`` and ``result()`` run it again)."""
+    rows = []
+    advance = session.advance
+
+    def keep(ticks: int = 1):
+        chunk = advance(ticks)
+        rows.append(chunk.log)
+        return chunk
+
+    session.advance = keep
+    return rows
+
+
 def test_advancing_in_steps_equals_one_run():
     sc = door()
     session = Session(sc)
@@ -79,6 +94,7 @@ def test_a_changed_gain_reaches_the_kernel_at_the_next_tick(law):
 
 def test_save_then_the_command_line_reproduces_the_session(tmp_path):
     session = Session(door())
+    live = _live_rows(session)
     session.advance(250)
     session.set("law.kf", 1.5)
     session.set("comms.latency_own", 0.05)  # same tick: one event
@@ -96,6 +112,7 @@ def test_save_then_the_command_line_reproduces_the_session(tmp_path):
     again = fl.SimulationResult.load(tmp_path / "run")
     mine = session.result()
     np.testing.assert_array_equal(again.log, mine.log)
+    np.testing.assert_array_equal(again.log, np.concatenate(live))  # what the page was shown
     np.testing.assert_array_equal(again.t, mine.t)
     assert again.event_times == mine.event_times
 
@@ -112,6 +129,7 @@ def test_a_latency_set_later_reads_the_past_a_run_without_latency_did_not_keep(c
     over = {"integration.duration": 16.0, "noise.position": 0.003, "noise.heading": 0.002}
     sc = fl.get_scenario("door-crossing").with_overrides(over)
     session = Session(sc)
+    live = _live_rows(session)
     assert _depth(session) == 1
     for _ in range(3 * 250 // chunk + 1):  # past HISTORY_S a few times, in small steps
         session.advance(chunk)
@@ -135,6 +153,56 @@ def test_a_latency_set_later_reads_the_past_a_run_without_latency_did_not_keep(c
     session.advance(100_000)
     again = fl.simulate(sc.with_overrides({"events": session.scenario_data()["events"]}))
     np.testing.assert_array_equal(again.log, session.result().log)
+    np.testing.assert_array_equal(again.log, np.concatenate(live))
+
+
+def test_the_session_keeps_no_log_and_runs_it_again_bit_for_bit():
+    """A long run's session holds a few numbers per row, not its log (a sixth of it for 5
+    robots); logged() runs it again through every change and latency, to the rows the
+    session gave as it ran, and result() to the run of its saved scenario."""
+    import tracemalloc
+
+    sc = fl.get_scenario("wedge-forward").with_overrides(
+        {"integration.duration": 400.0, "noise.position": 0.002}
+    )
+    session = Session(sc)
+    live = _live_rows(session)
+    session.advance(500)
+    session.set("law.kf", 1.5)
+    session.advance(333)
+    session.set("comms.latency_neighbour", 0.05)
+    session.advance(400)
+    session.set("comms.latency_neighbour", 0.0)
+    session.set("formation.spacing", 1.5)
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    for _ in range(6):
+        session.advance(6000)
+    kept = tracemalloc.get_traced_memory()[0] - before - sum(a.nbytes for a in live[-6:])
+    tracemalloc.stop()
+    rows = np.concatenate(live)
+    log = session.logged()
+    np.testing.assert_array_equal(log.log, rows)
+    assert log.log.nbytes > 25e6 and kept < log.log.nbytes / 20, (kept, log.log.nbytes)
+    mine = session.result()
+    again = fl.simulate(sc.with_overrides({"events": session.scenario_data()["events"]}))
+    np.testing.assert_array_equal(mine.log, again.log[: len(rows)])
+    assert mine.team_metrics()["final_error_m"] == session.team_metrics()["final_error_m"]
+
+
+def test_a_session_with_a_failure_runs_it_again_to_the_rows_it_gave():
+    session = Session(fl.get_scenario("wedge-forward").with_overrides({"noise.heading": 0.002}))
+    session.advance(300)
+    session.set("law.kg", 1.4)
+    session.advance(200)
+    session.fail(4, "stop")  # runs again from t = 0 with the failure: the rows so far anew
+    live = _live_rows(session)
+    live.insert(0, session.logged().log)
+    session.advance(700)
+    session.set("formation.spacing", 1.5)
+    session.advance(900)
+    np.testing.assert_array_equal(session.logged().log, np.concatenate(live))
+    assert np.isnan(live[-1][-1, 3, 13])  # robot 4 failed: out of the formation
 
 
 def test_a_latency_taken_away_and_set_again_soon_reads_the_ring_kept_before():
