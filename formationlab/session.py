@@ -200,7 +200,7 @@ class Session:
         # No log is kept: 5 robots "as fast as possible" log ~600 MB a second, and writing
         # fresh memory cost the kernel a third of its speed. What the rows were is what the
         # inputs in force from each tick make of them again (logged(), result()).
-        self._history: list[_Segment] = [_Segment(0, self._inputs, self._need(self._base))]
+        self._history: list[_Segment] = [_Segment(0, 0, self._inputs, self._need(self._base))]
         self._last_row: np.ndarray | None = None
         self._row_steps: list[np.ndarray] = []
         self._rows = _Rows(max(1, self._inputs.n_rows), self._frames.shape[-1])
@@ -277,7 +277,7 @@ class Session:
     def logged(self) -> Chunk | None:
         """Every row logged so far (None before the first advance): the session keeps no
         log, so the run is made again from t = 0 with the inputs in force from each tick
-        (the same rows bit for bit: resuming is exact; about 0.1 s for an hour of 5 robots).
+        (the same rows bit for bit: resuming is exact; 0.2–0.6 s for an hour of 5 robots).
         """
         if self._out is None:
             return None
@@ -286,22 +286,35 @@ class Session:
 
     def _run_again(self) -> tuple[np.ndarray, Any]:
         """The rows logged so far and the last kernel output, run again from t = 0 through
-        the inputs each change put in force, with the whole measurement ring when a latency
-        was ever set (a ring deeper than needed changes no number)."""
-        deep = max(segment.need for segment in self._history) > 1
-        carry = start_carry(self._history[0].inputs, depth=self._capacity if deep else 1)
+        the inputs each change put in force. The first latency reads up to a ring's length
+        back: the run takes the whole measurement ring that long before it and keeps it (a
+        ring deeper than needed changes no number; the latest measurement alone is a third
+        of the cost before)."""
+        first_deep = next((seg.step for seg in self._history if seg.need > 1), None)
+        deep_from = None if first_deep is None else first_deep - (self._capacity - 1)
+        shallow = deep_from is None or deep_from > 0
+        carry = start_carry(self._history[0].inputs, depth=1 if shallow else self._capacity)
         every = self._base.timing.log_every
         ends = [segment.tick for segment in self._history[1:]] + [self._carry.tick]
-        chunks, out = [], None
+        # one log for the whole run, each call writing its rows in place (no copies)
+        n = self._base.n_robots
+        log = np.empty((1, log_rows(0, self._carry.tick, every)[1], n, N_LOG))
+        out = None
         for segment, end in zip(self._history, ends, strict=True):
-            k0 = carry.tick
-            if end <= k0:
-                continue
-            out = run_engine(segment.inputs, carry=carry, ticks=end - k0, advance_carry=True)
-            r0, r1 = log_rows(k0, carry.tick, every)
-            chunks.append(out.log[0, : max(0, min(r1, int(out.rows[0])) - r0)])
-        log = np.concatenate(chunks, axis=0)
-        if len(log) != self._rows.n:  # pragma: no cover - would be a bug of the resumption
+            while carry.tick < end:
+                k0, ticks = carry.tick, end - carry.tick
+                if shallow and deep_from is not None:
+                    ahead = (deep_from - carry.step) // segment.inputs.steps_per_tick
+                    if ahead <= 0:
+                        carry, shallow = _with_depth(carry, self._capacity), False
+                    else:
+                        ticks = min(ticks, ahead)
+                r0, r1 = log_rows(k0, k0 + ticks, every)
+                out = run_engine(segment.inputs, log[:, r0:r1], carry=carry, ticks=ticks,
+                                 advance_carry=True)  # fmt: skip
+        rows = int(out.rows[0]) if out is not None else 0
+        log = log[0, :rows]
+        if rows != self._rows.n:  # pragma: no cover - would be a bug of the resumption
             raise RuntimeError(f"run again to t = {self.time:g} s, the session differs")
         return log, out
 
@@ -424,7 +437,7 @@ class Session:
             )  # fmt: skip
         self._current = new
         self._inputs = self._inputs_for(new, self._carry.tick, self._carry.step)
-        segment = _Segment(self._carry.tick, self._inputs, self._need(new))
+        segment = _Segment(self._carry.tick, self._carry.step, self._inputs, self._need(new))
         if self._history[-1].tick == segment.tick:  # two changes at one tick
             self._history[-1] = segment
         else:
@@ -589,10 +602,11 @@ class _Rows:
 
 @dataclass(frozen=True)
 class _Segment:
-    """The kernel inputs in force from control tick ``tick`` on, and the measurement ring
-    slots they need (what :meth:`Session._run_again` runs through)."""
+    """The kernel inputs in force from control tick ``tick`` (physics step ``step``) on, and
+    the measurement ring slots they need (what :meth:`Session._run_again` runs through)."""
 
     tick: int
+    step: int
     inputs: Any
     need: int
 
