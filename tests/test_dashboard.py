@@ -508,9 +508,10 @@ def test_the_frame_answering_a_change_runs_one_tick_logged_or_not(tmp_path):
 
     app = _by_hand(tmp_path, fl.get_scenario("line-forward").with_overrides(
         {"integration.log_every": 10}))  # fmt: skip
+    app.speed = 0.1  # a tick owed per 0.1 s: the change's own compile owes none
     app.step()  # tick 0, a logged row
     app._take(app.session.advance(3))  # ticks 1-3: none logged
-    app._last_wall = time.perf_counter()  # no tick owed at 1x
+    app._last_wall = time.perf_counter()  # no tick owed
     app.change("law.kf", 1.5)
     assert app.session.tick == 5  # ran tick 4 (not logged) with the change
     assert app.robot_src.data["gen"][0] == 1
@@ -575,9 +576,10 @@ def test_frames_go_on_after_a_change_answered_ahead_of_the_clock(tmp_path):
     app = _by_hand(tmp_path, fl.get_scenario("line-forward").with_overrides(
         {"integration.log_every": 20}))  # fmt: skip
     app._show_verdict = lambda **_: None  # computed elsewhere on a server (it takes a while)
+    app.speed = 0.1  # a tick owed per 0.1 s: the change's own compile owes none
     app.step()  # tick 0, a logged row
     for _ in range(5):
-        app._last_wall = time.perf_counter()  # no tick owed at 1x
+        app._last_wall = time.perf_counter()  # no tick owed
         app.change("law.kf", 1.5)  # answered at once: a tick ahead
         assert app._owed_ticks < 0
         tick, sent = app.session.tick, app._sent
@@ -585,7 +587,7 @@ def test_frames_go_on_after_a_change_answered_ahead_of_the_clock(tmp_path):
         app.frame()  # still ahead: nothing runs
         assert app.playing and not app.message.visible, _state(app)
         assert app.session.tick == tick
-        for _ in range(200):  # ... until the clock has caught up (~0.03 s), then on,
+        for _ in range(200):  # ... until the clock has caught up (~0.3 s), then on,
             time.sleep(0.02)  # drawn
             app.frame()
             assert app.playing and not app.message.visible, _state(app)

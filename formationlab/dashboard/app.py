@@ -732,7 +732,7 @@ class DashboardApp:
         self._moved = True
         if len(chunk.t):
             self._pending.append(chunk)
-            self._last_row = chunk.log[-1]
+            self._last_row = chunk.log[-1].copy()  # not a view holding the chunk
 
     def _push(self, chunk: Any) -> None:
         """Take a chunk and draw it now (a single step, a paused page)."""
@@ -862,7 +862,7 @@ class DashboardApp:
         so_far = self.session.logged()
         if so_far is not None:
             self._stream_series([so_far], points=SERIES)
-            self._last_row = so_far.log[-1]
+            self._last_row = so_far.log[-1].copy()  # not a view holding the run
             self._draw_team()
 
     # ----------------------------------------------------------------------- text
