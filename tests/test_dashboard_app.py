@@ -173,3 +173,61 @@ def test_knocking_out_a_robot_keeps_what_ran_and_the_others_close_ranks(tmp_path
     app.fail(3, "vanish")  # a robot fails once: said on the page, nothing changes
     assert "error: events[2].robot" in app.message.object
     assert len(app.session.scenario_data()["events"]) == 1
+
+
+class _Held:
+    """An executor whose jobs wait until the test runs them (the predictor's processes)."""
+
+    def __init__(self):
+        self.jobs = []
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        future = Future()
+        self.jobs.append((fn, args, future))
+        return future
+
+    def run(self, doc, k):
+        fn, args, future = self.jobs[k]
+        future.set_result(fn(*args))
+        for callback in list(doc.session_callbacks):  # what the server's next tick runs
+            doc.remove_next_tick_callback(callback)
+            callback.callback()
+
+
+def test_changes_while_a_verdict_is_computed_ask_for_the_newest_only(tmp_path):
+    """A dragged slider asks for a verdict at each step: while one is in the predictor,
+    the others wait, and only the newest setting is predicted next (each costs a 200-robot
+    team ~0.5 s of a core); the T*/τ* search in its own process holds nothing back."""
+    from bokeh.document import Document
+    from panel.io.state import set_curdoc
+
+    doc = Document()
+    from types import SimpleNamespace
+
+    live = SimpleNamespace(request=SimpleNamespace(arguments={}, cookies={}, headers={}))
+    doc._session_context = lambda: live  # a live page, as the server's are
+    verdicts, searches = _Held(), _Held()
+    with set_curdoc(doc):
+        app = DashboardApp("line-forward", workdir=tmp_path, predictor=verdicts,
+                           searcher=searches)  # fmt: skip
+        assert len(verdicts.jobs) == 1 and "predicting" in app.verdict.object
+        for k in range(5):  # five changes while the first verdict is computed
+            app.change("law.kf", 1.0 + 0.1 * k)
+        assert len(verdicts.jobs) == 1
+        verdicts.run(doc, 0)  # the first one ends, superseded: the newest goes in
+        assert len(verdicts.jobs) == 2 and verdicts.jobs[1][1][0].law.kf == pytest.approx(1.4)
+        verdicts.run(doc, 1)  # its verdict, then what is responsible (nothing to say)
+        verdicts.run(doc, 2)
+        assert "predicted: converges" in app.verdict.object and len(searches.jobs) == 1
+        app.change("law.kf", 2.0)  # during the search: predicted at once
+        assert len(verdicts.jobs) == 4 and verdicts.jobs[3][1][0].law.kf == 2.0
+        searches.run(doc, 0)  # the old search ends, superseded: nothing more is asked
+        assert len(verdicts.jobs) == 4 and len(searches.jobs) == 1
+        verdicts.run(doc, 3)
+        verdicts.run(doc, 4)
+        searches.run(doc, 1)
+        searches.run(doc, 2)
+    assert "predicted: converges" in app.verdict.object and "critical:" in app.verdict.object
+    assert not app._predicting

@@ -216,6 +216,8 @@ class DashboardApp:
         self._sent_at = 0.0
         self._changes = 0  # changes accepted so far (robot_src's gen column)
         self._asked = 0  # verdicts asked for so far (the newest supersedes the others)
+        self._predicting = False  # a setting of this page is in the verdict's process
+        self._started = 0  # the last verdict asked for that went to the predictor
         self._answer_due = False  # a change's frame is due (sent at the next frame)
         self._paints = (0, 0.0)  # the last frame the browser said it painted, and when
         self._paint_s = 0.0  # the browser's time per frame painted, smoothed (0: not known)
@@ -898,24 +900,43 @@ class DashboardApp:
         ready before the page is drawn), and a page opened or reloaded with a large team
         would hold every page's frames for as long as its prediction takes."""
         self._asked += 1
-        scenario, asked = self.session.scenario, self._asked
         doc = pn.state.curdoc
         if self._predictor is None or doc is None or doc.session_context is None:
+            scenario = self.session.scenario
             self.verdict.object = "".join(stage(scenario) for stage in VERDICT_STAGES)
             return
+        last = "" if fresh else self.verdict.object.split("  \n", 1)[-1]
+        self.verdict.object = "*predicting…*  \n" + last
+        # A setting of this page still in the predictor: the newest goes next, not each one
+        # in turn (a dragged slider asks dozens of times; each costs a 200-robot team ~0.5 s
+        # of prediction and seconds of search, on the CPUs the page and its browser share).
+        if not self._predicting:
+            self._predict(doc)
+
+    def _predict(self, doc: Any) -> None:
+        """The verdict pane's parts for the setting in force, one after the other (see
+        :meth:`_show_verdict`); superseded by a newer one at a part's end."""
+        scenario, asked = self.session.scenario, self._asked
+        self._predicting, self._started = True, asked
         # (what computes the next part, where); the first part replaces the pane's text
         stages = [(_verdict_text, self._predictor), (_responsible_text, self._predictor),
                   (_bounds_text, self._searcher), (_loss_text, self._searcher)]  # fmt: skip
-        last = "" if fresh else self.verdict.object.split("  \n", 1)[-1]
-        self.verdict.object = "*predicting…*  \n" + last
 
         def shown(text: str, k: int) -> None:
             if asked != self._asked:  # superseded by a newer change or scenario
+                if stages[k][1] is self._predictor:  # it held the predictor: the newest now
+                    self._predicting = False
+                if not self._predicting and self._started != self._asked:
+                    self._predict(doc)
                 return
             first = stages[k][0] is _verdict_text
             self.verdict.object = text if first else self.verdict.object + text
             if k + 1 < len(stages):
+                # a search in the searcher's process does not hold back the next verdict
+                self._predicting = stages[k + 1][1] is self._predictor
                 ask(k + 1)
+            else:
+                self._predicting = False
 
         def ask(k: int) -> None:
             job, where = stages[k]
