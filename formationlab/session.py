@@ -205,7 +205,6 @@ class Session:
         self._row_steps: list[np.ndarray] = []
         self._rows = _Rows(max(1, self._inputs.n_rows), self._frames.shape[-1])
         self._running = RunningMetrics([self._base], max(1, self._inputs.n_rows))
-        self._out: Any = None
 
     @property
     def _shallow(self) -> bool:
@@ -279,7 +278,7 @@ class Session:
         log, so the run is made again from t = 0 with the inputs in force from each tick
         (the same rows bit for bit: resuming is exact; 0.2–0.6 s for an hour of 5 robots).
         """
-        if self._out is None:
+        if self._carry.tick == 0:  # nothing run yet
             return None
         n = self._rows.n
         return Chunk(self._rows.t[:n].copy(), self._run_again()[0], self._rows.frame[:n].copy())
@@ -383,7 +382,7 @@ class Session:
         if self._shallow and s0 - self._marks[-1].carry.step >= self._capacity // 2:
             self._mark(self._inputs)
         out = run_engine(self._inputs, carry=self._carry, ticks=ticks, advance_carry=True)
-        self._out, self._carry = out, out.carry
+        self._carry = out.carry
         r0, r1 = log_rows(k0, self._carry.tick, g.log_every)
         rows = max(0, min(r1, int(out.rows[0])) - r0)
         steps = s0 + (np.arange(r0, r0 + rows) * g.log_every - k0) * self._inputs.steps_per_tick
@@ -527,7 +526,7 @@ class Session:
         """The run so far as a :class:`~formationlab.result.SimulationResult`."""
         from formationlab.simulation import _result
 
-        if self._out is None:
+        if self._carry.tick == 0:  # nothing run yet
             raise ConfigError("session", "not started", "at least one advance() first")
         log, out = self._run_again()
         steps = np.concatenate(self._row_steps)
@@ -548,7 +547,7 @@ class Session:
         >>> s.team_metrics() == s.result().team_metrics()
         True
         """
-        if self._out is None:
+        if self._carry.tick == 0:  # nothing run yet
             raise ConfigError("session", "not started", "at least one advance() first")
         n = self._rows.n
         return self._running.team_metrics(
@@ -568,7 +567,7 @@ class Session:
 
     def pin(self, label: str | None = None) -> Pin:
         """Keep the run so far for comparison (the oldest pin goes beyond :data:`MAX_PINS`)."""
-        if self._out is None:
+        if self._carry.tick == 0:  # nothing run yet
             raise ConfigError("pin", "nothing run yet", "at least one advance() first")
         n = self._rows.n  # the running metrics' formation error by row: the log is not read
         pin = Pin(label or f"run {len(self.pins) + 1}", self._rows.t[:n].copy(),

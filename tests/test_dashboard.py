@@ -579,7 +579,7 @@ def test_frames_go_on_after_a_change_answered_ahead_of_the_clock(tmp_path):
     app.speed = 0.1  # a tick owed per 0.1 s: the change's own compile owes none
     app.step()  # tick 0, a logged row
     for _ in range(5):
-        app._last_wall = time.perf_counter()  # no tick owed
+        app._last_wall, app._owed_ticks = time.perf_counter(), 0.0  # no tick owed
         app.change("law.kf", 1.5)  # answered at once: a tick ahead
         assert app._owed_ticks < 0
         tick, sent = app.session.tick, app._sent

@@ -59,7 +59,8 @@ def test_the_pose_between_logged_rows_is_the_row_a_run_logging_every_tick_has_th
     sparse = Session(sc.with_overrides({"integration.log_every": 10}))
     rows = every_tick.advance(300).log
     for tick in (0, 3, 10, 47, 50, 51, 299):
-        sparse.advance(tick - sparse.tick) if tick > sparse.tick else None
+        if tick > sparse.tick:
+            sparse.advance(tick - sparse.tick)
         pose = sparse.pose()
         assert pose.t == pytest.approx(tick * 0.01)
         np.testing.assert_array_equal(pose.body, rows[tick, :, :5])
