@@ -694,8 +694,15 @@ def _same(old: Any, new: Any) -> bool:
         return False
 
 
-def compile_scenario(scenario: Scenario, previous: CompiledScenario | None = None):
+def compile_scenario(
+    scenario: Scenario,
+    previous: CompiledScenario | None = None,
+    changed: frozenset[str] | None = None,
+):
     """Compile ``scenario``, reusing every piece of ``previous`` whose inputs are unchanged.
+    ``changed``: the only sections (dotted paths as in ``_PIECES``) that may differ from
+    ``previous``'s scenario, when the caller knows (``Scenario.with_seed``: the seed); the
+    others are then not compared.
 
     Raises :class:`~formationlab.errors.ConfigError` (field, value, expectation) when the
     scenario does not compile.
@@ -713,17 +720,20 @@ def compile_scenario(scenario: Scenario, previous: CompiledScenario | None = Non
     """
     values: dict[str, Any] = {}
     keys: dict[str, Any] = {}
-    changed: set[str] = set()
+    rebuilt: set[str] = set()  # results that differ from previous's
     old = previous.keys if previous is not None else {}
     for piece, sections, needs in _PIECES:
         name = piece.__name__
-        key = tuple(_section(scenario, s) for s in sections)
-        if name in old and old[name][0] == key and not changed.intersection(needs):
+        if changed is not None and name in old and changed.isdisjoint(sections):
+            key = old[name][0]  # its sections are previous's, unchanged
+        else:
+            key = tuple(_section(scenario, s) for s in sections)
+        if name in old and old[name][0] == key and rebuilt.isdisjoint(needs):
             produced = old[name][1]
         else:
             produced = piece(scenario, *(values[k] for k in needs))
             before = old[name][1] if name in old else {}
-            changed.update(k for k, v in produced.items() if not _same(before.get(k), v))
+            rebuilt.update(k for k, v in produced.items() if not _same(before.get(k), v))
         values.update(produced)
         keys[name] = (key, produced)
     values.pop("draws")

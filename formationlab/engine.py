@@ -30,6 +30,7 @@ import functools
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -1266,6 +1267,8 @@ def run_engine(
     carry: EngineCarry | None = None,
     ticks: int | None = None,
     advance_carry: bool = False,
+    sums: Any = None,
+    t: np.ndarray | None = None,
 ) -> EngineOutputs:
     """Run the kernel on a batch; inputs are copied, never modified.
 
@@ -1278,6 +1281,10 @@ def run_engine(
     a fresh log, the rows a team did not reach and the inputs of the row it diverged at are
     NaN. ``advance_carry=True`` moves the given carry on in place instead of copying it (a live
     session's carry: its measurement ring can be tens of MB, copied every frame otherwise).
+    ``sums`` (a :class:`~formationlab.summaries.RunningMetrics` of the batch, ``t`` the runs'
+    logged times), for a batch in lanes only (:func:`kernel_for`): the logged rows are added to
+    the runs' metrics inside the kernel (:mod:`formationlab.lane_metrics`), ``log`` is not
+    written.
 
     Examples
     --------
@@ -1308,8 +1315,10 @@ def run_engine(
     from formationlab import lanes, solo  # (they read this module)
 
     kernel = kernel_for(inp, carry)
+    if sums is not None and kernel != "lanes":
+        raise ValueError(f"metrics are summed in the lanes kernel only, not in {kernel!r}")
     if kernel == "lanes":
-        lanes.run_lanes(inp, carry, log, k0, k1, r0)
+        lanes.run_lanes(inp, carry, log, k0, k1, r0, sums=sums, t=t)
     elif kernel == "solo":
         solo.run_solo(inp, carry, log, k0, k1, r0)
     else:

@@ -25,11 +25,22 @@ latency is set to zero) without a trace.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba as nb
 import numpy as np
 
 from formationlab.engine import EngineCarry, EngineInputs, _offset_at, _trigger_met, desired_point
+from formationlab.lane_metrics import (
+    LANE_SCRATCH,
+    input_sums,
+    no_shared,
+    no_sums,
+    shared_sums,
+    state_sums,
+    store_sums,
+    team_sums,
+)
 from formationlab.laws.coupled import coupled_nu
 from formationlab.laws.passivity import passivity_nu
 from formationlab.laws.saturated import saturated_nu
@@ -154,10 +165,14 @@ def _grouped(a: np.ndarray, lanes: np.ndarray) -> np.ndarray:
 
 
 def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k1: int,
-              r0: int) -> None:  # fmt: skip
+              r0: int, sums: Any = None, t: np.ndarray | None = None) -> None:  # fmt: skip
     """Ticks ``k0 ≤ k < k1`` of every team of ``inp`` from ``carry`` (moved on in place, but
     for its tick and step) into ``log`` (the chunk's rows, from global row ``r0``): what the
     general kernel does for such a batch (:func:`lanes_apply`), bit for bit.
+
+    With ``sums`` (a :class:`~formationlab.summaries.RunningMetrics` of the batch's runs, and
+    ``t`` their logged times) the logged rows are added to the runs' metrics instead
+    (:mod:`formationlab.lane_metrics`) and ``log`` is not written.
 
     Examples
     --------
@@ -189,6 +204,12 @@ def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k
     gains = np.ascontiguousarray(np.asarray(inp.law_params, dtype=np.float64)[lanes])
     law_state = _grouped(np.transpose(carry.law_state, (0, 2, 1)), lanes)  # (G, L, N, W)
     fire = np.ascontiguousarray(carry.fire_time)
+    if sums is None:
+        grouped, shared = no_sums(groups), no_shared()
+    else:
+        sums.acc.reserve(-(-k1 // inp.log_every))
+        grouped = tuple(_grouped(a, lanes) for a in team_sums(sums))
+        shared = shared_sums(sums, t)
     nb.set_num_threads(max(1, min(threads, groups)))  # idle threads would spin
     try:
         _run_groups(
@@ -205,9 +226,13 @@ def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k
             np.ascontiguousarray(inp.team_float, dtype=np.float64), float(inp.dt),
             int(inp.steps_per_tick), int(inp.n_ticks), int(inp.log_every), int(k0), int(k1),
             int(carry.step), int(r0), log, carry.recv_h, carry.recv_v, carry.status, fire,
+            grouped, shared,
         )  # fmt: skip
     finally:
         nb.set_num_threads(threads)
+    if sums is not None:
+        mf, _, touching, in_contact, ml, mi = (_team_major(a, n_teams) for a in grouped)
+        store_sums(sums, mf, touching, in_contact, ml, mi, carry.status)
     flat = np.moveaxis(state, -1, 1).reshape(groups * width, size, n)[:n_teams]
     carry.state[:] = np.transpose(flat, (0, 2, 1))
     flat = np.moveaxis(law_state, -1, 1).reshape(groups * width, -1, n)[:n_teams]
@@ -216,31 +241,41 @@ def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k
     carry.fire_time[:] = fire
 
 
+def _team_major(a: np.ndarray, n_teams: int) -> np.ndarray:
+    """:func:`_grouped`'s inverse, for the real lanes (the first ``n_teams`` in order)."""
+    flat = np.moveaxis(a, -1, 1)
+    return flat.reshape(-1, *flat.shape[2:])[:n_teams]
+
+
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def _run_groups(
     state, par, gains, law_state, law_kind, lanes, real, nbr_ptr, nbr_idx, frames, shapes,
     sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks,
-    log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+    log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire, sums, shared,
 ):  # fmt: skip
+    recv = (recv_h, recv_v)
     for g in nb.prange(state.shape[0]):
         st, par_g, gains_g, ls = state[g], par[g], gains[g], law_state[g]
+        # (one argument each: a call of more than 30 cannot be inlined)
+        sums_g = (sums[0][g], sums[1][g], sums[2][g], sums[3][g], sums[4][g], sums[5][g])
+        sums_g = sums_g + shared
         if law_kind == 0:
             _run_coupled(
                 st, par_g, gains_g, ls, lanes[g], real[g], nbr_ptr, nbr_idx, frames, shapes,
                 sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick,
-                n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+                n_ticks, log_every, k0, k1, step0, r0, log, recv, status, fire, sums_g,
             )  # fmt: skip
         elif law_kind == 1:
             _run_passivity(
                 st, par_g, gains_g, ls, lanes[g], real[g], nbr_ptr, nbr_idx, frames, shapes,
                 sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick,
-                n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+                n_ticks, log_every, k0, k1, step0, r0, log, recv, status, fire, sums_g,
             )  # fmt: skip
         else:
             _run_saturated(
                 st, par_g, gains_g, ls, lanes[g], real[g], nbr_ptr, nbr_idx, frames, shapes,
                 sw_int, sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick,
-                n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+                n_ticks, log_every, k0, k1, step0, r0, log, recv, status, fire, sums_g,
             )  # fmt: skip
 
 
@@ -250,12 +285,12 @@ def _run_groups(
 def _run_coupled(
     st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
     sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0, k1,
-    step0, r0, log, recv_h, recv_v, status, fire,
+    step0, r0, log, recv, status, fire, sums,
 ):  # fmt: skip
     _run_group(
         0, st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
         sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0,
-        k1, step0, r0, log, recv_h, recv_v, status, fire,
+        k1, step0, r0, log, recv, status, fire, sums,
     )  # fmt: skip
 
 
@@ -263,12 +298,12 @@ def _run_coupled(
 def _run_passivity(
     st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
     sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0, k1,
-    step0, r0, log, recv_h, recv_v, status, fire,
+    step0, r0, log, recv, status, fire, sums,
 ):  # fmt: skip
     _run_group(
         1, st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
         sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0,
-        k1, step0, r0, log, recv_h, recv_v, status, fire,
+        k1, step0, r0, log, recv, status, fire, sums,
     )  # fmt: skip
 
 
@@ -276,12 +311,12 @@ def _run_passivity(
 def _run_saturated(
     st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
     sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0, k1,
-    step0, r0, log, recv_h, recv_v, status, fire,
+    step0, r0, log, recv, status, fire, sums,
 ):  # fmt: skip
     _run_group(
         2, st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int, sw_float,
         sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every, k0,
-        k1, step0, r0, log, recv_h, recv_v, status, fire,
+        k1, step0, r0, log, recv, status, fire, sums,
     )  # fmt: skip
 
 
@@ -289,11 +324,14 @@ def _run_saturated(
 def _run_group(
     law_kind, st, par, gains, ls, lanes, real, nbr_ptr, nbr_idx, frames, shapes, sw_int,
     sw_float, sw_geom, sw_robots, team_int, team_float, dt, steps_per_tick, n_ticks, log_every,
-    k0, k1, step0, r0, log, recv_h, recv_v, status, fire,
+    k0, k1, step0, r0, log, recv, status, fire, sums,
 ):  # fmt: skip
     """One group of lanes (teams ``lanes``, ``real`` marking those not padding) through the
     ticks under law ``law_kind`` (:data:`_LAWS`), in the general kernel's order of operations
-    (engine._run_team's plain tick).
+    (engine._run_team's plain tick). ``recv`` holds the carry's ``recv_h, recv_v``. With
+    ``sums`` of some size (this group's accumulators, then those all share:
+    :mod:`formationlab.lane_metrics`), every logged tick is added to the runs' metrics rather
+    than to ``log``.
 
     Inlined into one runner per law, ``law_kind`` a constant there.
     """
@@ -326,6 +364,18 @@ def _run_group(
     pos = np.empty((n, 2))
     off1 = np.empty(6)
     held = np.full(width, -2, dtype=np.int64)  # the settled stage each lane's slots hold
+    # the metrics: which lanes add this tick's row (1; 2: the run diverged at it), scratch
+    recv_h, recv_v = recv[0], recv[1]
+    mf, radius, touching, in_contact, ml, mi = sums[0], sums[1], sums[2], sums[3], sums[4], sums[5]
+    shared = sums[6:]
+    summing = mf.shape[1] > 0
+    rowing = np.zeros(width, dtype=np.int8)
+    bad = np.zeros(width, dtype=np.bool_)
+    need = np.zeros(width, dtype=np.bool_)
+    scratch = np.empty(max(n, shared[5].shape[0]))
+    lane_f = np.zeros((LANE_SCRATCH, width))
+    lane_b = np.zeros((2, width), dtype=np.bool_)
+    last_logged = (k1 - 1) // log_every * log_every  # the call's last logged tick
     one_frame = team_int[lanes[0], TI_FRAME]
     for q in range(width):
         b = lanes[q]
@@ -343,6 +393,7 @@ def _run_group(
         t = step * dt
         r = k // log_every - r0
         logging = k % log_every == 0 and 0 <= r < n_rows
+        adding = summing and k % log_every == 0
         any_active = False
         # lane by lane: the frame row, the switches' triggers, the slots, cos/sin of headings
         frame_step = min(step, n_frame_steps)
@@ -426,6 +477,7 @@ def _run_group(
             )  # fmt: skip
         # the log of the state, then the divergence check, lane by lane
         for q in range(width):
+            rowing[q] = 0
             if not active[q]:
                 continue
             b = lanes[q]
@@ -437,14 +489,23 @@ def _run_group(
                         log[b, r, i, LOG_HAND + c] = hand[c, i, q]
                     for c in range(6):
                         log[b, r, i, LOG_DESIRED + c] = ref[c, i, q]
+            if logging or adding:
                 status[b, ST_ROWS] = r0 + r + 1
+                rowing[q] = 1 if adding else 0
             e = math.sqrt(err2[q] / n)
             if not e <= team_float[b, TF_DIVERGENCE]:  # also catches NaN
                 status[b, ST_DIVERGED] = 1.0
                 status[b, ST_DIVERGED_AT] = t
                 active[q] = False
+                rowing[q] = 2 if adding else 0
                 if k > k0:  # (else the carry holds them)
                     _delivered(recv_h, recv_v, b, q, nbr_idx, errors[(k - k0 + 1) % 2])
+        if adding:  # the state's part of the row, before the law moves the state on
+            state_sums(
+                k // log_every, k == last_logged, rowing, lanes, st, hand, ref, err, err2,
+                frames, team_int, frame_step, mf, radius, touching, in_contact, ml, mi, bad,
+                need, scratch, lane_f, lane_b, shared,
+            )  # fmt: skip
         # messages (every one arrives: no loss), Eq. 3, Eq. 2, the held tick
         integrate = k < n_ticks
         for i in range(n):
@@ -503,6 +564,11 @@ def _run_group(
                     st[0, i], st[1, i], st[2, i], st[3, i], st[4, i], par[_M, i], par[_J, i],
                     u[0, i], u[1, i], h, dxy[0], dxy[1], active,
                 )  # fmt: skip
+        if adding:
+            input_sums(
+                k // log_every, k == last_logged, rowing, lanes, u, nu, par[_FMAX], par[_TMAX],
+                mf, ml, mi, bad, shared,
+            )  # fmt: skip
         # the inputs' log, the ticks done
         for q in range(width):
             if not active[q]:

@@ -870,6 +870,68 @@ def _team_rows(
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _series_summary(e, shape, heading, gaps, turn, effort, path, rows, band, threshold, out):
+    """The reductions of :meth:`TeamAccumulator.result` over a run's first ``rows`` (≥ 1)
+    per-row errors, into ``out``: final and max formation error, RMS error, settling row (-1:
+    none), stable distance (``path`` the reference's :func:`reference_distance`), final and
+    max shape error, heading swing after settling, least gap, mean turn integral and summed
+    effort over the robots. Each as the numpy formulas of :func:`team_metrics` give it (NaN
+    skipped by fmax/fmin, NumPy's pairwise sums), bit for bit; one compiled call instead of a
+    dozen NumPy calls a run."""
+    nan = np.nan
+    top = nan
+    count = 0
+    sq = np.empty(rows)
+    for k in range(rows):
+        x = e[k]
+        top = _fmax(top, x)
+        y = x * x
+        sq[k] = 0.0 if y != y else y  # np.nansum: NaN counts as 0
+        count += y == y
+    rms = math.sqrt(_pairwise_sum(sq, rows) / count) if count > 0 else nan
+    settle = -1
+    if e[rows - 1] <= band:  # the first row of the final run within the band
+        settle = 0
+        for k in range(rows - 1, -1, -1):
+            if not e[k] <= band:
+                settle = k + 1
+                break
+    swing = nan
+    for k in range(max(settle, 0), rows):
+        swing = _fmax(swing, heading[k])
+    # stable distance: where the error first crosses the threshold upward after being below
+    below = -1
+    for k in range(rows):
+        if e[k] <= threshold:
+            below = k
+            break
+    stable = 0.0
+    if below >= 0:
+        up = -1
+        for k in range(below, rows):
+            if not e[k] <= threshold:
+                up = k
+                break
+        if up < 0:
+            stable = path[rows - 1]
+        else:
+            # e[up-1] is finite and <= threshold < e[up]: the denominator is > 0
+            frac = (threshold - e[up - 1]) / (e[up] - e[up - 1]) if math.isfinite(e[up]) else 0.0
+            stable = path[up - 1]
+            if frac != 0.0:
+                stable = path[up - 1] + frac * (path[up] - path[up - 1])
+    most_shape = nan
+    least = nan
+    for k in range(rows):
+        most_shape = _fmax(most_shape, shape[k])
+        least = _fmin(least, gaps[k])
+    n = turn.shape[0]
+    out[0], out[1], out[2], out[3], out[4] = e[rows - 1], top, rms, settle, stable
+    out[5], out[6], out[7], out[8] = shape[rows - 1], most_shape, swing, least
+    out[9], out[10] = _pairwise_sum(turn, n) / n, _pairwise_sum(effort, n)
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _clearance_kernel(clearance, touching):
     """Smallest clearance (NaN if none is finite) and world contact events (clearance < 0) of
     some rows; ``touching`` (per robot, in contact at the row before) is carried from rows to
@@ -1240,38 +1302,41 @@ class TeamAccumulator:
         per-row gaps and collision events when the pairs were scanned otherwise (a KD-tree)."""
         b, rows = team, int(self.rows[team])
         t, frame = t[:rows], frame[:rows]
-        e, shape, heading = self.e[b, :rows], self.shape[b, :rows], self.heading[b, :rows]
-        gaps, collisions = self.gaps[b, :rows], int(self.counts[b, 1])
+        collisions = int(self.counts[b, 1])
+        gaps = self.gaps[b]
         if separations is not None:
-            gaps, collisions = separations[0], int(separations[1])
+            gaps, collisions = np.ascontiguousarray(separations[0], float), int(separations[1])
         first_bad = int(self.counts[b, 0])
-        settle = int(_settle_index((e <= band)[:, None])[0])
-        swing = _nanmax(heading[max(settle, 0) :])
         nonfinite = first_bad >= 0 or has_nonfinite(t)
         if diverged_at is None and nonfinite:
             diverged_at = float(t[first_bad]) if first_bad >= 0 else None
-        with np.errstate(over="ignore", invalid="ignore"):
-            rms = float(np.sqrt(_nanmean(e * e)))
         path = reference_distance(t, frame) if path is None else path[:rows]
+        got = np.empty(11)
+        _series_summary(
+            self.e[b], self.shape[b], self.heading[b], gaps, self.turn[b], self.effort[b],
+            np.ascontiguousarray(path, float), rows, float(band),
+            _check_level("threshold", threshold), got,
+        )  # fmt: skip
+        settle = int(got[3])
         some_edges = self.edges.size > 0
         world = bool(self.world[b])
         return {
-            "final_error_m": float(e[-1]),
-            "max_error_m": float(_nanmax(e)),
-            "rms_error_m": rms,
+            "final_error_m": float(got[0]),
+            "max_error_m": float(got[1]),
+            "rms_error_m": float(got[2]),
             "settling_time_s": None if settle < 0 else float(t[settle]),
-            "stable_distance_m": _stable_distance(path, e, threshold),
+            "stable_distance_m": float(got[4]),
             "path_length_m": float(path[-1]),
             "diverged": bool(diverged) or nonfinite,
             "diverged_at_s": None if diverged_at is None else float(diverged_at),
-            "final_shape_error_m": _none_if_nan(float(shape[-1])) if some_edges else None,
-            "max_shape_error_m": _none_if_nan(float(_nanmax(shape))) if some_edges else None,
-            "heading_swing_rad": float(swing),
-            "turn_accel_integral_rad_per_s": float(np.mean(self.turn[b])),
-            "control_effort": float(np.sum(self.effort[b])),
+            "final_shape_error_m": _none_if_nan(float(got[5])) if some_edges else None,
+            "max_shape_error_m": _none_if_nan(float(got[6])) if some_edges else None,
+            "heading_swing_rad": float(got[7]),
+            "turn_accel_integral_rad_per_s": float(got[9]),
+            "control_effort": float(got[10]),
             "peak_force_N": float(self.peaks[b, 0]),
             "peak_torque_Nm": float(self.peaks[b, 1]),
-            "min_separation_m": _none_if_nan(float(_nanmin(gaps))),
+            "min_separation_m": _none_if_nan(float(got[8])),
             "collisions": collisions,
             "min_clearance_m": _none_if_nan(float(self.lowest_clearance[b])) if world else None,
             "world_collisions": int(self.world_collisions[b]) if world else 0,

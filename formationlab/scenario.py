@@ -472,17 +472,20 @@ class Scenario(_Strict):
 
     _compiled: Any = PrivateAttr(None)
 
-    def compile(self, previous: CompiledScenario | None = None) -> CompiledScenario:
+    def compile(
+        self, previous: CompiledScenario | None = None, changed: frozenset[str] | None = None
+    ) -> CompiledScenario:
         """The scenario compiled once (:mod:`formationlab.compiled`); cached on the scenario.
 
         ``previous``, the compiled form of a related scenario, lends every piece whose inputs
-        are unchanged. Raises :class:`ScenarioError` if the scenario does not compile.
+        are unchanged (``changed``: the only sections that may differ from its scenario, if
+        known). Raises :class:`ScenarioError` if the scenario does not compile.
         """
         if self._compiled is None:
             from formationlab.compiled import compile_scenario
 
             try:
-                self._compiled = compile_scenario(self, previous)
+                self._compiled = compile_scenario(self, previous, changed)
             except ScenarioError:
                 raise
             except ConfigError as exc:
@@ -564,7 +567,7 @@ class Scenario(_Strict):
             raise ConfigError("seed", seed, "an integer ≥ 0")
         copy = self.model_copy(update={"seed": int(seed)})
         copy._compiled = None
-        copy.compile(self._compiled)
+        copy.compile(self._compiled, changed=frozenset({"seed"}))
         return copy
 
 

@@ -23,15 +23,14 @@ import numba as nb
 import numpy as np
 
 from formationlab.compiled import CompiledScenario
-from formationlab.engine import log_rows, run_engine, start_carry
+from formationlab.engine import kernel_for, log_rows, run_engine, start_carry
 from formationlab.errors import ConfigError
+from formationlab.lane_metrics import disc_clearance
 from formationlab.layout import FRAME_COLUMNS, LOG_BODY, N_LOG, TI_FRAME
 from formationlab.metrics import (
     DENSE_MAX_ROBOTS,
     TeamAccumulator,
-    _fmin,
     _team_rows,
-    formation_error,
     reference_distance,
 )
 from formationlab.result import saturated_rows
@@ -42,7 +41,7 @@ from formationlab.simulation import (
     simulate_batch,
     to_scenario,
 )
-from formationlab.world import geometry_arrays, point_distance
+from formationlab.world import geometry_arrays
 
 __all__ = ["CHUNK_ROBOT_ROWS", "RunSummary", "RunningMetrics", "summarize_batch"]
 
@@ -153,15 +152,21 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
     for f, frame in frames.items():
         psi[f] = frame[:, _PSI]
     running = RunningMetrics(teams, total_rows)
-    ends = np.full((n_teams, 2, n, N_LOG), np.nan)  # the first and the last row logged
 
     carry = start_carry(inputs)
     end = inputs.n_ticks + 1
-    if chunk_rows is None:
-        chunk_rows = max(1, CHUNK_ROBOT_ROWS // (n_teams * n))
+    # teams side by side in lanes add their rows to the metrics in the kernel: no log
+    in_lanes = kernel_for(inputs, carry) == "lanes"
+    if chunk_rows is None:  # with no log, the lanes run the whole run in one call
+        chunk_rows = total_rows if in_lanes else max(1, CHUNK_ROBOT_ROWS // (n_teams * n))
     ticks = chunk_rows * g.log_every  # a chunk starts on a logged tick
-    buffer = np.empty((n_teams, min(chunk_rows, total_rows), n, N_LOG))
+    rows = 0 if in_lanes else min(chunk_rows, total_rows)
+    buffer = np.empty((n_teams, rows, n, N_LOG))
     while carry.tick < end:
+        if in_lanes:
+            out = run_engine(inputs, buffer, carry=carry, ticks=ticks, advance_carry=True,
+                             sums=running, t=t)  # fmt: skip
+            continue
         r0, r1 = log_rows(carry.tick, min(end, carry.tick + ticks), g.log_every)
         if r1 - r0 != buffer.shape[1]:  # the last chunk (the kernel takes whole arrays)
             buffer = np.empty((n_teams, r1 - r0, n, N_LOG))
@@ -169,10 +174,9 @@ def _summarize_group(teams: list[CompiledScenario], chunk_rows: int | None) -> l
         # a team that diverged stopped logging
         valid = np.clip(np.minimum(r1, out.rows) - r0, 0, r1 - r0).astype(np.int64)
         running.add(buffer, valid, r0, t, psi, frame_of)
-        if r0 == 0:
-            ends[:, 0] = buffer[:, 0]
-    ends[:, 1] = running.acc.last
-    errors = formation_error(ends.reshape(-1, n, N_LOG)).reshape(n_teams, 2)
+    # the formation error at the first and the last row logged
+    last = np.maximum(running.acc.rows - 1, 0)
+    errors = np.stack([running.acc.e[:, 0], running.acc.e[np.arange(n_teams), last]], 1)
 
     summaries: list[Any] = []
     for b, team in enumerate(teams):
@@ -241,6 +245,23 @@ class RunningMetrics:
         model = self.teams[0].model
         self.on_limit = np.zeros(len(self.teams), dtype=np.int64)  # robot-rows on a limit
         self.saturation = None if model.saturation is None else _Saturation(model, self.teams)
+        # each run's least gap between two robots in its first _gap_rows rows (lane_metrics)
+        self._least_gap = np.full(len(self.teams), np.nan)
+        self._gap_rows = np.zeros(len(self.teams), dtype=np.int64)
+
+    def least_gap(self) -> np.ndarray:
+        """Each run's least gap between two robots in the rows read (NaN: none yet)."""
+        a = self.acc
+        for b in np.flatnonzero(a.rows > self._gap_rows):
+            more = np.fmin.reduce(a.gaps[b, self._gap_rows[b] : a.rows[b]])
+            self._least_gap[b] = np.fmin(self._least_gap[b], more)
+        self._gap_rows = a.rows.copy()
+        return self._least_gap.copy()
+
+    def keep_least_gap(self, least: np.ndarray) -> None:
+        """The runs' least gaps in the rows read, as summed in the lanes' kernel."""
+        self._least_gap[:] = least
+        self._gap_rows = self.acc.rows.copy()
 
     def add(self, buffer: np.ndarray, valid: np.ndarray, r0: int, t: np.ndarray,
             psi: np.ndarray, frame_of: np.ndarray,
@@ -380,30 +401,17 @@ def _accumulate_team(
         return
     seg = segments[segment_ptr[w] : segment_ptr[w + 1]]
     ptr = ring_ptr[ringset_ptr[w] : ringset_ptr[w + 1] + 1]
-    x0, x1, y0, y1 = box[w, 0], box[w, 1], box[w, 2], box[w, 3]
     best = lowest[b]
     events = 0
     touch_before = in_contact[b]
     for j in range(rows):
         for i in range(log.shape[1]):
-            x, y, r = log[j, i, LOG_X], log[j, i, LOG_Y], radius[b, i]
-            # A disc farther from the world's bounding box than the least clearance so far
-            # (and than touching) changes neither: its exact clearance, at least that far
-            # (to rounding: the margin), is not computed. Most rows of a run are far.
-            dx = max(x0 - x, x - x1, 0.0)
-            dy = max(y0 - y, y - y1, 0.0)
-            if best == best:  # a least clearance to beat (not NaN)
-                reach = max(best, 0.0) + r
-                if reach >= 0.0 and (dx * dx + dy * dy) * (1.0 - 1e-9) > reach * reach:
-                    touch_before[i] = False
-                    continue
-            c = point_distance(x, y, seg, ring_xy, ptr)
-            c -= r
-            best = _fmin(best, c)
-            touch = c < 0.0
-            if touch and not touch_before[i]:
-                events += 1
+            best, touch, starts = disc_clearance(
+                log[j, i, LOG_X], log[j, i, LOG_Y], radius[b, i], box[w], best,
+                touch_before[i], seg, ring_xy, ptr,
+            )  # fmt: skip
             touch_before[i] = touch
+            events += starts
     lowest[b] = best
     world_events[b] += events
 

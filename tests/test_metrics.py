@@ -638,3 +638,29 @@ def test_dense_scan_equals_the_numpy_pair_gaps(n, rows, spread, seed):
     want_gap, want_events = _ref_scan_dense(p, radius)
     np.testing.assert_array_equal(got_gap, want_gap)
     assert got_events == want_events
+
+
+@pytest.mark.parametrize("rows", [1, 2, 7, 128, 129, 1000, 5003])
+def test_the_compiled_series_reductions_are_the_numpy_formulas(rows):
+    """TeamAccumulator.result reduces a run's per-row series in one compiled call: the same
+    bits as the NumPy formulas of team_metrics, NaN and inf included (a diverged run), and
+    over lengths that take NumPy's pairwise sum through its blocks and its recursion."""
+    rng = np.random.default_rng(rows)
+    e = np.abs(rng.normal(size=rows)) * rng.choice([0.01, 1.0, 30.0], size=rows)
+    e[rng.random(rows) < 0.05] = np.nan
+    if rows > 10:
+        e[-3:] = 0.01  # settles in the band
+        e[rows // 2] = np.inf
+    shape, heading, gaps = (rng.normal(size=rows) for _ in range(3))
+    shape[rng.random(rows) < 0.1] = np.nan
+    path = np.cumsum(rng.random(rows))
+    turn, effort = rng.random(5), rng.random(5)
+    got = np.empty(11)
+    M._series_summary(e, shape, heading, gaps, turn, effort, path, rows, 0.05, 1.0, got)
+    with np.errstate(over="ignore", invalid="ignore"):
+        rms = float(np.sqrt(M._nanmean(e * e)))
+    settle = int(M._settle_index((e <= 0.05)[:, None])[0])
+    want = [e[-1], M._nanmax(e), rms, settle, M._stable_distance(path, e, 1.0), shape[-1],
+            M._nanmax(shape), M._nanmax(heading[max(settle, 0):]), M._nanmin(gaps),
+            np.mean(turn), np.sum(effort)]  # fmt: skip
+    assert np.array_equal(got, np.array(want, dtype=float), equal_nan=True)

@@ -12,7 +12,8 @@ import formationlab as fl
 from formationlab.catalogue import scenario_names
 from formationlab.errors import ConfigError
 from formationlab.metrics import TeamAccumulator, formation_error, team_metrics
-from formationlab.simulation import TeamRun, simulate_batch
+from formationlab.engine import kernel_for, start_carry
+from formationlab.simulation import TeamRun, engine_inputs, prepare, simulate_batch
 from formationlab.summaries import RunSummary, summarize_batch
 
 
@@ -127,3 +128,64 @@ def test_with_seed_is_with_overrides_of_the_seed():
     for bad in (-1, 1.5, "3", True):
         with pytest.raises(ConfigError, match="seed"):
             sc.with_seed(bad)
+
+
+# ---------------------------------------------------------------- teams side by side in lanes
+
+
+def _in_lanes(scenarios) -> bool:
+    """Whether the batch runs in lanes (formationlab.lanes), where the kernel sums the
+    metrics itself (formationlab.lane_metrics)."""
+    inputs = engine_inputs([prepare(sc) for sc in scenarios])
+    return kernel_for(inputs, start_carry(inputs)) == "lanes"
+
+
+def _seeds(sc, k=9):
+    # nine teams: a group of 16 lanes with seven padding lanes
+    return [sc.with_seed(sc.seed + s) for s in range(k)]
+
+
+@pytest.mark.parametrize("law", ["coupled", "passivity", "saturated"])
+def test_teams_in_lanes_sum_their_metrics_as_their_whole_logs(law):
+    sc = fl.get_scenario("door-crossing").with_overrides({"law": {"name": law}})
+    teams = _seeds(sc.with_overrides({"integration.duration": 30.0}))
+    assert _in_lanes(teams)
+    summaries = _check(teams, chunks=(1, 13, None))
+    assert all(isinstance(s, RunSummary) for s in summaries)
+    assert all(s.metrics["min_clearance_m"] is not None for s in summaries)
+
+
+@pytest.mark.parametrize("name", [n for n in scenario_names() if n != "large-team"])
+def test_every_catalogue_scenario_in_lanes_sums_as_its_whole_log(name):
+    sc = fl.get_scenario(name)
+    teams = _seeds(sc.with_overrides({"integration.duration": min(sc.integration.duration, 4.0)}))
+    summaries = _check(teams, chunks=(13, None))
+    assert all(isinstance(s, RunSummary) for s in summaries)
+
+
+def test_a_team_in_lanes_that_diverges_stops_its_sums_and_not_the_others():
+    sc = fl.get_scenario("line-forward").with_overrides({"integration.duration": 8.0})
+    teams = _seeds(sc)
+    teams[4] = teams[4].with_overrides({"law.kf": 400.0, "integration.control_period": 0.2})
+    assert _in_lanes(teams)
+    summaries = _check(teams, chunks=(3, None))
+    assert [s.diverged for s in summaries] == [k == 4 for k in range(9)]
+
+
+def test_contacts_limits_and_a_large_team_in_lanes():
+    sc = fl.get_scenario("door-crossing")
+    narrow = sc.with_overrides({"world.walls.1.doors.1.width": 1.0, "plan": []})
+    tight = sc.with_overrides({"limits.force": 2.0, "limits.torque": 0.5})
+    teams = [sc, narrow, tight, *_seeds(sc, 6)]
+    assert _in_lanes(teams)
+    summaries = _check(teams, chunks=(777, None))
+    assert summaries[1].metrics["world_collisions"] > 0 == summaries[0].metrics["world_collisions"]
+    assert summaries[2].metrics["saturated_fraction"] > 0.0 == summaries[0].metrics["saturated_fraction"]
+    # twelve robots on a ring of twelve edges: the pairwise sums of NumPy over eight terms
+    twelve = fl.get_scenario("line-forward").with_overrides(
+        {"robots": [{"radius": 0.3}] * 12, "integration.duration": 3.0, "formation.spacing": 0.7}
+    )
+    teams = _seeds(twelve)
+    assert _in_lanes(teams)
+    summaries = _check(teams, chunks=(11, None))
+    assert sum(s.metrics["collisions"] for s in summaries) > 0
