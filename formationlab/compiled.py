@@ -718,16 +718,15 @@ def compile_scenario(
     >>> again.frame is c.frame  # the motion did not change: its frame table is reused
     True
     """
+    if previous is not None and changed is not None:
+        return _rebuild(scenario, previous, changed)
     values: dict[str, Any] = {}
     keys: dict[str, Any] = {}
     rebuilt: set[str] = set()  # results that differ from previous's
     old = previous.keys if previous is not None else {}
     for piece, sections, needs in _PIECES:
         name = piece.__name__
-        if changed is not None and name in old and changed.isdisjoint(sections):
-            key = old[name][0]  # its sections are previous's, unchanged
-        else:
-            key = tuple(_section(scenario, s) for s in sections)
+        key = tuple(_section(scenario, s) for s in sections)
         if name in old and old[name][0] == key and rebuilt.isdisjoint(needs):
             produced = old[name][1]
         else:
@@ -736,6 +735,28 @@ def compile_scenario(
             rebuilt.update(k for k, v in produced.items() if not _same(before.get(k), v))
         values.update(produced)
         keys[name] = (key, produced)
+    values.pop("draws")
+    values.pop("grid")
+    return CompiledScenario(scenario=scenario, keys=keys, **values)
+
+
+def _rebuild(scenario: Scenario, previous: CompiledScenario, changed: frozenset[str]):
+    """:func:`compile_scenario` when only the sections ``changed`` differ from
+    ``previous``'s scenario: the pieces that read them, and those that read what those make,
+    are rebuilt; nothing else is looked at (a sweep compiles each seed of a setting so, in a
+    fraction of the general path's time)."""
+    values: dict[str, Any] = {}
+    for _key, produced in previous.keys.values():
+        values.update(produced)
+    keys = dict(previous.keys)
+    rebuilt: set[str] = set()
+    for piece, sections, needs in _PIECES:
+        if changed.isdisjoint(sections) and rebuilt.isdisjoint(needs):
+            continue
+        produced = piece(scenario, *(values[k] for k in needs))
+        keys[piece.__name__] = (tuple(_section(scenario, s) for s in sections), produced)
+        values.update(produced)
+        rebuilt.update(produced)
     values.pop("draws")
     values.pop("grid")
     return CompiledScenario(scenario=scenario, keys=keys, **values)

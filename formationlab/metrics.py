@@ -879,15 +879,17 @@ def _series_summary(e, shape, heading, gaps, turn, effort, path, rows, band, thr
     skipped by fmax/fmin, NumPy's pairwise sums), bit for bit; one compiled call instead of a
     dozen NumPy calls a run."""
     nan = np.nan
-    top = nan
+    top = most_shape = least = nan
     count = 0
     sq = np.empty(rows)
-    for k in range(rows):
+    for k in range(rows):  # one pass for every reduction over all the rows
         x = e[k]
         top = _fmax(top, x)
         y = x * x
         sq[k] = 0.0 if y != y else y  # np.nansum: NaN counts as 0
         count += y == y
+        most_shape = _fmax(most_shape, shape[k])
+        least = _fmin(least, gaps[k])
     rms = math.sqrt(_pairwise_sum(sq, rows) / count) if count > 0 else nan
     settle = -1
     if e[rows - 1] <= band:  # the first row of the final run within the band
@@ -920,11 +922,6 @@ def _series_summary(e, shape, heading, gaps, turn, effort, path, rows, band, thr
             stable = path[up - 1]
             if frac != 0.0:
                 stable = path[up - 1] + frac * (path[up] - path[up - 1])
-    most_shape = nan
-    least = nan
-    for k in range(rows):
-        most_shape = _fmax(most_shape, shape[k])
-        least = _fmin(least, gaps[k])
     n = turn.shape[0]
     out[0], out[1], out[2], out[3], out[4] = e[rows - 1], top, rms, settle, stable
     out[5], out[6], out[7], out[8] = shape[rows - 1], most_shape, swing, least

@@ -16,6 +16,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -204,6 +205,16 @@ class WorldGeometry:
     def empty(self) -> bool:
         return len(self.segments) == 0
 
+    @functools.cached_property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`geometry_arrays`, made once (a sweep checks every seed's start against
+        the world). Not to be written to: every query of this geometry reads them."""
+        rings = self.polygons
+        ring_ptr = np.cumsum([0, *(len(r) for r in rings)]).astype(np.int64)
+        ring_xy = np.ascontiguousarray(np.concatenate([*rings, np.empty((0, 2))]), dtype=float)
+        segments = np.ascontiguousarray(self.segments, dtype=float).reshape(-1, 4)
+        return segments, ring_xy, ring_ptr
+
     def feature(self, name: str, field_name: str) -> Feature:
         if name not in self.features:
             from formationlab.errors import UnknownNameError
@@ -363,11 +374,7 @@ def geometry_arrays(geometry: WorldGeometry) -> tuple[np.ndarray, np.ndarray, np
     >>> segments.shape, ring_xy.shape, ring_ptr.tolist()
     ((4, 4), (4, 2), [0, 4])
     """
-    rings = geometry.polygons
-    ring_ptr = np.cumsum([0, *(len(r) for r in rings)]).astype(np.int64)
-    ring_xy = np.ascontiguousarray(np.concatenate([*rings, np.empty((0, 2))]), dtype=float)
-    segments = np.ascontiguousarray(geometry.segments, dtype=float).reshape(-1, 4)
-    return segments, ring_xy, ring_ptr
+    return geometry.arrays
 
 
 @nb.njit(cache=True, error_model="numpy")

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 import formationlab as fl
+from formationlab.catalogue import get_scenario, scenario_names
 from formationlab.compiled import CompiledScenario, compile_scenario
 from formationlab.scenario import ScenarioError, parse_scenario
 from formationlab.simulation import engine_inputs
@@ -233,3 +234,36 @@ def test_a_large_team_compiles_without_pairwise_arrays():
     with pytest.raises(ScenarioError, match=r"robots 1 and 2 sit 0\.5 m apart"):
         parse_scenario({"robots": {"count": 30_000}, "formation": {"spacing": 0.5},
                         "integration": {"duration": 0.05}})  # fmt: skip
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_a_seed_recompiled_alone_is_the_whole_compilation(name):
+    """``with_seed`` rebuilds only the pieces the seed reaches (compiled._rebuild): every
+    compiled field is the one a compilation from scratch of the same scenario gives."""
+    base = get_scenario(name)
+    fast = base.with_seed(base.seed + 17).compile()
+    whole = compile_scenario(base.with_overrides({"seed": base.seed + 17}))
+    for f in dataclasses.fields(fast):
+        if f.name not in ("scenario", "keys", "segments"):
+            assert _deep_equal(getattr(fast, f.name), getattr(whole, f.name)), f.name
+    assert fast.keys.keys() == whole.keys.keys()
+    assert not np.array_equal(fast.state0, base.compile().state0) or base.initial.states
+
+
+def _deep_equal(a, b) -> bool:
+    """Equal values, arrays compared element by element, through tuples, dicts, dataclasses
+    (their fields) and other objects (their attributes)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+    if isinstance(a, tuple | list):
+        return len(a) == len(b) and all(_deep_equal(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_deep_equal(a[k], b[k]) for k in a)
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        return type(a) is type(b) and all(
+            _deep_equal(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a)
+        )
+    if a is b or a == b:
+        return True
+    # an object without value equality (a compiled motion): its attributes
+    return type(a) is type(b) and hasattr(a, "__dict__") and _deep_equal(vars(a), vars(b))
