@@ -1,7 +1,10 @@
 """Run summaries without the log: what a sweep keeps of each run, accumulated while it runs.
 
 A sweep's row needs a run's team metrics, its first and last logged rows and its flags, never
-its log. :func:`summarize_batch` runs a batch through the kernel in time chunks of about
+its log. A batch whose teams run side by side in lanes (:mod:`formationlab.lanes`, the common
+sweep) runs whole in one kernel call that adds every logged tick to the runs' accumulators
+itself (:mod:`formationlab.lane_metrics`): no log is written. Any other batch
+:func:`summarize_batch` runs through the kernel in time chunks of about
 :data:`CHUNK_ROBOT_ROWS` logged robot-rows into one buffer it reuses, and after each chunk
 hands every team's rows to its accumulators (:class:`~formationlab.metrics.TeamAccumulator`,
 with the clearances to the world and the actuator saturation), teams in parallel. A shard of
