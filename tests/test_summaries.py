@@ -10,9 +10,9 @@ import pytest
 
 import formationlab as fl
 from formationlab.catalogue import scenario_names
+from formationlab.engine import kernel_for, start_carry
 from formationlab.errors import ConfigError
 from formationlab.metrics import TeamAccumulator, formation_error, team_metrics
-from formationlab.engine import kernel_for, start_carry
 from formationlab.simulation import TeamRun, engine_inputs, prepare, simulate_batch
 from formationlab.summaries import RunSummary, summarize_batch
 
@@ -179,8 +179,9 @@ def test_contacts_limits_and_a_large_team_in_lanes():
     teams = [sc, narrow, tight, *_seeds(sc, 6)]
     assert _in_lanes(teams)
     summaries = _check(teams, chunks=(777, None))
-    assert summaries[1].metrics["world_collisions"] > 0 == summaries[0].metrics["world_collisions"]
-    assert summaries[2].metrics["saturated_fraction"] > 0.0 == summaries[0].metrics["saturated_fraction"]
+    plain, wall, limited = (summaries[k].metrics for k in range(3))
+    assert wall["world_collisions"] > 0 == plain["world_collisions"]
+    assert limited["saturated_fraction"] > 0.0 == plain["saturated_fraction"]
     # twelve robots on a ring of twelve edges: the pairwise sums of NumPy over eight terms
     twelve = fl.get_scenario("line-forward").with_overrides(
         {"robots": [{"radius": 0.3}] * 12, "integration.duration": 3.0, "formation.spacing": 0.7}
