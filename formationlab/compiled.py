@@ -754,7 +754,11 @@ def _rebuild(scenario: Scenario, previous: CompiledScenario, changed: frozenset[
         if changed.isdisjoint(sections) and rebuilt.isdisjoint(needs):
             continue
         produced = piece(scenario, *(values[k] for k in needs))
-        keys[piece.__name__] = (tuple(_section(scenario, s) for s in sections), produced)
+        name = piece.__name__
+        key = keys[name][0] if name in keys and changed.isdisjoint(sections) else None
+        if key is None:  # (a piece rebuilt for what it reads has previous's sections)
+            key = tuple(_section(scenario, s) for s in sections)
+        keys[name] = (key, produced)
         values.update(produced)
         rebuilt.update(produced)
     values.pop("draws")
