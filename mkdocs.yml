@@ -183,6 +183,7 @@ nav:
           - formationlab.compare: api/formationlab.compare.md
           - formationlab.sweep: api/formationlab.sweep.md
           - formationlab.summaries: api/formationlab.summaries.md
+          - formationlab.lane_metrics: api/formationlab.lane_metrics.md
       - Analysis:
           - formationlab.analysis: api/formationlab.analysis.md
           - formationlab.analysis.stability: api/formationlab.analysis.stability.md

@@ -61,7 +61,20 @@ def team_sums(running: Any) -> tuple[np.ndarray, ...]:
     """The accumulators of ``running`` (a :class:`~formationlab.summaries.RunningMetrics`)
     that the lanes hold per lane, team-major: ``mf (B, 5, N)`` per-robot floats, ``radius (B,
     N)``, ``touching (B, pairs)`` and ``in_contact (B, N)`` flags, ``ml (B, 4)`` per-run floats,
-    ``mi (B, 4)`` per-run counts (the names above)."""
+    ``mi (B, 4)`` per-run counts (the names above).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import prepare
+    >>> from formationlab.summaries import RunningMetrics
+    >>> teams = [prepare(fl.get_scenario("line-forward").with_seed(s)) for s in range(8)]
+    >>> running = RunningMetrics(teams, rows=10)
+    >>> [a.shape for a in team_sums(running)]  # 8 runs of 5 robots, 10 pairs
+    [(8, 5, 5), (8, 5), (8, 10), (8, 5), (8, 4), (8, 4)]
+    >>> bool(np.isnan(team_sums(running)[0][:, 2]).all())  # no row before the first
+    True
+    """
     a = running.acc
     started = (a.rows > 0)[:, None]
     mf = np.empty((len(a.rows), 5, running.n))
@@ -78,7 +91,18 @@ def team_sums(running: Any) -> tuple[np.ndarray, ...]:
 def shared_sums(running: Any, t: np.ndarray) -> tuple[Any, ...]:
     """What every lane group reads or writes team by team: the per-row outputs ``e, shape,
     heading, gaps (B, rows)`` and the last row ``last (B, N, 19)`` of the accumulators, the
-    topology's ``edges``, the runs' logged times ``t`` and the worlds (``summaries._Worlds``)."""
+    topology's ``edges``, the runs' logged times ``t`` and the worlds (``summaries._Worlds``).
+
+    Examples
+    --------
+    >>> import formationlab as fl
+    >>> from formationlab.simulation import prepare
+    >>> from formationlab.summaries import RunningMetrics
+    >>> running = RunningMetrics([prepare(fl.get_scenario("door-crossing"))], rows=4)
+    >>> shared = shared_sums(running, np.arange(4) * 0.01)
+    >>> len(shared), shared[0] is running.acc.e, shared[5].tolist()  # the ring's edges
+    (14, True, [[0, 1], [0, 4], [1, 2], [2, 3], [3, 4]])
+    """
     a, w = running.acc, running.world
     t = np.ascontiguousarray(t, dtype=np.float64)
     edges = np.array(a.edges, dtype=np.int64)  # writable: one compiled kernel, with or without
@@ -89,7 +113,24 @@ def shared_sums(running: Any, t: np.ndarray) -> tuple[Any, ...]:
 def store_sums(running: Any, mf: np.ndarray, touching: np.ndarray, in_contact: np.ndarray,
                ml: np.ndarray, mi: np.ndarray, status: np.ndarray) -> None:  # fmt: skip
     """Write back what :func:`team_sums` gave, summed by the kernel (team-major again), with
-    the rows read: those the engine's ``status`` says were logged."""
+    the rows read: those the engine's ``status`` says were logged.
+
+    Examples
+    --------
+    What the lanes' kernel does after summing (here nothing was summed: the same values
+    back, and 3 rows read):
+
+    >>> import formationlab as fl
+    >>> from formationlab.layout import ST_ROWS
+    >>> from formationlab.simulation import prepare
+    >>> from formationlab.summaries import RunningMetrics
+    >>> running = RunningMetrics([prepare(fl.get_scenario("line-forward"))], rows=4)
+    >>> mf, _, touching, in_contact, ml, mi = team_sums(running)
+    >>> status = np.zeros((1, 4)); status[0, ST_ROWS] = 3
+    >>> store_sums(running, mf, touching, in_contact, ml, mi, status)
+    >>> running.acc.rows.tolist(), running.acc.turn.tolist()
+    ([3], [[0.0, 0.0, 0.0, 0.0, 0.0]])
+    """
     a = running.acc
     a.turn[:] = mf[:, _TURN]
     a.effort[:] = mf[:, _EFFORT]
@@ -107,7 +148,13 @@ def store_sums(running: Any, mf: np.ndarray, touching: np.ndarray, in_contact: n
 
 def no_sums(groups: int) -> tuple[np.ndarray, ...]:
     """Grouped accumulators of no size, for a kernel call that sums nothing (the types of
-    :func:`team_sums` grouped, so that the kernel is compiled once)."""
+    :func:`team_sums` grouped, so that the kernel is compiled once).
+
+    Examples
+    --------
+    >>> [a.shape for a in no_sums(2)]
+    [(2, 5, 0, 0), (2, 0, 0), (2, 0, 0), (2, 0, 0), (2, 4, 0), (2, 4, 0)]
+    """
     return (np.empty((groups, 5, 0, 0)), np.empty((groups, 0, 0)),
             np.empty((groups, 0, 0), dtype=np.bool_), np.empty((groups, 0, 0), dtype=np.bool_),
             np.empty((groups, 4, 0)), np.empty((groups, 4, 0), dtype=np.int64))  # fmt: skip
@@ -128,7 +175,24 @@ def disc_clearance(x, y, r, box, best, was_touching, segments, ring_xy, ring_ptr
     the world and whether that contact starts here. A disc farther from the world's bounding
     box ``(x0, x1, y0, y1)`` than ``best`` (and than touching) changes neither: its exact
     clearance, at least that far (to rounding: the margin), is not computed. Most rows of a
-    run are far."""
+    run are far.
+
+    Examples
+    --------
+    A 2 m box at the origin, a disc of 0.5 m at 3 m from its centre (2 m from its side):
+
+    >>> from formationlab.world import World, compile_world, geometry_arrays
+    >>> world = World.model_validate({"obstacles": [{"name": "b", "center": [0, 0],
+    ...                                              "size": [2, 2]}]})
+    >>> seg, xy, ptr = geometry_arrays(compile_world(world))
+    >>> box = np.array([-1.0, 1.0, -1.0, 1.0])
+    >>> disc_clearance(3.0, 0.0, 0.5, box, np.nan, False, seg, xy, ptr)
+    (1.5, False, False)
+    >>> disc_clearance(3.0, 0.0, 0.5, box, 0.2, False, seg, xy, ptr)  # farther than 0.2 m
+    (0.2, False, False)
+    >>> disc_clearance(1.2, 0.0, 0.5, box, 0.2, False, seg, xy, ptr)  # touching: it starts
+    (-0.30000000000000004, True, True)
+    """
     dx = max(box[0] - x, x - box[1], 0.0)
     dy = max(box[2] - y, y - box[3], 0.0)
     if best == best:  # a least clearance to beat (not NaN)
