@@ -47,7 +47,7 @@ from formationlab.layout import (
 from formationlab.metrics import _fmax, _fmin, _pairwise_sum, _remainder
 from formationlab.world import point_distance
 
-__all__ = ["disc_clearance", "no_sums", "shared_sums", "store_sums", "team_sums"]
+__all__ = ["beyond_box", "disc_clearance", "no_sums", "shared_sums", "store_sums", "team_sums"]
 
 # the per-robot float sums (mf): turn integral, effort, and the previous logged row's turn
 # rate, force and torque (NaN before the run's first row)
@@ -169,6 +169,24 @@ def no_shared() -> tuple[Any, ...]:
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def beyond_box(x, y, r, x0, x1, y0, y1, best):
+    """Whether a disc is farther from a world's bounding box ``(x0, x1, y0, y1)`` than the
+    least clearance ``best`` so far (NaN: none, then never) and than touching, with a margin
+    for rounding: its clearance cannot lower ``best`` nor be a contact.
+
+    Examples
+    --------
+    >>> beyond_box(5.0, 0.0, 0.5, -1.0, 1.0, -1.0, 1.0, 1.0), beyond_box(2.0, 0.0, 0.5, -1.0,
+    ...                                                                   1.0, -1.0, 1.0, 1.0)
+    (True, False)
+    """
+    dx = max(x0 - x, x - x1, 0.0)
+    dy = max(y0 - y, y - y1, 0.0)
+    reach = max(best, 0.0) + r
+    return best == best and reach >= 0.0 and (dx * dx + dy * dy) * (1.0 - 1e-9) > reach * reach
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def disc_clearance(x, y, r, box, best, was_touching, segments, ring_xy, ring_ptr):
     """One disc's clearance to a world, for the least clearance ``best`` so far (NaN: none)
     and the contact rule of the metrics: returns the least clearance, whether the disc touches
@@ -193,12 +211,8 @@ def disc_clearance(x, y, r, box, best, was_touching, segments, ring_xy, ring_ptr
     >>> disc_clearance(1.2, 0.0, 0.5, box, 0.2, False, seg, xy, ptr)  # touching: it starts
     (-0.30000000000000004, True, True)
     """
-    dx = max(box[0] - x, x - box[1], 0.0)
-    dy = max(box[2] - y, y - box[3], 0.0)
-    if best == best:  # a least clearance to beat (not NaN)
-        reach = max(best, 0.0) + r
-        if reach >= 0.0 and (dx * dx + dy * dy) * (1.0 - 1e-9) > reach * reach:
-            return best, False, False
+    if beyond_box(x, y, r, box[0], box[1], box[2], box[3], best):
+        return best, False, False
     c = point_distance(x, y, segments, ring_xy, ring_ptr) - r
     touch = c < 0.0
     return _fmin(best, c), touch, touch and not was_touching
@@ -285,13 +299,10 @@ def state_sums(kr, final, rowing, lanes, st, hand, ref, err, err2, frames, team_
     for i in range(n):
         some = False
         for q in range(width):
-            x, y, r = st[0, i, q], st[1, i, q], radius[i, q]
-            dx = max(lane_f[_X0, q] - x, x - lane_f[_X1, q], 0.0)
-            dy = max(lane_f[_Y0, q] - y, y - lane_f[_Y1, q], 0.0)
-            best = ml[_LEAST_CLEARANCE, q]
-            reach = max(best, 0.0) + r
-            d2 = (dx * dx + dy * dy) * (1.0 - 1e-9)
-            far = best == best and reach >= 0.0 and d2 > reach * reach
+            far = beyond_box(
+                st[0, i, q], st[1, i, q], radius[i, q], lane_f[_X0, q], lane_f[_X1, q],
+                lane_f[_Y0, q], lane_f[_Y1, q], ml[_LEAST_CLEARANCE, q],
+            )  # fmt: skip
             on = in_world[q]
             in_contact[i, q] = in_contact[i, q] and not (on and far)
             need[q] = on and not far
