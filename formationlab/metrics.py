@@ -1227,6 +1227,8 @@ class TeamAccumulator:
         self.e = np.empty((b, rows))
         self.shape = np.full((b, rows), np.nan)
         self.heading = np.empty((b, rows))
+        # the least gap of each row; summed in lanes (formationlab.lane_metrics), the run's new
+        # least at the rows where it fell and NaN elsewhere: the same NaN-minimum
         self.gaps = np.full((b, rows), np.nan)
         self.turn = np.zeros((b, n))
         self.effort = np.zeros((b, n))
