@@ -1282,9 +1282,9 @@ def run_engine(
     NaN. ``advance_carry=True`` moves the given carry on in place instead of copying it (a live
     session's carry: its measurement ring can be tens of MB, copied every frame otherwise).
     ``sums`` (a :class:`~formationlab.summaries.RunningMetrics` of the batch, ``t`` the runs'
-    logged times), for a batch in lanes only (:func:`kernel_for`): the logged rows are added to
-    the runs' metrics inside the kernel (:mod:`formationlab.lane_metrics`), ``log`` is not
-    written.
+    logged times), for a batch in lanes only (:func:`kernel_for`): the logged rows are also
+    added to the runs' metrics inside the kernel (:mod:`formationlab.lane_metrics`); with a
+    ``log`` of no rows (a sweep's), nothing is logged.
 
     Examples
     --------

@@ -171,8 +171,9 @@ def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k
     general kernel does for such a batch (:func:`lanes_apply`), bit for bit.
 
     With ``sums`` (a :class:`~formationlab.summaries.RunningMetrics` of the batch's runs, and
-    ``t`` their logged times) the logged rows are added to the runs' metrics instead
-    (:mod:`formationlab.lane_metrics`) and ``log`` is not written.
+    ``t`` their logged times) the logged rows are also added to the runs' metrics
+    (:mod:`formationlab.lane_metrics`): a sweep then passes a ``log`` of no rows, and none is
+    written.
 
     Examples
     --------
@@ -231,7 +232,9 @@ def run_lanes(inp: EngineInputs, carry: EngineCarry, log: np.ndarray, k0: int, k
     finally:
         nb.set_num_threads(threads)
     if sums is not None:
-        mf, _, touching, in_contact, ml, mi = (_team_major(a, n_teams) for a in grouped)
+        mf, touching, in_contact, ml, mi = (
+            _team_major(grouped[k], n_teams) for k in (0, 2, 3, 4, 5)
+        )
         store_sums(sums, mf, touching, in_contact, ml, mi, carry.status)
     flat = np.moveaxis(state, -1, 1).reshape(groups * width, size, n)[:n_teams]
     carry.state[:] = np.transpose(flat, (0, 2, 1))
