@@ -183,7 +183,7 @@ def beyond_box(x, y, r, x0, x1, y0, y1, best):
     dx = max(x0 - x, x - x1, 0.0)
     dy = max(y0 - y, y - y1, 0.0)
     reach = max(best, 0.0) + r
-    return best == best and reach >= 0.0 and (dx * dx + dy * dy) * (1.0 - 1e-9) > reach * reach
+    return (best == best) & (reach >= 0.0) & ((dx * dx + dy * dy) * (1.0 - 1e-9) > reach * reach)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -219,9 +219,19 @@ def disc_clearance(x, y, r, box, best, was_touching, segments, ring_xy, ring_ptr
 
 
 # per lane scratch rows of state_sums (lane_f)
-_PSI_ROW, _SWING, _SHAPE, _X0, _X1, _Y0, _Y1 = range(7)
+_PSI_ROW, _SWING, _SHAPE, _X0, _X1, _Y0, _Y1, _E = range(8)
 #: Rows of the per-lane scratch ``lane_f`` of :func:`state_sums` (``lane_b``: 2).
-LANE_SCRATCH = 7
+LANE_SCRATCH = 8
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _every_lane(rowing):
+    """Whether every lane adds this row or is padding (``rowing`` 1 or -1): the sums then
+    need no mask (a padding lane's sums are never kept, nor written to the runs' series)."""
+    every = True
+    for q in range(rowing.shape[0]):
+        every = every & ((rowing[q] == 1) | (rowing[q] == -1))
+    return every
 
 
 # called, not inlined, once a group and logged tick: compiled once, not into each law's runner
@@ -229,14 +239,31 @@ LANE_SCRATCH = 7
 def state_sums(kr, final, rowing, lanes, st, hand, ref, err, err2, frames, team_int,
                frame_step, mf, radius, touching, in_contact, ml, mi, bad, need, scratch,
                lane_f, lane_b, shared):  # fmt: skip
-    """Row ``kr`` of the lanes with ``rowing`` > 0 (2: the run diverged at this tick): what
-    the state, hand points and references of the tick give (before the law moves the state
-    on). ``final``: the call's last logged row, whose values the accumulators keep.
+    """Row ``kr`` of the lanes with ``rowing`` > 0 (2: the run diverged at this tick; -1: a
+    padding lane): what the state, hand points and references of the tick give (before the
+    law moves the state on). ``final``: the call's last logged row, whose values the
+    accumulators keep.
 
     Every formula runs every lane at once where it can (loops over the lanes of one robot,
-    which LLVM vectorises); what rarely happens runs lane by lane after it: an angle outside
-    the heading wrap's fast path, a disc near the world, a pair that may touch or come
-    closer than the run has been."""
+    which LLVM vectorises: without a branch, and without a mask when every lane adds the row,
+    the common case); what rarely happens runs lane by lane after it: an angle outside the
+    heading wrap's fast path, a disc near the world, a pair that may touch or come closer
+    than the run has been."""
+    if _every_lane(rowing):  # the same code, its masks constant (LLVM drops them)
+        _state_sums(True, kr, final, rowing, lanes, st, hand, ref, err, err2, frames,
+                    team_int, frame_step, mf, radius, touching, in_contact, ml, mi, bad, need,
+                    scratch, lane_f, lane_b, shared)  # fmt: skip
+    else:
+        _state_sums(False, kr, final, rowing, lanes, st, hand, ref, err, err2, frames,
+                    team_int, frame_step, mf, radius, touching, in_contact, ml, mi, bad, need,
+                    scratch, lane_f, lane_b, shared)  # fmt: skip
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _state_sums(every, kr, final, rowing, lanes, st, hand, ref, err, err2, frames, team_int,
+                frame_step, mf, radius, touching, in_contact, ml, mi, bad, need, scratch,
+                lane_f, lane_b, shared):  # fmt: skip
+    """:func:`state_sums`, ``every`` lane adding the row or not (then masked)."""
     e_out, shape_out, heading_out, gaps_out = shared[0], shared[1], shared[2], shared[3]
     last = shared[4]
     edges, world_of, segment_ptr, segments = shared[5], shared[7], shared[8], shared[9]
@@ -252,32 +279,34 @@ def state_sums(kr, final, rowing, lanes, st, hand, ref, err, err2, frames, team_
         lane_f[_SWING, q] = np.nan
         lane_f[_SHAPE, q] = 0.0
         w = world_of[b]
-        in_world[q] = rowing[q] > 0 and w >= 0
+        in_world[q] = (every | (rowing[q] > 0)) & (w >= 0)
         slow[q] = False
         for c in range(4):
             lane_f[_X0 + c, q] = box[max(w, 0), c] if w >= 0 else 0.0
     # per robot, every lane at once: the turn integral, the finite check, the heading swing
+    # (bitwise & and |: `and`, `or` are branches, which keep LLVM from vectorising)
     for i in range(n):
         for q in range(width):
-            on = rowing[q] > 0
+            on = every | (rowing[q] > 0)
             w = st[4, i, q]
             dw = abs(w - mf[_OMEGA, i, q])  # NaN before the run's first row
-            mf[_TURN, i, q] += dw if (on and kr > 0 and dw == dw) else 0.0
+            mf[_TURN, i, q] += dw if (on & (kr > 0) & (dw == dw)) else 0.0
             mf[_OMEGA, i, q] = w if on else mf[_OMEGA, i, q]
-            fin = True
+            # x - x is 0 for a finite x, NaN for ±inf and NaN: one test for the fifteen
+            z = 0.0
             for c in range(5):
-                fin = fin and math.isfinite(st[c, i, q])
+                z += st[c, i, q] - st[c, i, q]
             for c in range(4):
-                fin = fin and math.isfinite(hand[c, i, q])
+                z += hand[c, i, q] - hand[c, i, q]
             for c in range(6):
-                fin = fin and math.isfinite(ref[c, i, q])
-            bad[q] = bad[q] or (on and not fin)
+                z += ref[c, i, q] - ref[c, i, q]
+            bad[q] = bad[q] | (on & (z != 0.0))
             # metrics._remainder's fast path (0 < a < 2π: a itself); the others lane by lane
             a = pi - (st[2, i, q] - lane_f[_PSI_ROW, q])
-            fast = 0.0 < a < two_pi
+            fast = (a > 0.0) & (a < two_pi)
             swing = lane_f[_SWING, q]
-            lane_f[_SWING, q] = _fmax(swing, abs(pi - a)) if (on and fast) else swing
-            slow[q] = slow[q] or (on and not fast)
+            lane_f[_SWING, q] = _fmax(swing, abs(pi - a)) if (on & fast) else swing
+            slow[q] = slow[q] | (on & (not fast))
     for q in range(width):
         if slow[q]:  # the whole swing again, exactly (fmax: any order)
             swing = np.nan
@@ -304,9 +333,9 @@ def state_sums(kr, final, rowing, lanes, st, hand, ref, err, err2, frames, team_
                 lane_f[_Y0, q], lane_f[_Y1, q], ml[_LEAST_CLEARANCE, q],
             )  # fmt: skip
             on = in_world[q]
-            in_contact[i, q] = in_contact[i, q] and not (on and far)
-            need[q] = on and not far
-            some = some or need[q]
+            in_contact[i, q] = in_contact[i, q] & (not (on & far))
+            need[q] = on & (not far)
+            some = some | need[q]
         if some:
             for q in range(width):
                 if not need[q]:
@@ -320,26 +349,31 @@ def state_sums(kr, final, rowing, lanes, st, hand, ref, err, err2, frames, team_
                 ml[_LEAST_CLEARANCE, q] = best
                 in_contact[i, q] = touch
                 mi[_WORLD_COLLISIONS, q] += starts
-    # lane by lane: the row's errors into the run's series, the last row
+    # the row's errors, every lane at once, into the runs' series lane by lane; the last row
+    if n < 8:  # NumPy's pairwise sum is then the sum in order, as err2 was summed
+        for q in range(width):
+            lane_f[_E, q] = math.sqrt(err2[q] / n)
+    if 0 < n_edges < 8:
+        for q in range(width):
+            lane_f[_SHAPE, q] = math.sqrt(lane_f[_SHAPE, q] / n_edges)
     for q in range(width):
         if rowing[q] <= 0:
             continue
         b = lanes[q]
-        if n < 8:  # NumPy's pairwise sum is then the sum in order, as err2 was summed
-            e_out[b, kr] = math.sqrt(err2[q] / n)
-        else:
+        if n >= 8:
             for i in range(n):
                 scratch[i] = err[0, i, q] * err[0, i, q] + err[1, i, q] * err[1, i, q]
-            e_out[b, kr] = math.sqrt(_pairwise_sum(scratch, n) / n)
+            lane_f[_E, q] = math.sqrt(_pairwise_sum(scratch, n) / n)
+        e_out[b, kr] = lane_f[_E, q]
         if n_edges >= 8:
             for m in range(n_edges):
                 u, v = edges[m, 0], edges[m, 1]
                 dx = err[0, u, q] - err[0, v, q]
                 dy = err[1, u, q] - err[1, v, q]
                 scratch[m] = dx * dx + dy * dy
-            lane_f[_SHAPE, q] = _pairwise_sum(scratch, n_edges)
+            lane_f[_SHAPE, q] = math.sqrt(_pairwise_sum(scratch, n_edges) / n_edges)
         if n_edges > 0:
-            shape_out[b, kr] = math.sqrt(lane_f[_SHAPE, q] / n_edges)
+            shape_out[b, kr] = lane_f[_SHAPE, q]
         heading_out[b, kr] = lane_f[_SWING, q]
         if final or rowing[q] == 2:
             for i in range(n):
@@ -363,18 +397,19 @@ def state_sums(kr, final, rowing, lanes, st, hand, ref, err, err2, frames, team_
                 d2 = dx * dx + dy * dy
                 far = ml[_LEAST_GAP, q] + reach
                 out = (
-                    1e-200 < d2 < 1e200
-                    and far > 0.0
-                    and d2 > (far * far) * (1.0 + 1e-13)
-                    and d2 > (reach * reach) * (1.0 + 1e-13)
+                    (d2 > 1e-200)
+                    & (d2 < 1e200)
+                    & (far > 0.0)
+                    & (d2 > (far * far) * (1.0 + 1e-13))
+                    & (d2 > (reach * reach) * (1.0 + 1e-13))
                 )
-                on = rowing[q] > 0
-                touching[p, q] = touching[p, q] and not (on and out)
-                need[q] = on and not out
-                some = some or need[q]
+                on = every | (rowing[q] > 0)
+                touching[p, q] = touching[p, q] & (not (on & out))
+                need[q] = on & (not out)
+                some = some | need[q]
             if some:
                 for q in range(width):
-                    if not need[q]:
+                    if not need[q] or rowing[q] <= 0:  # (a padding lane writes no series)
                         continue
                     gap = math.hypot(st[0, i, q] - st[0, j, q], st[1, i, q] - st[1, j, q]) - (
                         radius[i, q] + radius[j, q]
@@ -396,6 +431,15 @@ def input_sums(kr, final, rowing, lanes, u, nu, fmax, tmax, mf, ml, mi, bad, sha
     """Row ``kr`` of the lanes with ``rowing`` > 0, its inputs (force, torque, ν: NaN in a
     lane that diverged at this tick, which ran no law): effort, peaks, saturation, then the
     row's finite check (with :func:`state_sums`'s part)."""
+    if _every_lane(rowing):  # (as state_sums)
+        _input_sums(True, kr, final, rowing, lanes, u, nu, fmax, tmax, mf, ml, mi, bad, shared)
+    else:
+        _input_sums(False, kr, final, rowing, lanes, u, nu, fmax, tmax, mf, ml, mi, bad, shared)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _input_sums(every, kr, final, rowing, lanes, u, nu, fmax, tmax, mf, ml, mi, bad, shared):
+    """:func:`input_sums`, ``every`` lane adding the row or not (then masked)."""
     last, t = shared[4], shared[6]
     n, width = u.shape[1], u.shape[2]
     # the previous row's work is known once this row's time is (never for the run's last row)
@@ -403,15 +447,15 @@ def input_sums(kr, final, rowing, lanes, u, nu, fmax, tmax, mf, ml, mi, bad, sha
     nan = np.nan
     for i in range(n):
         for q in range(width):
-            on = rowing[q] > 0
-            stopped = rowing[q] == 2
+            on = every | (rowing[q] > 0)
+            stopped = (not every) & (rowing[q] == 2)
             f = nan if stopped else u[0, i, q]
             tau = nan if stopped else u[1, i, q]
             nx = nan if stopped else nu[0, i, q]
             ny = nan if stopped else nu[1, i, q]
             f0, tau0 = mf[_FORCE, i, q], mf[_TORQUE, i, q]
             work = (f0 * f0 + tau0 * tau0) * dt
-            mf[_EFFORT, i, q] += work if (on and kr > 0 and work == work) else 0.0
+            mf[_EFFORT, i, q] += work if (on & (kr > 0) & (work == work)) else 0.0
             mf[_FORCE, i, q] = f if on else f0
             mf[_TORQUE, i, q] = tau if on else tau0
             peak_f, peak_tau = ml[_PEAK_F, q], ml[_PEAK_TAU, q]
@@ -419,13 +463,12 @@ def input_sums(kr, final, rowing, lanes, u, nu, fmax, tmax, mf, ml, mi, bad, sha
             ml[_PEAK_TAU, q] = _fmax(peak_tau, abs(tau)) if on else peak_tau
             # on an actuator limit: the unicycle's saturation (models.unicycle.on_limit)
             fl, tl = fmax[i, q], tmax[i, q]
-            cut = (math.isfinite(fl) and abs(f) >= fl * (1.0 - 1e-12)) or (
-                math.isfinite(tl) and abs(tau) >= tl * (1.0 - 1e-12)
+            cut = (math.isfinite(fl) & (abs(f) >= fl * (1.0 - 1e-12))) | (
+                math.isfinite(tl) & (abs(tau) >= tl * (1.0 - 1e-12))
             )
-            mi[_ON_LIMIT, q] += 1 if (on and cut) else 0
-            fin = math.isfinite(f) and math.isfinite(tau) and math.isfinite(nx)
-            fin = fin and math.isfinite(ny)
-            bad[q] = bad[q] or (on and not fin)
+            mi[_ON_LIMIT, q] += 1 if (on & cut) else 0
+            z = (f - f) + (tau - tau) + (nx - nx) + (ny - ny)  # 0 only when all four are finite
+            bad[q] = bad[q] | (on & (z != 0.0))
     for q in range(width):
         if rowing[q] <= 0:
             continue

@@ -480,7 +480,7 @@ def _run_group(
             )  # fmt: skip
         # the log of the state, then the divergence check, lane by lane
         for q in range(width):
-            rowing[q] = 0
+            rowing[q] = 0 if real[q] else -1  # (-1: padding, whose sums are never kept)
             if not active[q]:
                 continue
             b = lanes[q]
