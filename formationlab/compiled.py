@@ -436,7 +436,14 @@ def _draws_piece(sc: Scenario) -> dict[str, Any]:
     return {"draws": (hand_noise, heading_noise, int(rng.integers(0, 2**32 - 1)))}
 
 
-def _initial_piece(sc: Scenario, model, robot_par, shapes, frame, draws) -> dict[str, Any]:
+def _start_slots_piece(sc: Scenario, frame, shapes) -> dict[str, Any]:
+    """The hand points' desired slots at t = 0 (what a seed's start is drawn around)."""
+    slots = desired_hand(frame[0], shapes[0])
+    slots.setflags(write=False)
+    return {"start_slots": slots}
+
+
+def _initial_piece(sc: Scenario, model, robot_par, frame, start_slots, draws) -> dict[str, Any]:
     ini = sc.initial
     n = sc.n_robots
     if ini.states is not None:
@@ -449,10 +456,9 @@ def _initial_piece(sc: Scenario, model, robot_par, shapes, frame, draws) -> dict
             )  # fmt: skip
     else:
         hand_noise, heading_noise, _ = draws
-        target = desired_hand(frame[0], shapes[0])
-        hand = target[:, :2] + np.asarray(ini.offset) + ini.position_noise * hand_noise
+        hand = start_slots[:, :2] + np.asarray(ini.offset) + ini.position_noise * hand_noise
         heading = frame[0, FR_PSI] + ini.heading_noise * heading_noise
-        velocity = target[:, 2:4] if ini.match_velocity else None
+        velocity = start_slots[:, 2:4] if ini.match_velocity else None
         state = model.from_hand(robot_par, hand, velocity, heading)
     if any(ev.joins is not None for ev in sc.events):
         from formationlab.failures import join_states
@@ -465,24 +471,23 @@ def _initial_piece(sc: Scenario, model, robot_par, shapes, frame, draws) -> dict
     return {"state0": state}
 
 
-def _law_state_piece(sc, law, gains, model, robot_par, state0, frame, shapes) -> dict[str, Any]:
+def _law_state_piece(sc, law, gains, model, robot_par, state0, start_slots) -> dict[str, Any]:
     n = sc.n_robots
     law_state = np.zeros((n, max(law.state_size, 1)))
     if law.initial_state is not None:
         hand = model.hand(robot_par, state0)[:, :2]
-        error = hand - desired_hand(frame[0], shapes[0])[:, :2]
+        error = hand - start_slots[:, :2]
         law_state[:, : law.state_size] = law.initial_state(dict(gains), error)
     law_state.setflags(write=False)
     return {"law_state0": law_state}
 
 
-def _team_piece(sc: Scenario, model, timing: Timing, draws) -> dict[str, Any]:
+def _team_piece(sc: Scenario, model, timing: Timing) -> dict[str, Any]:
     team_int = np.zeros(N_TEAM_INT, dtype=np.int64)
     team_int[TI_FEEDFORWARD] = int(sc.law.feedforward)
     team_int[TI_LAT_OWN] = timing.latency_own_steps
     team_int[TI_LAT_NBR] = timing.latency_neighbour_steps
     team_int[TI_SEQUENTIAL] = int(sc.comms.order == "sequential")
-    team_int[TI_SEED] = draws[2]
     team_int[TI_N_SWITCH] = len(sc.plan)
     team_float = np.zeros(N_TEAM_FLOAT)
     team_float[TF_LOSS] = sc.comms.loss
@@ -498,11 +503,19 @@ def _team_piece(sc: Scenario, model, timing: Timing, draws) -> dict[str, Any]:
     team_float[TF_REFORM] = sc.recovery.transition
     team_float[TF_AVOID_DIST] = sc.recovery.avoid_distance
     team_float[TF_AVOID_ACCEL] = sc.recovery.avoid_accel
-    team_int.setflags(write=False)
     team_float.setflags(write=False)
     m = sc.metrics
     thresholds = Thresholds(m.settle_band, m.stable_threshold, m.divergence_threshold)
-    return {"team_int": team_int, "team_float": team_float, "thresholds": thresholds}
+    return {"team_int_unseeded": team_int, "team_float": team_float, "thresholds": thresholds}
+
+
+def _seed_piece(sc: Scenario, team_int_unseeded, draws) -> dict[str, Any]:
+    """The team's integers with the seed of its noise and losses (a sweep's seeds rebuild
+    only this of them)."""
+    team_int = team_int_unseeded.copy()
+    team_int[TI_SEED] = draws[2]
+    team_int.setflags(write=False)
+    return {"team_int": team_int}
 
 
 def _check_start(sc: Scenario, geometry, state0, radius) -> dict[str, Any]:
@@ -657,14 +670,20 @@ _PIECES: tuple[tuple[Callable[..., dict[str, Any]], tuple[str, ...], tuple[str, 
     (_plan_piece, ("plan", "motion"), ("shapes", "geometry", "frame")),
     (_check_doors, ("plan", "world"), ("shapes", "radius")),
     (_draws_piece, ("seed", "robots", "initial"), ()),
-    (_initial_piece, ("initial", "events"), ("model", "robot_par", "shapes", "frame", "draws")),
+    (_start_slots_piece, (), ("frame", "shapes")),
+    (
+        _initial_piece,
+        ("initial", "events"),
+        ("model", "robot_par", "frame", "start_slots", "draws"),
+    ),
     (_check_start, (), ("geometry", "state0", "radius")),
-    (_law_state_piece, (), ("law", "gains", "model", "robot_par", "state0", "frame", "shapes")),
+    (_law_state_piece, (), ("law", "gains", "model", "robot_par", "state0", "start_slots")),
     (
         _team_piece,
         ("law.feedforward", "comms", "plan", "noise", "metrics", "events", "recovery"),
-        ("model", "timing", "draws"),
+        ("model", "timing"),
     ),
+    (_seed_piece, (), ("team_int_unseeded", "draws")),
     (
         _failures_piece,
         ("events", "recovery", "comms", "topology", "formation", "plan", "integration"),
@@ -735,8 +754,8 @@ def compile_scenario(
             rebuilt.update(k for k, v in produced.items() if not _same(before.get(k), v))
         values.update(produced)
         keys[name] = (key, produced)
-    values.pop("draws")
-    values.pop("grid")
+    for scaffolding in ("draws", "grid", "start_slots", "team_int_unseeded"):
+        values.pop(scaffolding)
     return CompiledScenario(scenario=scenario, keys=keys, **values)
 
 
@@ -761,6 +780,6 @@ def _rebuild(scenario: Scenario, previous: CompiledScenario, changed: frozenset[
         keys[name] = (key, produced)
         values.update(produced)
         rebuilt.update(produced)
-    values.pop("draws")
-    values.pop("grid")
+    for scaffolding in ("draws", "grid", "start_slots", "team_int_unseeded"):
+        values.pop(scaffolding)
     return CompiledScenario(scenario=scenario, keys=keys, **values)
