@@ -882,6 +882,8 @@ def _series_summary(e, shape, heading, gaps, turn, effort, path, rows, band, thr
     top = most_shape = least = nan
     count = 0
     sq = np.empty(rows)
+    # stable distance: where the error first crosses the threshold upward after being below
+    below = up = -1
     for k in range(rows):  # one pass for every reduction over all the rows
         x = e[k]
         top = _fmax(top, x)
@@ -890,30 +892,27 @@ def _series_summary(e, shape, heading, gaps, turn, effort, path, rows, band, thr
         count += y == y
         most_shape = _fmax(most_shape, shape[k])
         least = _fmin(least, gaps[k])
+        if below < 0:
+            if x <= threshold:
+                below = k
+        elif up < 0 and not x <= threshold:
+            up = k
     rms = math.sqrt(_pairwise_sum(sq, rows) / count) if count > 0 else nan
+    # the heading swing from the settling row on (the largest of values ≥ 0: any order)
     settle = -1
+    swing = nan
     if e[rows - 1] <= band:  # the first row of the final run within the band
         settle = 0
         for k in range(rows - 1, -1, -1):
             if not e[k] <= band:
                 settle = k + 1
                 break
-    swing = nan
-    for k in range(max(settle, 0), rows):
-        swing = _fmax(swing, heading[k])
-    # stable distance: where the error first crosses the threshold upward after being below
-    below = -1
-    for k in range(rows):
-        if e[k] <= threshold:
-            below = k
-            break
+            swing = _fmax(swing, heading[k])
+    else:
+        for k in range(rows):
+            swing = _fmax(swing, heading[k])
     stable = 0.0
     if below >= 0:
-        up = -1
-        for k in range(below, rows):
-            if not e[k] <= threshold:
-                up = k
-                break
         if up < 0:
             stable = path[rows - 1]
         else:
