@@ -19,6 +19,10 @@ Dask from one worker to two, with the per-shard cost and the scheduler's overhea
    and transfer included) and what 10⁶ runs would take on 16 and 64 machines of two such
    workers each if that cost stays what it is here.
 
+``--alternate K``: instead, K rounds of (chunked kernel, in-process sweep, chunked kernel),
+each sweep's ratio to the mean of the two kernel runs beside it, and their median (the
+machine is shared: the ratio within a round is what to read).
+
 Every sweep writes into a fresh temporary directory (nothing is resumed). Prints JSON.
 """
 
@@ -85,12 +89,34 @@ def _kernel_seconds(base, runs: int, shard: int, chunked: bool) -> tuple[float, 
     return wall, robot_seconds
 
 
+def _alternated(base, runs: int, shard: int, rounds: int) -> dict:
+    """Rounds of (chunked kernel, sweep, chunked kernel): each sweep's fraction of the mean of
+    the kernel runs on either side of it."""
+    import statistics
+
+    out: dict = {"runs": runs, "shard_size": shard, "rounds": []}
+    for _ in range(rounds):
+        before, _ = _kernel_seconds(base, runs, shard, chunked=True)
+        swept = _sweep_seconds(base, runs, shard)
+        after, _ = _kernel_seconds(base, runs, shard, chunked=True)
+        out["rounds"].append({"kernel_chunked_s": [before, after], "in_process_s": swept,
+                              "of_kernel_chunked": (before + after) / 2 / swept})  # fmt: skip
+    out["median_of_kernel_chunked"] = statistics.median(
+        r["of_kernel_chunked"] for r in out["rounds"]
+    )
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=2000)
     parser.add_argument("--shard", type=int, default=250)
     parser.add_argument("--scenario", default="door-crossing")
     parser.add_argument("--no-dask", action="store_true", help="in-process figures only")
+    parser.add_argument(
+        "--alternate", type=int, default=0, metavar="K",
+        help="K alternated rounds of the chunked kernel and the sweep, and their ratios",
+    )  # fmt: skip
     args = parser.parse_args()
 
     import os
@@ -101,6 +127,9 @@ def main() -> None:
     base = get_scenario(args.scenario)
     base.compile()
     _sweep_seconds(base, 10, 10)  # compile / load caches
+    if args.alternate:
+        print(json.dumps(_alternated(base, args.runs, args.shard, args.alternate), indent=1))
+        return
     kernel_s, robot_seconds = _kernel_seconds(base, args.runs, args.shard, chunked=False)
     chunked_s, _ = _kernel_seconds(base, args.runs, args.shard, chunked=True)
     local_s = _sweep_seconds(base, args.runs, args.shard)
