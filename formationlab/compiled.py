@@ -713,6 +713,17 @@ def _same(old: Any, new: Any) -> bool:
         return False
 
 
+#: What the pieces make only for other pieces to read: not fields of a CompiledScenario.
+_SCAFFOLDING = ("draws", "grid", "start_slots", "team_int_unseeded")
+
+
+def _assembled(scenario: Scenario, keys: dict[str, Any], values: dict[str, Any]):
+    """The compiled scenario of the pieces' results ``values`` (their scaffolding dropped)."""
+    for name in _SCAFFOLDING:
+        values.pop(name)
+    return CompiledScenario(scenario=scenario, keys=keys, **values)
+
+
 def compile_scenario(
     scenario: Scenario,
     previous: CompiledScenario | None = None,
@@ -754,9 +765,7 @@ def compile_scenario(
             rebuilt.update(k for k, v in produced.items() if not _same(before.get(k), v))
         values.update(produced)
         keys[name] = (key, produced)
-    for scaffolding in ("draws", "grid", "start_slots", "team_int_unseeded"):
-        values.pop(scaffolding)
-    return CompiledScenario(scenario=scenario, keys=keys, **values)
+    return _assembled(scenario, keys, values)
 
 
 def _rebuild(scenario: Scenario, previous: CompiledScenario, changed: frozenset[str]):
@@ -780,6 +789,4 @@ def _rebuild(scenario: Scenario, previous: CompiledScenario, changed: frozenset[
         keys[name] = (key, produced)
         values.update(produced)
         rebuilt.update(produced)
-    for scaffolding in ("draws", "grid", "start_slots", "team_int_unseeded"):
-        values.pop(scaffolding)
-    return CompiledScenario(scenario=scenario, keys=keys, **values)
+    return _assembled(scenario, keys, values)
