@@ -1284,7 +1284,7 @@ class TeamAccumulator:
     def result(
         self,
         t: np.ndarray,
-        frame: np.ndarray,
+        frame: np.ndarray | None,
         *,
         team: int = 0,
         diverged: bool = False,
@@ -1296,10 +1296,11 @@ class TeamAccumulator:
     ) -> dict[str, Any]:
         """The team metrics of the rows read of run ``team`` (:func:`team_metrics`'s dict);
         ``t`` and ``frame`` are the run's, ``path`` its :func:`reference_distance` if known
-        (a prefix is the same: runs sharing a frame table share it), ``separations`` the
+        (a prefix is the same: runs sharing a frame table share it; ``frame`` is then not
+        read and may be None), ``separations`` the
         per-row gaps and collision events when the pairs were scanned otherwise (a KD-tree)."""
         b, rows = team, int(self.rows[team])
-        t, frame = t[:rows], frame[:rows]
+        t = t[:rows]
         collisions = int(self.counts[b, 1])
         gaps = self.gaps[b]
         if separations is not None:
@@ -1308,7 +1309,7 @@ class TeamAccumulator:
         nonfinite = first_bad >= 0 or has_nonfinite(t)
         if diverged_at is None and nonfinite:
             diverged_at = float(t[first_bad]) if first_bad >= 0 else None
-        path = reference_distance(t, frame) if path is None else path[:rows]
+        path = reference_distance(t, frame[:rows]) if path is None else path[:rows]
         got = np.empty(11)
         _series_summary(
             self.e[b], self.shape[b], self.heading[b], gaps, self.turn[b], self.effort[b],

@@ -27,7 +27,9 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -53,10 +55,15 @@ from formationlab.summaries import RunningMetrics
 
 __all__ = ["MAX_PINS", "Change", "Chunk", "Control", "Pin", "Pose", "Session", "controls"]
 
-_PSI = FRAME_COLUMNS.index("psi")
+_PSI, _VX, _VY = (FRAME_COLUMNS.index(c) for c in ("psi", "vx", "vy"))
 
 #: Pinned runs kept for comparison.
 MAX_PINS = 4
+
+#: A chunk of at least this many robot-rows has its running metrics summed in the session's own
+#: thread, beside what the caller does next (a hand-off costs ~50 µs: smaller ones are summed
+#: at once).
+BESIDE_ROBOT_ROWS = 2_000
 
 #: How far back a live session keeps every measurement [s]: a latency plus a control period up
 #: to this long can be set while the session runs (a file's events have no such limit).
@@ -167,6 +174,8 @@ class Session:
         from formationlab.simulation import to_scenario
 
         self.pins: list[Pin] = []
+        self._metrics_thread: ThreadPoolExecutor | None = None
+        self._summing: Any = None  # (the sum of the last chunk's metrics, its log) not done
         self._load(to_scenario(scenario))
         self._origin = self._base.scenario  # what reset() goes back to
 
@@ -202,8 +211,8 @@ class Session:
         # inputs in force from each tick make of them again (logged(), result()).
         self._history: list[_Segment] = [_Segment(0, 0, self._inputs, self._need(self._base))]
         self._last_row: np.ndarray | None = None
-        self._row_steps: list[np.ndarray] = []
-        self._rows = _Rows(max(1, self._inputs.n_rows), self._frames.shape[-1])
+        self._rows = _Rows(max(1, self._inputs.n_rows))
+        self._settle()  # (into the metrics about to be dropped)
         self._running = RunningMetrics([self._base], max(1, self._inputs.n_rows))
 
     @property
@@ -281,7 +290,7 @@ class Session:
         if self._carry.tick == 0:  # nothing run yet
             return None
         n = self._rows.n
-        return Chunk(self._rows.t[:n].copy(), self._run_again()[0], self._rows.frame[:n].copy())
+        return Chunk(self._rows.t[:n].copy(), self._run_again()[0], self._frame_rows())
 
     def _run_again(self) -> tuple[np.ndarray, Any]:
         """The rows logged so far and the last kernel output, run again from t = 0 through
@@ -316,6 +325,11 @@ class Session:
         if rows != self._rows.n:  # pragma: no cover - would be a bug of the resumption
             raise RuntimeError(f"run again to t = {self.time:g} s, the session differs")
         return log, out
+
+    def _frame_rows(self) -> np.ndarray:
+        """The frame table's rows at the rows logged so far."""
+        steps = self._rows.steps[: self._rows.n]
+        return self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
 
     def pose(self) -> Pose:
         """The team where the run stands now: at the next control tick, logged or not (a
@@ -370,34 +384,88 @@ class Session:
 
     # ----------------------------------------------------------------------- running
 
-    def advance(self, ticks: int = 1) -> Chunk:
-        """Run ``ticks`` control ticks (fewer at the end of the run) and return their rows."""
+    def advance(self, ticks: int = 1, out: np.ndarray | None = None) -> Chunk:
+        """Run ``ticks`` control ticks (fewer at the end of the run) and return their rows.
+
+        ``out``: a float64 buffer of shape ``(rows, N, 19)`` with room for the rows, which
+        are then written into it (the chunk's log is a view of ``out``, good until the
+        buffer is written again) rather than into fresh memory. A caller running chunk after
+        chunk reuses one: 5 robots "as fast as possible" log ~10 MB a call, and fresh pages
+        cost the server a third of its time in page faults (docs/benchmarks.md).
+
+        Examples
+        --------
+        >>> s = Session("line-forward")
+        >>> buffer = np.empty((50, 5, 19))
+        >>> chunk = s.advance(20, out=buffer)  # 20 rows, written into the buffer
+        >>> np.shares_memory(chunk.log, buffer), chunk.log.shape
+        (True, (20, 5, 19))
+        """
         if not isinstance(ticks, int) or isinstance(ticks, bool) or ticks < 1:
             raise ConfigError("ticks", ticks, "a whole number ≥ 1")
         g = self._base.timing
+        n = self._base.n_robots
         if self.finished:
-            empty = np.empty((0, self._base.n_robots, N_LOG))
+            empty = np.empty((0, n, N_LOG))
             return Chunk(np.empty(0), empty, np.empty((0, self._frames.shape[-1])))
         k0, s0 = self._carry.tick, self._carry.step
+        buffer = None
+        if out is not None:
+            r0, r1 = log_rows(k0, min(self._inputs.n_ticks + 1, k0 + ticks), g.log_every)
+            fits = (
+                isinstance(out, np.ndarray) and out.dtype == np.float64 and out.ndim == 3
+                and out.shape[1:] == (n, N_LOG) and len(out) >= r1 - r0
+                and out.flags.c_contiguous and out.flags.writeable
+            )  # fmt: skip
+            if not fits:
+                got = getattr(out, "shape", type(out).__name__)
+                raise ConfigError("out", got, f"a writable C-ordered float64 array of shape "
+                                  f"(≥ {r1 - r0}, {n}, {N_LOG})")  # fmt: skip
+            buffer = out[None, : r1 - r0]
+            self._settle(out)  # the last chunk's sum may still read it
         if self._shallow and s0 - self._marks[-1].carry.step >= self._capacity // 2:
             self._mark(self._inputs)
-        out = run_engine(self._inputs, carry=self._carry, ticks=ticks, advance_carry=True)
-        self._carry = out.carry
+        ran = run_engine(self._inputs, buffer, carry=self._carry, ticks=ticks,
+                         advance_carry=True)  # fmt: skip
+        self._carry = ran.carry
         r0, r1 = log_rows(k0, self._carry.tick, g.log_every)
-        rows = max(0, min(r1, int(out.rows[0])) - r0)
+        rows = max(0, min(r1, int(ran.rows[0])) - r0)
         steps = s0 + (np.arange(r0, r0 + rows) * g.log_every - k0) * self._inputs.steps_per_tick
-        log = out.log[0, :rows]
-        self._row_steps.append(steps)
+        log = ran.log[0, :rows]
         frame = self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
         t = steps * g.dt
         if rows:
             self._last_row = log[-1].copy()
             r0 = self._rows.n
-            self._rows.extend(t, frame)
+            self._rows.extend(t, steps, frame)
             one = np.zeros(1, dtype=np.int64)  # the session's one team, on frame table 0
-            self._running.add(np.ascontiguousarray(log[None]), one + rows, r0, self._rows.t,
-                              self._rows.psi, one, self._current.robot_par)  # fmt: skip
+            job = partial(self._running.add, np.ascontiguousarray(log[None]), one + rows, r0,
+                          self._rows.t, self._rows.psi, one, self._current.robot_par)  # fmt: skip
+            self._settle()  # the sums go in order, chunk after chunk
+            if rows * n < BESIDE_ROBOT_ROWS:
+                job()
+            else:  # summed beside the next chunk's ticks (see _settle)
+                self._summing = (self._summer().submit(job), log)
         return Chunk(t, log, frame)
+
+    def _summer(self) -> ThreadPoolExecutor:
+        """The session's thread for the running metrics (made when first needed)."""
+        if self._metrics_thread is None:
+            self._metrics_thread = ThreadPoolExecutor(1, "formationlab-session-metrics")
+        return self._metrics_thread
+
+    def _settle(self, buffer: np.ndarray | None = None) -> None:
+        """Wait for the running metrics of the last chunk (with ``buffer``: only if they read
+        it). A large chunk's rows are summed in the session's own thread (compiled, without
+        the GIL) while the caller goes on, usually to run the next chunk's ticks: "as fast
+        as possible" then runs about 1.4× faster where a second core is free. Anything that
+        reads the metrics, or writes the buffer they read, waits here first."""
+        if self._summing is None:
+            return
+        future, log = self._summing
+        if buffer is None or np.may_share_memory(buffer, log):
+            self._summing = None
+            future.result()
 
     def reset(self) -> None:
         """Back to t = 0 with the scenario as loaded (the changes, the failures made with
@@ -529,7 +597,7 @@ class Session:
         if self._carry.tick == 0:  # nothing run yet
             raise ConfigError("session", "not started", "at least one advance() first")
         log, out = self._run_again()
-        steps = np.concatenate(self._row_steps)
+        steps = self._rows.steps[: self._rows.n].copy()
         team = parse_scenario(self.scenario_data(), previous=self._base).compile()
         times = [e["at"] for e in self.scenario_data()["events"]]
         return _result(team, log, self._frames[0], steps, out, 0, times)
@@ -549,9 +617,10 @@ class Session:
         """
         if self._carry.tick == 0:  # nothing run yet
             raise ConfigError("session", "not started", "at least one advance() first")
+        self._settle()
         n = self._rows.n
         return self._running.team_metrics(
-            0, self._rows.t[:n], self._rows.frame[:n], diverged=self.diverged,
+            0, self._rows.t[:n], None, diverged=self.diverged, path=self._rows.path[:n],
             diverged_at=self.diverged_at,
         )  # fmt: skip
 
@@ -569,6 +638,7 @@ class Session:
         """Keep the run so far for comparison (the oldest pin goes beyond :data:`MAX_PINS`)."""
         if self._carry.tick == 0:  # nothing run yet
             raise ConfigError("pin", "nothing run yet", "at least one advance() first")
+        self._settle()
         n = self._rows.n  # the running metrics' formation error by row: the log is not read
         pin = Pin(label or f"run {len(self.pins) + 1}", self._rows.t[:n].copy(),
                   self._running.acc.e[0, :n].copy())  # fmt: skip
@@ -577,24 +647,41 @@ class Session:
 
 
 class _Rows:
-    """The times, frame rows and frame headings of a session's rows logged so far, in
-    buffers that double as they fill (the running metrics read them by row)."""
+    """What a session keeps of each row logged so far, in buffers that double as they fill:
+    its time, physics step, frame heading (the running metrics read them by row) and the
+    reference's distance travelled by then (:func:`~formationlab.metrics.reference_distance`,
+    summed row by row as the whole run's cumulative sum sums it: the same bits). 32 bytes a
+    row; the frame rows themselves (72) are the frame table's at those steps."""
 
-    def __init__(self, capacity: int, frame_columns: int):
+    def __init__(self, capacity: int):
         self.n = 0
         self.t = np.empty(capacity)
-        self.frame = np.empty((capacity, frame_columns))
+        self.steps = np.empty(capacity, dtype=np.int64)
         self.psi = np.empty((1, capacity))  # (frame tables, rows): the session has one
+        self.path = np.empty(capacity)
+        self._speed = np.nan  # the reference's speed at the last row
 
-    def extend(self, t: np.ndarray, frame: np.ndarray) -> None:
+    def extend(self, t: np.ndarray, steps: np.ndarray, frame: np.ndarray) -> None:
         end = self.n + len(t)
         if end > len(self.t):
             size = max(end, 2 * len(self.t))
             self.t = np.resize(self.t, size)
-            self.frame = np.resize(self.frame, (size, self.frame.shape[1]))
+            self.steps = np.resize(self.steps, size)
             self.psi = np.resize(self.psi, (1, size))
+            self.path = np.resize(self.path, size)
+        with np.errstate(invalid="ignore", over="ignore"):  # as reference_distance
+            speed = np.hypot(frame[:, _VX], frame[:, _VY])
+            if self.n == 0:  # the first row is at distance 0
+                self.path[0] = 0.0
+                self.path[1:end] = np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))
+            else:  # cumsum adds in order: continued from the last row, the whole run's sum
+                before = np.concatenate(([self._speed], speed[:-1]))
+                dt = np.diff(t, prepend=self.t[self.n - 1])
+                more = np.concatenate(([self.path[self.n - 1]], 0.5 * (speed + before) * dt))
+                self.path[self.n : end] = np.cumsum(more)[1:]
+        self._speed = speed[-1]
         self.t[self.n : end] = t
-        self.frame[self.n : end] = frame
+        self.steps[self.n : end] = steps
         self.psi[0, self.n : end] = frame[:, _PSI]
         self.n = end
 

@@ -333,8 +333,9 @@ def _delivered(recv_h, recv_v, nbr_idx, err):
         recv_v[e, 1] = err[j, 3]
 
 
-# One compiled runner per law: the law is a constant in each (as in the lanes).
-@nb.njit(cache=True, error_model="numpy")
+# One compiled runner per law: the law is a constant in each (as in the lanes). Without the
+# GIL: a live session sums the last chunk's metrics in its own thread meanwhile.
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _solo_coupled(st, par, gains, ls, nbr_ptr, nbr_idx, frame, shapes, sw_int, sw_float,
                   sw_geom, sw_robots, feedforward, n_switch, divergence, dt, steps_per_tick,
                   n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status,
@@ -345,7 +346,7 @@ def _solo_coupled(st, par, gains, ls, nbr_ptr, nbr_idx, frame, shapes, sw_int, s
                fire)  # fmt: skip
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _solo_passivity(st, par, gains, ls, nbr_ptr, nbr_idx, frame, shapes, sw_int, sw_float,
                     sw_geom, sw_robots, feedforward, n_switch, divergence, dt, steps_per_tick,
                     n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status,
@@ -356,7 +357,7 @@ def _solo_passivity(st, par, gains, ls, nbr_ptr, nbr_idx, frame, shapes, sw_int,
                fire)  # fmt: skip
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _solo_saturated(st, par, gains, ls, nbr_ptr, nbr_idx, frame, shapes, sw_int, sw_float,
                     sw_geom, sw_robots, feedforward, n_switch, divergence, dt, steps_per_tick,
                     n_ticks, log_every, k0, k1, step0, r0, log, recv_h, recv_v, status,

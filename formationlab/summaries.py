@@ -295,12 +295,14 @@ class RunningMetrics:
             cut = saturated_rows(self.saturation.model, robot_par, buffer[0, : valid[0]])
             self.on_limit[0] += np.count_nonzero(cut)
 
-    def team_metrics(self, b: int, t: np.ndarray, frame: np.ndarray, *, diverged: bool = False,
+    def team_metrics(self, b: int, t: np.ndarray, frame: np.ndarray | None, *,
+                     diverged: bool = False,
                      diverged_at: float | None = None,
                      path: np.ndarray | None = None) -> dict[str, Any]:  # fmt: skip
         """Run b's team metrics so far, with its own thresholds; ``t`` and ``frame`` the
         run's logged times and frame rows (at least as far as read), ``path`` their
-        :func:`~formationlab.metrics.reference_distance` if known."""
+        :func:`~formationlab.metrics.reference_distance` if known (``frame`` is then not
+        read)."""
         own = self.teams[b].thresholds
         metrics = self.acc.result(
             t, frame, team=b, diverged=diverged, diverged_at=diverged_at,
@@ -426,10 +428,11 @@ def _accumulate_parallel(*args):
         _accumulate_team(b, *args)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def _accumulate_serial(*args):
     """:func:`_accumulate_team` for every team of a chunk, one after the other: for a chunk
     too small to share (starting and joining threads costs milliseconds when another process
-    holds the other core)."""
+    holds the other core). Without the GIL: a live session sums a chunk in a thread of its
+    own while the next chunk runs."""
     for b in range(args[0].shape[0]):
         _accumulate_team(b, *args)

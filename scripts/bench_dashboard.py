@@ -12,8 +12,10 @@ chromium (Selenium) the way tests/test_dashboard.py does. Figures, as JSON lines
 - ``change_to_verdict_ms``: ... to the page showing the new verdict;
 - ``fast_sim_speed``: simulated seconds per wall second in "as fast as possible" (the scenario's
   own latency set back after the change test, the predictor left 2 s to finish, timed from one
-  update of the status line to another ≥ 0.75 s later on a run long enough not to end inside),
-  and the same as robot-seconds per second next to ``formationlab bench``'s single-team figure.
+  update of the status line to another ≥ 0.6 s later, or the last before the run ends if that
+  is ≥ 0.3 s; the median of three: from where the run stands, and twice from t = 0 after a
+  reset), and
+  the same as robot-seconds per second next to ``formationlab bench``'s single-team figure.
 
 Usage: ``.venv/bin/python scripts/bench_dashboard.py [--cases line-forward large-team]
 [--runs N] [--debug DIR]``. With ``--debug``, each case also leaves in DIR the page's console
@@ -194,16 +196,20 @@ def _next_status(driver, after: str) -> tuple[str, float]:
     return text, time.perf_counter()
 
 
-def _fast_speed(driver, window: float = 0.75) -> float:
+def _fast_speed(driver, window: float = 0.6, least: float = 0.3) -> float:
     """Simulated seconds per wall second over about ``window`` s of status updates, before
-    the run ends (it must not end inside the window: the run is made long enough)."""
+    the run ends (if it ends first, over the updates before its end, if they span at least
+    ``least`` s: a run that fits in memory lasts only 1–2 s "as fast as possible")."""
     text, w0 = _next_status(driver, _text(driver, "fl-status"))
     t0 = _time_in(text)
     last, w1 = text, w0
     while w1 - w0 < window:
-        last, w1 = _next_status(driver, last)
-        if "playing" not in last:
-            raise RuntimeError(f"the run stopped while it was measured: {last}")
+        text, at = _next_status(driver, last)
+        if "playing" not in text:
+            if w1 - w0 < least:
+                raise RuntimeError(f"the run stopped before it could be measured: {text}")
+            break
+        last, w1 = text, at
     return (_time_in(last) - t0) / (w1 - w0)
 
 
@@ -294,7 +300,16 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
         time.sleep(2.0)  # the predictor's processes finish the change's bounds (T*, τ*) first
         _set(driver, "fl-speed", "as fast as possible")
         time.sleep(0.2)
-        fast = _fast_speed(driver)
+        fast = [_fast_speed(driver)]
+        # twice more from t = 0 (reset: the scenario as pasted, the changes dropped): a run
+        # short enough to fit in memory lasts only 1–2 s "as fast as possible"
+        for _ in range(2):
+            _click(driver, "fl-reset")
+            while "t = 0.00" not in _text(driver, "fl-status"):
+                time.sleep(0.02)
+            _click(driver, "fl-play")
+            time.sleep(0.2)
+            fast.append(_fast_speed(driver))
         _click(driver, "fl-pause")
         n = int(_text(driver, "fl-status").split(" robots")[0].split("·")[-1])
         done = [v for v in verdicts if v is not None]
@@ -311,8 +326,9 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
             "frames_seen": f"{len(seen)}/{len(frames)}",
             "change_to_verdict_ms": round(statistics.median(done), 1) if done else None,
             "verdicts_shown": f"{len(done)}/{len(verdicts)}",
-            "fast_sim_speed": round(fast, 1),
-            "fast_robot_seconds_per_s": round(fast * n, 1),
+            "fast_sim_speed": round(statistics.median(fast), 1),
+            "fast_sim_speed_runs": [round(x) for x in fast],
+            "fast_robot_seconds_per_s": round(statistics.median(fast) * n, 1),
             "load_average_1min": round(os.getloadavg()[0], 2),
             # what the page says went wrong, if anything (a page that paused itself says why)
             "page_message": _text(driver, "fl-message").strip() or None,

@@ -74,6 +74,27 @@ def test_the_series_take_evenly_spaced_rows_of_all_chunks_and_the_newest(tmp_pat
     np.testing.assert_allclose(e, np.maximum(formation_error(whole.log[[0, 10, 19]]), 1e-12))
 
 
+def test_as_fast_as_possible_logs_into_one_buffer_and_the_series_show_the_run_s_rows(tmp_path):
+    app = DashboardApp("line-forward", workdir=tmp_path)
+    _playing(app)
+    app.speed = None
+    before = len(app.err_src.data["t"])
+    app._run_for(0.05)  # chunks of 50, 100, 200, … ticks through one buffer, to the end
+    assert app.session.finished and app._scratch is not None
+    assert len(app._pending) > 3  # a few rows of each chunk, copied
+    app._send(force=True)
+    whole = app.session.logged()
+    t = np.array(app.err_src.data["t"][before:])
+    rows = np.searchsorted(whole.t, t)
+    np.testing.assert_array_equal(whole.t[rows], t)
+    e = np.array(app.err_src.data["e"][before:])
+    np.testing.assert_array_equal(e, np.maximum(formation_error(whole.log[rows]), 1e-12))
+    assert t[-1] == whole.t[-1] and len(t) == 3
+    np.testing.assert_array_equal(app._last_row, whole.log[-1])
+    app.pause()
+    assert app._scratch is None  # not kept while nothing runs
+
+
 def test_a_scenario_travels_to_a_worker_without_its_compiled_form():
     import formationlab as fl
 

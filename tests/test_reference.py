@@ -563,6 +563,50 @@ def test_frame_table():
     assert len(FRAME_COLUMNS) == 9 and FRAME_COLUMNS[6] == "psi"
 
 
+def _every_motion():
+    from formationlab.catalogue import get_scenario, scenario_names
+    from formationlab.compiled import motion_of
+
+    for name in scenario_names():
+        sc = get_scenario(name)
+        yield name, motion_of(sc), sc.compile().timing
+
+
+@pytest.mark.parametrize("stretch", [1, 7])
+def test_frame_table_past_the_motion_repeats_its_sampled_rest(stretch):
+    # frame_table samples a motion up to two steps past its duration and repeats that row;
+    # every step sampled instead must give the same bits (a run of any length, from every
+    # motion of the catalogue: paths, waits, constant velocities, rest)
+    mixed = mixed_chain()[0]
+    cases = [*_every_motion(), ("mixed", mixed, None), ("rest", Stationary(1.0, 2.0, 0.3), None)]
+    assert any(math.isfinite(m.duration) and m.duration > 0 for _, m, _ in cases)
+    for name, motion, timing in cases:
+        dt = 0.01 if timing is None else timing.dt
+        n = stretch * (round(motion.duration / dt) + 40 if timing is None else timing.n_steps)
+        table = frame_table(motion, dt, n)
+        sampled = motion.sample(np.arange(n + 1, dtype=np.float64) * dt)
+        assert table.tobytes() == sampled.tobytes(), name
+
+
+def test_frame_table_of_a_long_run_costs_its_motion_not_its_length():
+    # a 50-s path in a 2 000-s run: of 2·10⁶ steps, the 5·10⁴ that move are sampled (a
+    # 20 000-s run took 12 s to sample every step)
+    motion = PathMotion([Forward(24.0)], cruise_speed=0.5, max_accel=0.25)
+    calls = []
+
+    class Counted:
+        duration = motion.duration
+
+        def sample(self, t):
+            calls.append(len(t))
+            return motion.sample(t)
+
+    table = frame_table(Counted(), 0.001, 2_000_000)
+    assert table.shape == (2_000_001, 9)
+    assert calls == [math.ceil(motion.duration / 0.001) + 3]
+    assert np.array_equal(table[-1], motion.sample(np.array([2_000.0]))[0])
+
+
 def test_mappings_build_primitives():
     motion = PathMotion(
         [

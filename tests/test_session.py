@@ -46,6 +46,56 @@ def test_advancing_in_steps_equals_one_run():
     np.testing.assert_array_equal(session.result().log, fl.simulate(sc).log)
 
 
+@pytest.mark.parametrize("buffers", [1, 2])
+def test_chunks_logged_into_reused_buffers_are_the_run_s_rows(buffers, monkeypatch):
+    # large chunks have their metrics summed in the session's thread beside the next chunk:
+    # one buffer (the next chunk waits for the sum before it writes) or two in turn; each sum
+    # made slow here, so that a chunk that did not wait would overwrite rows being summed
+    import time
+
+    from formationlab.summaries import RunningMetrics
+
+    sc = fl.get_scenario("large-team").with_overrides({"integration.duration": 3.0})
+    fresh = Session(sc)
+    add = RunningMetrics.add
+
+    def slow(self, *args, **kwargs):
+        time.sleep(0.02)
+        add(self, *args, **kwargs)
+
+    monkeypatch.setattr(RunningMetrics, "add", slow)
+    reused = Session(sc)
+    pool = [np.full((40, sc.n_robots, 19), -7.0) for _ in range(buffers)]
+    for k, ticks in enumerate((1, 9, 10, 155, 200, 50, 1_000)):  # every 10th tick logged
+        buffer = pool[k % buffers]
+        a, b = fresh.advance(ticks), reused.advance(ticks, out=buffer)
+        assert np.shares_memory(b.log, buffer) or len(b.t) == 0
+        assert a.log.tobytes() == b.log.tobytes() and np.array_equal(a.t, b.t)
+        if k % 3 == 2:  # read while a sum may be under way: it waits for it
+            assert reused.team_metrics() == fresh.team_metrics()
+    assert reused.finished and reused.team_metrics() == fresh.team_metrics()
+    assert np.array_equal(reused.pin().error, fresh.pin().error)
+    np.testing.assert_array_equal(reused.result().log, fl.simulate(sc).log)
+
+
+@pytest.mark.parametrize(
+    "out, expected",
+    [
+        (np.empty((3, 5, 19)), "(≥ 10, 5, 19)"),  # too few rows for 10 ticks
+        (np.empty((10, 4, 19)), "(≥ 10, 5, 19)"),  # another team's shape
+        (np.empty((10, 5, 19), dtype=np.float32), "float64"),
+        (np.empty((10, 19, 5)).transpose(0, 2, 1), "C-ordered"),
+        ([[0.0]], "float64 array"),
+    ],
+)
+def test_a_buffer_that_cannot_take_the_rows_is_refused_and_nothing_runs(out, expected):
+    session = Session("line-forward")
+    with pytest.raises(fl.ConfigError) as err:
+        session.advance(10, out=out)
+    assert err.value.field == "out" and expected in str(err.value)
+    assert session.tick == 0
+
+
 @pytest.mark.parametrize("model", ["unicycle", "double_integrator"])
 def test_the_pose_between_logged_rows_is_the_row_a_run_logging_every_tick_has_there(model):
     """What the page draws at every tick: the team where it stands, though the scenario logs

@@ -32,7 +32,7 @@ from formationlab.catalogue import scenario_names
 from formationlab.errors import FormationLabError
 from formationlab.layout import LOG_COLUMNS
 from formationlab.metrics import formation_error, shape_error
-from formationlab.session import Control, Session, controls
+from formationlab.session import Chunk, Control, Session, controls
 
 __all__ = ["SPEEDS", "DashboardApp", "warm_predictor"]
 
@@ -221,7 +221,8 @@ class DashboardApp:
         self._answer_due = False  # a change's frame is due (sent at the next frame)
         self._paints = (0, 0.0)  # the last frame the browser said it painted, and when
         self._paint_s = 0.0  # the browser's time per frame painted, smoothed (0: not known)
-        self._pending: list[Any] = []  # chunks not yet in the time-series plots
+        self._pending: list[Any] = []  # rows of chunks not yet in the time-series plots
+        self._scratch: Any = None  # the two log buffers "as fast as possible" reuses
         self._moved = False  # the team ran ticks it has not been drawn at
         self._last_row: Any = None  # the last row logged (its desired points are drawn)
         self._predictor = predictor
@@ -527,6 +528,7 @@ class DashboardApp:
 
     def pause(self) -> None:
         self.playing = False
+        self._scratch = None  # up to ~80 MB a page: not kept while nothing runs
         if self._callback is not None:
             self._callback.stop()
             self._callback = None
@@ -669,7 +671,7 @@ class DashboardApp:
         now = time.perf_counter()
         try:
             if self.speed is None:
-                self._take_all(self._run_for(FAST_BUDGET_S))
+                self._run_for(FAST_BUDGET_S)
             else:
                 period = self.session.scenario.integration.control_period
                 self._owed_ticks += (now - self._last_wall) * self.speed / period
@@ -709,32 +711,43 @@ class DashboardApp:
             return IN_FLIGHT
         return max(2, min(IN_FLIGHT, 1 + int(BACKLOG_S / self._paint_s)))
 
-    def _run_for(self, budget: float) -> list[Any]:
-        """As fast as possible: engine calls of about FAST_CHUNK_S each, for ``budget`` s."""
+    def _run_for(self, budget: float) -> None:
+        """As fast as possible: engine calls of about FAST_CHUNK_S each, for ``budget`` s,
+        each chunk taken at once and logged into buffers the calls reuse (fresh memory for
+        ~10 MB a call cost the server a third of its time in page faults)."""
         start = time.perf_counter()
-        chunks = []
+        every = self.session.loaded.timing.log_every
         while not self.session.finished and time.perf_counter() - start < budget:
             t = time.perf_counter()
-            chunks.append(self.session.advance(self._fast_ticks))
+            rows = -(-self._fast_ticks // every) + 1
+            n = self.session.loaded.n_robots
+            # two buffers in turn: the session sums a chunk's metrics from one while the
+            # next chunk's ticks run into the other
+            if (
+                self._scratch is None
+                or len(self._scratch[0]) < rows
+                or self._scratch[0].shape[1] != n
+            ):
+                self._scratch = [np.empty((2 * rows, n, len(LOG_COLUMNS))) for _ in range(2)]
+            self._scratch.reverse()
+            self._take(self.session.advance(self._fast_ticks, out=self._scratch[0]))
             spent = time.perf_counter() - t
             if spent < FAST_CHUNK_S / 2:
                 self._fast_ticks = min(self._fast_ticks * 2, 100_000)
             elif spent > FAST_CHUNK_S * 2:
                 self._fast_ticks = max(1, self._fast_ticks // 2)
-        return chunks
-
-    def _take_all(self, chunks: list[Any]) -> None:
-        for chunk in chunks:
-            self._take(chunk)
 
     def _take(self, chunk: Any) -> None:
-        """Keep a chunk's rows for the next frame sent (and stream them, with a stream)."""
+        """Keep what the next frame sent draws of a chunk's rows (and stream them, with a
+        stream): its last row, and the few rows the series take of it (copies: the chunk
+        may be in a buffer the next chunk reuses)."""
         if self._stream is not None:
             self._stream.publish(self.session, chunk)
         self._moved = True
         if len(chunk.t):
-            self._pending.append(chunk)
-            self._last_row = chunk.log[-1].copy()  # not a view holding the chunk
+            keep = _spread(len(chunk.t), SERIES_POINTS)
+            self._pending.append(Chunk(chunk.t[keep], chunk.log[keep], chunk.frame[keep]))
+            self._last_row = chunk.log[-1].copy()
 
     def _push(self, chunk: Any) -> None:
         """Take a chunk and draw it now (a single step, a paused page)."""
@@ -778,8 +791,7 @@ class DashboardApp:
         """Append a few rows of ``chunks`` (``points``, evenly spaced, the newest included)
         to the series; only those rows are copied (a fast run's chunks are large)."""
         sizes = np.array([len(c.t) for c in chunks])
-        total = int(sizes.sum())
-        rows = np.unique(np.linspace(total - 1, 0, min(points, total)).round().astype(int))
+        rows = _spread(int(sizes.sum()), points)
         which = np.searchsorted(np.cumsum(sizes), rows, side="right")
         within = rows - (np.cumsum(sizes) - sizes)[which]
         sub = np.stack([chunks[c].log[r] for c, r in zip(which, within, strict=True)])
@@ -1131,6 +1143,11 @@ def _loss_text(scenario: Any) -> str:
 
 #: The verdict pane's parts, in the order they are computed and shown.
 VERDICT_STAGES = (_verdict_text, _responsible_text, _bounds_text, _loss_text)
+
+
+def _spread(total: int, points: int) -> np.ndarray:
+    """Indices of ``points`` rows of ``total`` (≥ 1), evenly spaced, the last included."""
+    return np.unique(np.linspace(total - 1, 0, min(points, total)).round().astype(int))
 
 
 def _cell(value: Any) -> str:

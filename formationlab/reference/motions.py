@@ -14,6 +14,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from formationlab.errors import ConfigError
+from formationlab.layout import FRAME_COLUMNS
 from formationlab.reference._checks import _as_times, _finite, _positive, _sibling, _vector
 from formationlab.reference.base import Primitive, make_primitive
 from formationlab.reference.phases import Limits, Phase, Pose, Travel, _rest_rows
@@ -411,5 +412,14 @@ def frame_table(motion: Motion, dt: float, n_steps: int) -> np.ndarray:
     step = _positive(dt, "dt", "time step", "s")
     if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 0:
         raise ConfigError("n_steps", n_steps, "an integer ≥ 0")
-    times = np.arange(int(n_steps) + 1, dtype=np.float64) * step
-    return np.ascontiguousarray(motion.sample(times), dtype=np.float64)
+    n = int(n_steps)
+    rest = motion.duration
+    # Past its duration the frame is at rest for good, so the rows from there on are one row
+    # repeated: sampling them all cost a 20 000-s run 12 s of a 50-s path. The first row
+    # repeated is two steps past the duration (every clamp of a motion to its end has taken
+    # hold there, whatever the rounding of k·dt), and it is sampled like the others.
+    last = n if not math.isfinite(rest) else min(n, math.ceil(rest / step) + 2)
+    out = np.empty((n + 1, len(FRAME_COLUMNS)))
+    out[: last + 1] = motion.sample(np.arange(last + 1, dtype=np.float64) * step)
+    out[last + 1 :] = out[last]
+    return out
