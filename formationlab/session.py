@@ -27,12 +27,14 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
 
+import numba as nb
 import numpy as np
 
 from formationlab.compiled import CompiledScenario, event_field_error
@@ -326,6 +328,15 @@ class Session:
             raise RuntimeError(f"run again to t = {self.time:g} s, the session differs")
         return log, out
 
+    def _frames_at(self, steps: np.ndarray, stride: int) -> np.ndarray:
+        """The frame table's rows at ``steps`` (every ``stride``-th step: a view of the table
+        where it reaches that far, rather than a gather of ~1 MB a call "as fast as
+        possible"; the last row past its end, as the kernels read it)."""
+        table = self._frames[0]
+        if len(steps) and steps[-1] < len(table):
+            return table[steps[0] : steps[-1] + 1 : stride]
+        return table[np.minimum(steps, len(table) - 1)]
+
     def _frame_rows(self) -> np.ndarray:
         """The frame table's rows at the rows logged so far."""
         steps = self._rows.steps[: self._rows.n]
@@ -432,12 +443,12 @@ class Session:
         rows = max(0, min(r1, int(ran.rows[0])) - r0)
         steps = s0 + (np.arange(r0, r0 + rows) * g.log_every - k0) * self._inputs.steps_per_tick
         log = ran.log[0, :rows]
-        frame = self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
+        frame = self._frames_at(steps, g.log_every * self._inputs.steps_per_tick)
         t = steps * g.dt
         if rows:
             self._last_row = log[-1].copy()
             r0 = self._rows.n
-            self._rows.extend(t, steps, frame)
+            self._rows.extend(t, steps, self._frames[0])
             one = np.zeros(1, dtype=np.int64)  # the session's one team, on frame table 0
             job = partial(self._running.add, np.ascontiguousarray(log[None]), one + rows, r0,
                           self._rows.t, self._rows.psi, one, self._current.robot_par)  # fmt: skip
@@ -661,7 +672,8 @@ class _Rows:
         self.path = np.empty(capacity)
         self._speed = np.nan  # the reference's speed at the last row
 
-    def extend(self, t: np.ndarray, steps: np.ndarray, frame: np.ndarray) -> None:
+    def extend(self, t: np.ndarray, steps: np.ndarray, table: np.ndarray) -> None:
+        """Keep rows at times ``t`` and physics ``steps`` of the run on frame ``table``."""
         end = self.n + len(t)
         if end > len(self.t):
             size = max(end, 2 * len(self.t))
@@ -669,21 +681,32 @@ class _Rows:
             self.steps = np.resize(self.steps, size)
             self.psi = np.resize(self.psi, (1, size))
             self.path = np.resize(self.path, size)
-        with np.errstate(invalid="ignore", over="ignore"):  # as reference_distance
-            speed = np.hypot(frame[:, _VX], frame[:, _VY])
-            if self.n == 0:  # the first row is at distance 0
-                self.path[0] = 0.0
-                self.path[1:end] = np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))
-            else:  # cumsum adds in order: continued from the last row, the whole run's sum
-                before = np.concatenate(([self._speed], speed[:-1]))
-                dt = np.diff(t, prepend=self.t[self.n - 1])
-                more = np.concatenate(([self.path[self.n - 1]], 0.5 * (speed + before) * dt))
-                self.path[self.n : end] = np.cumsum(more)[1:]
-        self._speed = speed[-1]
-        self.t[self.n : end] = t
-        self.steps[self.n : end] = steps
-        self.psi[0, self.n : end] = frame[:, _PSI]
+        self._speed = _keep_rows(t, steps, table, self.n, self._speed, self.t, self.steps,
+                                 self.psi[0], self.path)  # fmt: skip
         self.n = end
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _keep_rows(t, steps, table, n, speed, out_t, out_steps, out_psi, out_path):
+    """Rows ``n …`` of a session's kept rows (see _Rows) from a chunk's times and steps on
+    frame ``table`` (read at the last row past its end, as the kernels read it); ``speed``
+    is the reference's speed at row ``n − 1``. Returns the speed at the chunk's last row.
+    The distance is :func:`~formationlab.metrics.reference_distance`'s trapezoid sum, each
+    row's step computed as there and added in order: the whole run's cumulative sum, bit for
+    bit (one pass, not a dozen NumPy calls a chunk: 40 ns a row)."""
+    last = table.shape[0] - 1
+    for k in range(t.shape[0]):
+        row = min(steps[k], last)
+        now = math.hypot(table[row, _VX], table[row, _VY])
+        r = n + k
+        out_t[r] = t[k]
+        out_steps[r] = steps[k]
+        out_psi[r] = table[row, _PSI]
+        out_path[r] = (
+            0.0 if r == 0 else out_path[r - 1] + 0.5 * (now + speed) * (t[k] - out_t[r - 1])
+        )
+        speed = now
+    return speed
 
 
 @dataclass(frozen=True)

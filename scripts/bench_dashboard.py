@@ -11,7 +11,7 @@ chromium (Selenium) the way tests/test_dashboard.py does. Figures, as JSON lines
   first frame computed with it arriving (median of 10, and the maximum);
 - ``change_to_verdict_ms``: ... to the page showing the new verdict;
 - ``fast_sim_speed``: simulated seconds per wall second in "as fast as possible" (the scenario's
-  own latency set back after the change test, the predictor left 2 s to finish, timed from one
+  own latency set back after the change test, the predictor's T*/τ* shown first, timed from one
   update of the status line to another ≥ 0.6 s later, or the last before the run ends if that
   is ≥ 0.3 s; the median of three: from where the run stands, and twice from t = 0 after a
   reset), and
@@ -196,6 +196,17 @@ def _next_status(driver, after: str) -> tuple[str, float]:
     return text, time.perf_counter()
 
 
+def _bounds_shown(driver, timeout: float = 60.0) -> None:
+    """Wait for the verdict pane's last part, the critical values (T*, τ*), computed by the
+    predictor's processes beside the frames: "as fast as possible" is measured after them,
+    as a user would let it run, not while they take the other core."""
+    start = time.perf_counter()
+    while "τ*" not in _text(driver, "fl-verdict") or "predicting" in _text(driver, "fl-verdict"):
+        if time.perf_counter() - start > timeout:
+            raise RuntimeError(f"no critical values after {timeout:g} s")
+        time.sleep(0.05)
+
+
 def _fast_speed(driver, window: float = 0.6, least: float = 0.3) -> float:
     """Simulated seconds per wall second over about ``window`` s of status updates, before
     the run ends (if it ends first, over the updates before its end, if they span at least
@@ -297,7 +308,7 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
         # as fast as possible, on the long run with its own latency again (the changes above
         # set one): what formationlab bench's single-team figure measures
         driver.execute_async_script(_CHANGE_JS, "fl-comms-latency-own", long_run.comms.latency_own)
-        time.sleep(2.0)  # the predictor's processes finish the change's bounds (T*, τ*) first
+        _bounds_shown(driver)  # the predictor's processes finish the change's T*, τ* first
         _set(driver, "fl-speed", "as fast as possible")
         time.sleep(0.2)
         fast = [_fast_speed(driver)]
@@ -307,6 +318,7 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
             _click(driver, "fl-reset")
             while "t = 0.00" not in _text(driver, "fl-status"):
                 time.sleep(0.02)
+            _bounds_shown(driver)
             _click(driver, "fl-play")
             time.sleep(0.2)
             fast.append(_fast_speed(driver))
