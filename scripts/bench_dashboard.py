@@ -12,8 +12,8 @@ chromium (Selenium) the way tests/test_dashboard.py does. Figures, as JSON lines
 - ``change_to_verdict_ms``: ... to the page showing the new verdict;
 - ``fast_sim_speed``: simulated seconds per wall second in "as fast as possible" (the scenario's
   own latency set back after the change test, the predictor's T*/τ* shown first, timed from one
-  update of the status line to another ≥ 0.6 s later, or the last before the run ends if that
-  is ≥ 0.3 s; the median of three: from where the run stands, and twice from t = 0 after a
+  update of the status line to another ≥ 0.5 s later, or the last before the run ends if that
+  is ≥ 0.25 s; the median of three: from where the run stands, and twice from t = 0 after a
   reset), and
   the same as robot-seconds per second next to ``formationlab bench``'s single-team figure.
 
@@ -196,7 +196,7 @@ def _next_status(driver, after: str) -> tuple[str, float]:
     return text, time.perf_counter()
 
 
-def _bounds_shown(driver, timeout: float = 60.0) -> None:
+def _bounds_shown(driver, timeout: float = 180.0) -> None:
     """Wait for the verdict pane's last part, the critical values (T*, τ*), computed by the
     predictor's processes beside the frames: "as fast as possible" is measured after them,
     as a user would let it run, not while they take the other core."""
@@ -207,7 +207,7 @@ def _bounds_shown(driver, timeout: float = 60.0) -> None:
         time.sleep(0.05)
 
 
-def _fast_speed(driver, window: float = 0.6, least: float = 0.3) -> float:
+def _fast_speed(driver, window: float = 0.5, least: float = 0.25) -> float:
     """Simulated seconds per wall second over about ``window`` s of status updates, before
     the run ends (if it ends first, over the updates before its end, if they span at least
     ``least`` s: a run that fits in memory lasts only 1–2 s "as fast as possible")."""
@@ -231,9 +231,9 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
 
     work = Path(tempfile.mkdtemp(prefix="dashbench-"))
     # "as fast as possible" is measured on the same scenario loaded (pasted) with a duration
-    # long enough not to finish while it is measured
-    # (and small enough for the session's log to fit in memory: 20 000 s of 5 robots logged
-    # every tick, 5 000 s of 200 logged every 10th; 5 robots run ~10 000 s/s there)
+    # long enough not to finish while it is measured, and short enough for the scenario's
+    # check that a run fits in memory (a CLI run keeps its log): 20 000 s of 5 robots logged
+    # every tick, 5 000 s of 200 logged every 10th; 5 robots run 10 000–25 000 s/s there
     base = fl.get_scenario(scenario)
     g = base.compile().timing
     rows_per_s = 1.0 / (g.dt * g.steps_per_tick * g.log_every)
@@ -310,7 +310,7 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
         driver.execute_async_script(_CHANGE_JS, "fl-comms-latency-own", long_run.comms.latency_own)
         _bounds_shown(driver)  # the predictor's processes finish the change's T*, τ* first
         _set(driver, "fl-speed", "as fast as possible")
-        time.sleep(0.2)
+        time.sleep(0.1)
         fast = [_fast_speed(driver)]
         # twice more from t = 0 (reset: the scenario as pasted, the changes dropped): a run
         # short enough to fit in memory lasts only 1–2 s "as fast as possible"
@@ -320,7 +320,7 @@ def measure(scenario: str, debug: Path | None = None) -> dict:
                 time.sleep(0.02)
             _bounds_shown(driver)
             _click(driver, "fl-play")
-            time.sleep(0.2)
+            time.sleep(0.1)
             fast.append(_fast_speed(driver))
         _click(driver, "fl-pause")
         n = int(_text(driver, "fl-status").split(" robots")[0].split("·")[-1])

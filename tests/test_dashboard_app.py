@@ -209,8 +209,14 @@ class _Held:
         self.jobs.append((fn, args, future))
         return future
 
+    def start(self, k):
+        """Job k is under way (a worker took it): it can no longer be cancelled."""
+        assert self.jobs[k][2].set_running_or_notify_cancel()
+
     def run(self, doc, k):
         fn, args, future = self.jobs[k]
+        if not future.running():
+            self.start(k)
         future.set_result(fn(*args))
         for callback in list(doc.session_callbacks):  # what the server's next tick runs
             doc.remove_next_tick_callback(callback)
@@ -242,6 +248,7 @@ def test_changes_while_a_verdict_is_computed_ask_for_the_newest_only(tmp_path):
         verdicts.run(doc, 1)  # its verdict, then what is responsible (nothing to say)
         verdicts.run(doc, 2)
         assert "predicted: converges" in app.verdict.object and len(searches.jobs) == 1
+        searches.start(0)
         app.change("law.kf", 2.0)  # during the search: predicted at once
         assert len(verdicts.jobs) == 4 and verdicts.jobs[3][1][0].law.kf == 2.0
         searches.run(doc, 0)  # the old search ends, superseded: nothing more is asked
@@ -252,3 +259,40 @@ def test_changes_while_a_verdict_is_computed_ask_for_the_newest_only(tmp_path):
         searches.run(doc, 2)
     assert "predicted: converges" in app.verdict.object and "critical:" in app.verdict.object
     assert not app._predicting
+
+
+def test_a_newer_setting_drops_the_searches_not_started_for_older_ones(tmp_path):
+    """A dragged slider asks for a verdict at every step; the T*/τ* searches (seconds each,
+    in the searcher's process) of the settings it passed are dropped unless under way."""
+    from types import SimpleNamespace
+
+    from bokeh.document import Document
+    from panel.io.state import set_curdoc
+
+    from formationlab.dashboard.app import _bounds_text
+
+    doc = Document()
+    live = SimpleNamespace(request=SimpleNamespace(arguments={}, cookies={}, headers={}))
+    doc._session_context = lambda: live  # a live page, as the server's are
+    verdicts, searches = _Held(), _Held()
+    with set_curdoc(doc):
+        app = DashboardApp("line-forward", workdir=tmp_path, predictor=verdicts,
+                           searcher=searches)  # fmt: skip
+        verdicts.run(doc, 0)  # the page's first verdict, what is responsible, its search
+        verdicts.run(doc, 1)
+        assert [fn for fn, _, _ in searches.jobs] == [_bounds_text]
+        app.change("law.kf", 1.5)  # the first search not started yet: dropped
+        verdicts.run(doc, 2)
+        verdicts.run(doc, 3)
+        first, second = (future for _, _, future in searches.jobs)
+        assert first.cancelled() and not second.done()
+        searches.start(1)  # under way: a change does not stop it, its answer is superseded
+        app.change("law.kf", 1.6)
+        assert not second.cancelled()
+        searches.run(doc, 1)
+        verdicts.run(doc, 4)
+        verdicts.run(doc, 5)
+        searches.run(doc, 2)  # the newest setting's search, then the loss (nothing: no loss)
+        searches.run(doc, 3)
+    assert searches.jobs[2][1][0].law.kf == 1.6  # the newest setting was searched
+    assert "critical:** T*" in app.verdict.object and not app._predicting

@@ -217,6 +217,7 @@ class DashboardApp:
         self._changes = 0  # changes accepted so far (robot_src's gen column)
         self._asked = 0  # verdicts asked for so far (the newest supersedes the others)
         self._predicting = False  # a setting of this page is in the verdict's process
+        self._searches: list[Future] = []  # this page's searches submitted, maybe not started
         self._started = 0  # the last verdict asked for that went to the predictor
         self._answer_due = False  # a change's frame is due (sent at the next frame)
         self._paints = (0, 0.0)  # the last frame the browser said it painted, and when
@@ -919,6 +920,12 @@ class DashboardApp:
             return
         last = "" if fresh else self.verdict.object.split("  \n", 1)[-1]
         self.verdict.object = "*predicting…*  \n" + last
+        # the searches asked for an older setting and not started yet are dropped: a dragged
+        # slider queued one per step, each seconds of the searcher's process (a search under
+        # way finishes; its answer is superseded)
+        for future in self._searches:
+            future.cancel()
+        self._searches = []
         # A setting of this page still in the predictor: the newest goes next, not each one
         # in turn (a dragged slider asks dozens of times; each costs a 200-robot team ~0.5 s
         # of prediction and seconds of search, on the CPUs the page and its browser share).
@@ -954,7 +961,7 @@ class DashboardApp:
             job, where = stages[k]
 
             def done(future: Future) -> None:
-                if future.cancelled():  # the server is stopping
+                if future.cancelled():  # the server is stopping, or a newer setting came
                     return
                 if future.exception() is not None:
                     LOG.error("the predictor failed: %s", future.exception())
@@ -966,7 +973,10 @@ class DashboardApp:
                 except Exception:  # the page closed meanwhile
                     LOG.debug("verdict for a closed page dropped")
 
-            where.submit(job, scenario).add_done_callback(done)
+            future = where.submit(job, scenario)
+            if where is self._searcher and where is not self._predictor:
+                self._searches = [f for f in self._searches if not f.done()] + [future]
+            future.add_done_callback(done)
 
         ask(0)
 
