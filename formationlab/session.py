@@ -469,7 +469,7 @@ class Session:
         """Wait for the running metrics of the last chunk (with ``buffer``: only if they read
         it). A large chunk's rows are summed in the session's own thread (compiled, without
         the GIL) while the caller goes on, usually to run the next chunk's ticks: "as fast
-        as possible" then runs about 1.4× faster where a second core is free. Anything that
+        as possible" then runs 1.3–1.5× faster where a second core is free. Anything that
         reads the metrics, or writes the buffer they read, waits here first."""
         if self._summing is None:
             return
