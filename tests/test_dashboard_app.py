@@ -196,6 +196,18 @@ def test_knocking_out_a_robot_keeps_what_ran_and_the_others_close_ranks(tmp_path
     assert len(app.session.scenario_data()["events"]) == 1
 
 
+def _live_page():
+    """A Bokeh document with a session context, as the server's pages have."""
+    from types import SimpleNamespace
+
+    from bokeh.document import Document
+
+    doc = Document()
+    live = SimpleNamespace(request=SimpleNamespace(arguments={}, cookies={}, headers={}))
+    doc._session_context = lambda: live
+    return doc
+
+
 class _Held:
     """An executor whose jobs wait until the test runs them (the predictor's processes)."""
 
@@ -227,14 +239,9 @@ def test_changes_while_a_verdict_is_computed_ask_for_the_newest_only(tmp_path):
     """A dragged slider asks for a verdict at each step: while one is in the predictor,
     the others wait, and only the newest setting is predicted next (each costs a 200-robot
     team ~0.5 s of a core); the T*/τ* search in its own process holds nothing back."""
-    from bokeh.document import Document
     from panel.io.state import set_curdoc
 
-    doc = Document()
-    from types import SimpleNamespace
-
-    live = SimpleNamespace(request=SimpleNamespace(arguments={}, cookies={}, headers={}))
-    doc._session_context = lambda: live  # a live page, as the server's are
+    doc = _live_page()
     verdicts, searches = _Held(), _Held()
     with set_curdoc(doc):
         app = DashboardApp("line-forward", workdir=tmp_path, predictor=verdicts,
@@ -264,16 +271,11 @@ def test_changes_while_a_verdict_is_computed_ask_for_the_newest_only(tmp_path):
 def test_a_newer_setting_drops_the_searches_not_started_for_older_ones(tmp_path):
     """A dragged slider asks for a verdict at every step; the T*/τ* searches (seconds each,
     in the searcher's process) of the settings it passed are dropped unless under way."""
-    from types import SimpleNamespace
-
-    from bokeh.document import Document
     from panel.io.state import set_curdoc
 
     from formationlab.dashboard.app import _bounds_text
 
-    doc = Document()
-    live = SimpleNamespace(request=SimpleNamespace(arguments={}, cookies={}, headers={}))
-    doc._session_context = lambda: live  # a live page, as the server's are
+    doc = _live_page()
     verdicts, searches = _Held(), _Held()
     with set_curdoc(doc):
         app = DashboardApp("line-forward", workdir=tmp_path, predictor=verdicts,
