@@ -328,19 +328,20 @@ class Session:
             raise RuntimeError(f"run again to t = {self.time:g} s, the session differs")
         return log, out
 
-    def _frames_at(self, steps: np.ndarray, stride: int) -> np.ndarray:
-        """The frame table's rows at ``steps`` (every ``stride``-th step: a view of the table
-        where it reaches that far, rather than a gather of ~1 MB a call "as fast as
-        possible"; the last row past its end, as the kernels read it)."""
+    def _frames_at(self, steps: np.ndarray, stride: int | None = None) -> np.ndarray:
+        """The frame table's rows at ``steps``, the last row past its end (as the kernels
+        read it). With ``stride`` (the steps are every ``stride``-th, one chunk's): a view of
+        the table where it reaches that far, rather than a gather of ~1 MB a call "as fast
+        as possible"."""
         table = self._frames[0]
-        if len(steps) and steps[-1] < len(table):
+        if stride is not None and len(steps) and steps[-1] < len(table):
             return table[steps[0] : steps[-1] + 1 : stride]
         return table[np.minimum(steps, len(table) - 1)]
 
     def _frame_rows(self) -> np.ndarray:
-        """The frame table's rows at the rows logged so far."""
-        steps = self._rows.steps[: self._rows.n]
-        return self._frames[0, np.minimum(steps, self._frames.shape[1] - 1)]
+        """The frame table's rows at the rows logged so far (a control period changed
+        mid-run makes their steps uneven: gathered)."""
+        return self._frames_at(self._rows.steps[: self._rows.n])
 
     def pose(self) -> Pose:
         """The team where the run stands now: at the next control tick, logged or not (a
